@@ -1,0 +1,110 @@
+//! Normal restitution e(Vn) and the Coulomb tangential restitution β (paper eqs. 2, 6).
+
+use serde::{Deserialize, Serialize};
+
+/// Normal coefficient of restitution as a function of the normal impact speed.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Restitution {
+    /// e = e0 for every impact.
+    Constant { e0: f64 },
+    /// e(Vn) = 1 − (1 − e0)(Vn/V0)^(1/5), clamped to [0, 1] (paper eq. 2).
+    /// `v0: None` means "the scene's speed scale", resolved by the scene.
+    VelocityDependent {
+        e0: f64,
+        #[serde(default)]
+        v0: Option<f64>,
+    },
+}
+
+impl Restitution {
+    pub fn e0(&self) -> f64 {
+        match *self {
+            Restitution::Constant { e0 } | Restitution::VelocityDependent { e0, .. } => e0,
+        }
+    }
+
+    /// Coefficient for a normal impact speed `vn` (≥ 0); `v0` must have been resolved.
+    pub fn coefficient(&self, vn: f64) -> f64 {
+        match *self {
+            Restitution::Constant { e0 } => e0.clamp(0.0, 1.0),
+            Restitution::VelocityDependent { e0, v0 } => {
+                let v0 = v0.unwrap_or(1.0);
+                (1.0 - (1.0 - e0) * (vn.max(0.0) / v0).powf(0.2)).clamp(0.0, 1.0)
+            }
+        }
+    }
+
+    /// True when every collision conserves normal kinetic energy.
+    pub fn is_elastic(&self) -> bool {
+        self.e0() == 1.0
+    }
+}
+
+/// Everything that decides the outcome of one contact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactLaw {
+    pub restitution: Restitution,
+    /// Coulomb friction coefficient μ ≥ 0; μ = 0 is a smooth sphere (β = −1).
+    pub friction: f64,
+    /// Upper bound β0 of the tangential restitution, in [−1, 1]; 0 is the paper's
+    /// "rolling without slipping".
+    pub beta0: f64,
+    /// K = 4I/(mσ²).
+    pub k: f64,
+}
+
+impl ContactLaw {
+    pub fn is_smooth(&self) -> bool {
+        self.friction == 0.0
+    }
+
+    /// β = min(β0, −1 + μ(1+e)(1+1/K)|Vn|/|Vt|) (paper eq. 6). For |Vt| = 0 there is
+    /// no tangential impulse whatever β is; β0 is returned.
+    pub fn tangential(&self, e: f64, vn: f64, vt_norm: f64) -> f64 {
+        if self.friction == 0.0 {
+            return -1.0;
+        }
+        if vt_norm == 0.0 {
+            return self.beta0;
+        }
+        let coulomb = -1.0 + self.friction * (1.0 + e) * (1.0 + 1.0 / self.k) * vn.abs() / vt_norm;
+        coulomb.min(self.beta0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn velocity_dependent_restitution_matches_eq2_and_clamps() {
+        let r = Restitution::VelocityDependent {
+            e0: 0.84,
+            v0: Some(0.5),
+        };
+        assert_eq!(r.coefficient(0.0), 1.0);
+        assert!((r.coefficient(0.5) - 0.84).abs() < 1e-15);
+        let vn = 0.05;
+        let expect = 1.0 - 0.16 * (0.1f64).powf(0.2);
+        assert!((r.coefficient(vn) - expect).abs() < 1e-15);
+        // (1 - e0)(Vn/V0)^(1/5) > 1 for Vn > V0 / (1 - e0)^5: clamped at 0.
+        assert_eq!(r.coefficient(0.5 * 1e6), 0.0);
+        assert_eq!(Restitution::Constant { e0: 1.5 }.coefficient(1.0), 1.0);
+    }
+
+    #[test]
+    fn coulomb_beta_limits() {
+        let law = |mu: f64| ContactLaw {
+            restitution: Restitution::Constant { e0: 0.9 },
+            friction: mu,
+            beta0: 0.3,
+            k: 0.4,
+        };
+        assert_eq!(law(0.0).tangential(0.9, 1.0, 1.0), -1.0);
+        assert_eq!(law(1e9).tangential(0.9, 1.0, 1.0), 0.3);
+        assert_eq!(law(0.5).tangential(0.9, 1.0, 0.0), 0.3);
+        let b = law(0.1).tangential(0.9, 1.0, 10.0);
+        assert!((b - (-1.0 + 0.1 * 1.9 * 3.5 / 10.0)).abs() < 1e-15);
+    }
+}
