@@ -2,4 +2,10 @@
 //!
 //! Data flow: `spec` → `scene` → `engine` (driven by `physics`) → `observe` → results.
 
+pub mod engine;
+pub mod job;
+pub mod observe;
 pub mod physics;
+pub mod scene;
+pub mod spec;
+pub mod store;

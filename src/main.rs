@@ -1,1 +1,158 @@
-fn main() {}
+//! `granflow run SPEC --out DIR` and `granflow validate SPEC`.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use granflow::job::{self, Control, Status};
+use granflow::scene::{self, SceneError};
+use granflow::spec::{Capacity, FieldError, JobSpec};
+use granflow::store::results;
+
+#[derive(Parser)]
+#[command(
+    name = "granflow",
+    version,
+    about = "Event-driven simulator of dense sheared granular flow"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one job in the foreground and write its result files.
+    Run {
+        /// Job spec (JSON).
+        spec: PathBuf,
+        /// Directory for the result files (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Print no progress on stderr.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Check a spec and print the derived scene, or every error (exit code 2).
+    Validate {
+        /// Job spec (JSON).
+        spec: PathBuf,
+    },
+}
+
+/// Exit codes: 0 success, 1 the run failed or was stopped, 2 bad input.
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Validate { spec } => validate(&spec),
+        Command::Run { spec, out, quiet } => run(&spec, &out, quiet),
+    }
+}
+
+fn read_spec(path: &Path) -> Result<JobSpec, ExitCode> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        eprintln!("cannot read {}: {e}", path.display());
+        ExitCode::from(2)
+    })?;
+    serde_json::from_str(&text).map_err(|e| {
+        eprintln!("{}: {e}", path.display());
+        ExitCode::from(2)
+    })
+}
+
+fn print_errors(errors: &[FieldError]) {
+    eprintln!(
+        "invalid spec ({} error{}):",
+        errors.len(),
+        if errors.len() == 1 { "" } else { "s" }
+    );
+    for e in errors {
+        eprintln!("  {e}");
+    }
+}
+
+fn validate(path: &Path) -> ExitCode {
+    let spec = match read_spec(path) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    match scene::derive(&spec, Capacity::default()) {
+        Ok(derived) => {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&derived).unwrap_or_default()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(errors) => {
+            print_errors(&errors);
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
+    let spec = match read_spec(path) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let mut last_print = f64::NEG_INFINITY;
+    let mut report = |p: &job::Progress| {
+        if !quiet && p.wall_seconds - last_print >= 0.5 {
+            last_print = p.wall_seconds;
+            let eta = p.eta_seconds().map_or("?".into(), |s| format!("{s:.0} s"));
+            let when = p
+                .t_star
+                .map_or(format!("t = {:.4e} s", p.t), |ts| format!("t* = {ts:.3}"));
+            eprint!(
+                "\r{:5.1} %  {when}  {:.3e} events  {:.2e} events/s  ETA {eta}    ",
+                100.0 * p.fraction,
+                p.events as f64,
+                p.events_per_second
+            );
+            let _ = std::io::stderr().flush();
+        }
+        Control::Continue
+    };
+    let outcome = match job::run(&spec, Capacity::default(), &mut report) {
+        Ok(o) => o,
+        Err(SceneError::Invalid(errors)) => {
+            print_errors(&errors);
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            eprintln!("cannot build the scene: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if !quiet {
+        eprintln!();
+    }
+    let mut outcome = outcome;
+    outcome.summary.peak_memory_bytes = results::peak_memory_bytes();
+    if let Err(e) = results::write(out, &outcome) {
+        eprintln!("cannot write results to {}: {e}", out.display());
+        return ExitCode::from(1);
+    }
+    let s = &outcome.summary;
+    eprintln!(
+        "{:?}: {} events ({} collisions) in {:.2} s, {:.3e} events/s; energy residual {:.1e}; results in {}",
+        s.status,
+        s.events,
+        s.collisions,
+        s.wall_seconds,
+        s.events_per_second,
+        s.energy.residual,
+        out.display()
+    );
+    if let Some(e) = &s.error {
+        eprintln!("failed: {} ({})", e.message, e.code);
+    }
+    if s.status == Status::Succeeded {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
+}

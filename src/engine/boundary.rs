@@ -1,0 +1,240 @@
+//! Boundary conditions: how a relative vector is brought to its nearest image, what
+//! happens when a particle leaves the box, and which cells neighbour a cell.
+
+use super::cells::CellGrid;
+use crate::physics::Vec3;
+
+/// The largest neighbourhood any boundary visits (3×3 cells in two layers plus 4×3
+/// shifted cells across a sliding-brick face).
+pub const MAX_NEIGHBOUR_CELLS: usize = 36;
+
+pub trait Boundary {
+    fn lengths(&self) -> [f64; 3];
+
+    /// Turns `dr = r_j − r_i` and `dv = v_j − v_i` into those of the image of j nearest
+    /// to i at time `t`.
+    fn nearest_image(&self, dr: &mut Vec3, dv: &mut Vec3, t: f64);
+
+    /// A particle leaves the box through face `dim` (`up`: the high face) at time `t`:
+    /// bring it back into the box. Returns true if the move changed its other
+    /// coordinates (so its cell must be found anew).
+    fn reenter(&self, dim: usize, up: bool, r: &mut Vec3, v: &mut Vec3, t: f64) -> bool;
+
+    /// Cells neighbouring `cell` (itself included) during rescan epoch `epoch`; returns
+    /// how many were written to `out`.
+    fn neighbour_cells(
+        &self,
+        grid: &CellGrid,
+        cell: usize,
+        epoch: u64,
+        out: &mut [u32; MAX_NEIGHBOUR_CELLS],
+    ) -> usize;
+
+    /// Time between the instants at which neighbourhoods change without any particle
+    /// moving (the sliding faces of Lees–Edwards); infinite when they never do.
+    fn epoch_duration(&self, grid: &CellGrid) -> f64;
+
+    /// The streaming velocity at height z (zero without shear).
+    fn streaming_velocity(&self, z: f64) -> Vec3;
+}
+
+/// Periodic in x, y and z.
+#[derive(Clone, Debug)]
+pub struct Periodic {
+    l: Vec3,
+}
+
+impl Periodic {
+    pub fn new(lengths: [f64; 3]) -> Self {
+        Periodic {
+            l: Vec3::from(lengths),
+        }
+    }
+}
+
+#[inline]
+fn wrap_component(x: &mut f64, l: f64) {
+    if *x > 0.5 * l {
+        *x -= l;
+    } else if *x < -0.5 * l {
+        *x += l;
+    }
+}
+
+/// Writes the cells at offsets −1..=1 around `c` in x and y (wrapped) for layer `z`.
+#[inline]
+fn push_layer(
+    grid: &CellGrid,
+    c: [usize; 3],
+    z: usize,
+    x_cells: (isize, usize),
+    out: &mut [u32; MAX_NEIGHBOUR_CELLS],
+    n: &mut usize,
+) {
+    let (x_first, x_count) = x_cells;
+    let [nx, ny, _] = grid.n;
+    let y_count = ny.min(3);
+    for dy in 0..y_count {
+        let y = (c[1] + ny + dy - (y_count > 1) as usize) % ny;
+        for dx in 0..x_count {
+            let x = (x_first + dx as isize).rem_euclid(nx as isize) as usize;
+            out[*n] = grid.index([x, y, z]) as u32;
+            *n += 1;
+        }
+    }
+}
+
+/// The 3 (or fewer, in a narrow grid) x cells around `cx`.
+#[inline]
+fn local_x_cells(grid: &CellGrid, cx: usize) -> (isize, usize) {
+    let count = grid.n[0].min(3);
+    (cx as isize - (count > 1) as isize, count)
+}
+
+/// The z layers at offsets −1..=1 of `cz`, each once: (layer, offset).
+#[inline]
+fn layers(nz: usize, cz: usize) -> impl Iterator<Item = (usize, isize)> {
+    let count = nz.min(3) as isize;
+    let first = if count > 1 { -1 } else { 0 };
+    (first..first + count).map(move |dz| (((cz + nz) as isize + dz) as usize % nz, dz))
+}
+
+impl Boundary for Periodic {
+    fn lengths(&self) -> [f64; 3] {
+        self.l.into()
+    }
+
+    #[inline]
+    fn nearest_image(&self, dr: &mut Vec3, _dv: &mut Vec3, _t: f64) {
+        wrap_component(&mut dr.x, self.l.x);
+        wrap_component(&mut dr.y, self.l.y);
+        wrap_component(&mut dr.z, self.l.z);
+    }
+
+    fn reenter(&self, dim: usize, up: bool, r: &mut Vec3, _v: &mut Vec3, _t: f64) -> bool {
+        r[dim] += if up { -self.l[dim] } else { self.l[dim] };
+        false
+    }
+
+    #[inline]
+    fn neighbour_cells(
+        &self,
+        grid: &CellGrid,
+        cell: usize,
+        _epoch: u64,
+        out: &mut [u32; MAX_NEIGHBOUR_CELLS],
+    ) -> usize {
+        let c = grid.coords(cell);
+        let mut n = 0;
+        for (z, _) in layers(grid.n[2], c[2]) {
+            push_layer(grid, c, z, local_x_cells(grid, c[0]), out, &mut n);
+        }
+        n
+    }
+
+    fn epoch_duration(&self, _grid: &CellGrid) -> f64 {
+        f64::INFINITY
+    }
+
+    fn streaming_velocity(&self, _z: f64) -> Vec3 {
+        Vec3::zeros()
+    }
+}
+
+/// Lees–Edwards sliding-brick boundaries: periodic in x and y; the image of the box
+/// above (z + Lz) is shifted by Δ(t) = s t mod Lx in x and moves at +s, with
+/// s = γ Lz, so the streaming velocity is u_x = γ (z − Lz/2).
+#[derive(Clone, Debug)]
+pub struct LeesEdwards {
+    l: Vec3,
+    shear_rate: f64,
+}
+
+impl LeesEdwards {
+    pub fn new(lengths: [f64; 3], shear_rate: f64) -> Self {
+        LeesEdwards {
+            l: Vec3::from(lengths),
+            shear_rate,
+        }
+    }
+
+    /// Velocity of the image above relative to the box.
+    fn sliding_speed(&self) -> f64 {
+        self.shear_rate * self.l.z
+    }
+
+    fn offset(&self, t: f64) -> f64 {
+        (self.sliding_speed() * t).rem_euclid(self.l.x)
+    }
+}
+
+impl Boundary for LeesEdwards {
+    fn lengths(&self) -> [f64; 3] {
+        self.l.into()
+    }
+
+    #[inline]
+    fn nearest_image(&self, dr: &mut Vec3, dv: &mut Vec3, t: f64) {
+        if dr.z > 0.5 * self.l.z {
+            dr.z -= self.l.z;
+            dr.x -= self.offset(t);
+            dv.x -= self.sliding_speed();
+        } else if dr.z < -0.5 * self.l.z {
+            dr.z += self.l.z;
+            dr.x += self.offset(t);
+            dv.x += self.sliding_speed();
+        }
+        dr.x -= self.l.x * (dr.x / self.l.x).round();
+        wrap_component(&mut dr.y, self.l.y);
+    }
+
+    fn reenter(&self, dim: usize, up: bool, r: &mut Vec3, v: &mut Vec3, t: f64) -> bool {
+        if dim != 2 {
+            r[dim] += if up { -self.l[dim] } else { self.l[dim] };
+            return false;
+        }
+        let sign = if up { -1.0 } else { 1.0 };
+        r.z += sign * self.l.z;
+        r.x = (r.x + sign * self.offset(t)).rem_euclid(self.l.x);
+        v.x += sign * self.sliding_speed();
+        true
+    }
+
+    fn neighbour_cells(
+        &self,
+        grid: &CellGrid,
+        cell: usize,
+        epoch: u64,
+        out: &mut [u32; MAX_NEIGHBOUR_CELLS],
+    ) -> usize {
+        let c = grid.coords(cell);
+        let (nx, nz) = (grid.n[0], grid.n[2]);
+        // the image offset is in [k w, (k + 1) w) during the epoch
+        let k = (epoch % nx as u64) as isize;
+        let cx = c[0] as isize;
+        let mut n = 0;
+        for (z, dz) in layers(nz, c[2]) {
+            let crosses_top = c[2] as isize + dz >= nz as isize;
+            let crosses_bottom = (c[2] as isize + dz) < 0;
+            let x_cells = if nx <= 4 && (crosses_top || crosses_bottom) {
+                (0, nx)
+            } else if crosses_top {
+                (cx - k - 2, 4)
+            } else if crosses_bottom {
+                (cx + k - 1, 4)
+            } else {
+                local_x_cells(grid, c[0])
+            };
+            push_layer(grid, c, z, x_cells, out, &mut n);
+        }
+        n
+    }
+
+    fn epoch_duration(&self, grid: &CellGrid) -> f64 {
+        grid.width[0] / self.sliding_speed().abs()
+    }
+
+    fn streaming_velocity(&self, z: f64) -> Vec3 {
+        Vec3::new(self.shear_rate * (z - 0.5 * self.l.z), 0.0, 0.0)
+    }
+}

@@ -1,0 +1,638 @@
+//! Event-driven core: particles move freely between events; the queue holds one
+//! entry per particle, the earliest of its predicted collision and its cell
+//! crossing. Predictions are lazy: a particle is brought to the current time only
+//! when it takes part in an event, and a prediction that names a partner is checked
+//! against the partner's collision counter when it comes due.
+
+pub mod boundary;
+pub mod cells;
+pub mod queue;
+
+use std::marker::PhantomData;
+use std::time::Instant;
+
+use boundary::{Boundary, MAX_NEIGHBOUR_CELLS};
+use cells::{CellGrid, NONE};
+use queue::EventQueue;
+
+use crate::physics::collision::{contact_velocity, Partner};
+use crate::physics::contact::quadratic_contact;
+use crate::physics::restitution::ContactLaw;
+use crate::physics::Vec3;
+
+/// Position and velocity at the particle's own time `t`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Particle {
+    pub r: Vec3,
+    pub v: Vec3,
+    pub t: f64,
+    /// Collisions so far: a prediction naming this particle is valid while unchanged.
+    pub collisions: u32,
+    pub cell: u32,
+}
+
+impl Particle {
+    #[inline]
+    pub fn position_at(&self, t: f64) -> Vec3 {
+        self.r + self.v * (t - self.t)
+    }
+}
+
+/// Whether the spheres are rough: with `Smooth`, spins are never read or written.
+pub trait Surface {
+    const ROUGH: bool;
+}
+pub struct Smooth;
+pub struct Rough;
+impl Surface for Smooth {
+    const ROUGH: bool = false;
+}
+impl Surface for Rough {
+    const ROUGH: bool = true;
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Next {
+    Collision {
+        partner: u32,
+        partner_collisions: u32,
+    },
+    Crossing {
+        dim: u8,
+        up: bool,
+    },
+    Idle,
+}
+
+/// One executed collision, as observers see it.
+#[derive(Clone, Copy, Debug)]
+pub struct CollisionRecord {
+    pub t: f64,
+    pub i: usize,
+    pub j: usize,
+    /// r_i − r_j at contact (nearest image).
+    pub r_ij: Vec3,
+    /// Momentum given to i (j receives −dp_i).
+    pub dp_i: Vec3,
+    /// Kinetic energy lost.
+    pub energy_loss: f64,
+    /// Time since the previous collision of i and of j (None for a first collision).
+    pub free_time_i: Option<f64>,
+    pub free_time_j: Option<f64>,
+}
+
+/// Receives every collision as it happens.
+pub trait Observer {
+    fn collision(&mut self, record: &CollisionRecord);
+}
+
+impl Observer for () {
+    #[inline]
+    fn collision(&mut self, _: &CollisionRecord) {}
+}
+
+/// Why a run cannot go on: every variant has a stable code for reports.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum Failure {
+    #[error("inelastic collapse: {events} events advanced time by only {dt:e} s (the window before took {dt_before:e} s)")]
+    InelasticCollapse {
+        events: u64,
+        dt: f64,
+        dt_before: f64,
+    },
+    #[error("overlap of {relative:e} σ between particles {i} and {j} exceeds the tolerance {tolerance:e}")]
+    Overlap {
+        i: usize,
+        j: usize,
+        relative: f64,
+        tolerance: f64,
+    },
+    #[error("event limit of {limit} reached")]
+    MaxEvents { limit: u64 },
+    #[error("wall-time limit of {limit} s reached")]
+    MaxWallSeconds { limit: f64 },
+    #[error("non-finite state of particle {i} at t = {t}")]
+    NonFinite { i: usize, t: f64 },
+    #[error("box of {lengths:?} m holds fewer than 3 cells of {sigma} m along an axis")]
+    BoxTooSmall { lengths: [f64; 3], sigma: f64 },
+}
+
+impl Failure {
+    pub fn code(&self) -> &'static str {
+        match self {
+            Failure::InelasticCollapse { .. } => "inelastic_collapse",
+            Failure::Overlap { .. } => "overlap",
+            Failure::MaxEvents { .. } => "max_events",
+            Failure::MaxWallSeconds { .. } => "max_wall_seconds",
+            Failure::NonFinite { .. } => "non_finite",
+            Failure::BoxTooSmall { .. } => "box_too_small",
+        }
+    }
+}
+
+/// Safety valves of a run.
+#[derive(Clone, Copy, Debug)]
+pub struct Limits {
+    pub max_events: Option<u64>,
+    pub max_wall_seconds: Option<f64>,
+    /// Largest tolerated overlap at a collision, relative to σ.
+    pub overlap_tolerance: f64,
+    /// A window of events that advances time by less than this fraction of the
+    /// longest window seen so far is an inelastic collapse.
+    pub collapse_ratio: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_events: None,
+            max_wall_seconds: None,
+            overlap_tolerance: 1e-6,
+            collapse_ratio: 1e-10,
+        }
+    }
+}
+
+/// Where `advance` stops (whichever comes first).
+#[derive(Clone, Copy, Debug)]
+pub struct Stop {
+    pub t: f64,
+    pub collisions: u64,
+    pub events: u64,
+}
+
+impl Stop {
+    pub fn at_time(t: f64) -> Self {
+        Stop {
+            t,
+            collisions: u64::MAX,
+            events: u64::MAX,
+        }
+    }
+
+    /// The earlier of two stops.
+    pub fn min(self, other: Stop) -> Stop {
+        Stop {
+            t: self.t.min(other.t),
+            collisions: self.collisions.min(other.collisions),
+            events: self.events.min(other.events),
+        }
+    }
+
+    /// True once the counters or the clock have reached this stop.
+    pub fn reached(&self, t: f64, counters: &Counters) -> bool {
+        t >= self.t || counters.collisions >= self.collisions || counters.events() >= self.events
+    }
+}
+
+/// Counts that make up the cost and error report.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Counters {
+    pub collisions: u64,
+    pub crossings: u64,
+    /// Predictions found stale when due (not counted as events).
+    pub stale: u64,
+    pub rescans: u64,
+    /// Collisions executed with the pair overlapping by more than 1e-10 σ.
+    pub overlap_corrections: u64,
+    /// Largest overlap at a collision, relative to σ.
+    pub max_overlap: f64,
+    /// Kinetic energy given to particles by the boundary when they re-enter the box
+    /// (the sliding faces of Lees–Edwards), J.
+    pub boundary_work: f64,
+}
+
+impl Counters {
+    /// Events executed: collisions and cell crossings.
+    pub fn events(&self) -> u64 {
+        self.collisions + self.crossings
+    }
+}
+
+/// Physical constants of the particles.
+#[derive(Clone, Copy, Debug)]
+pub struct Spheres {
+    pub diameter: f64,
+    pub mass: f64,
+    /// Collisions within this time of a particle's previous one are elastic (TC model).
+    pub tc: Option<f64>,
+}
+
+pub struct Engine<B: Boundary, S: Surface> {
+    particles: Vec<Particle>,
+    spins: Vec<Vec3>,
+    last_collision: Vec<f64>,
+    next: Vec<Next>,
+    queue: EventQueue,
+    grid: CellGrid,
+    boundary: B,
+    law: ContactLaw,
+    spheres: Spheres,
+    sigma2: f64,
+    limits: Limits,
+    t: f64,
+    epoch: u64,
+    epoch_duration: f64,
+    counters: Counters,
+    window: CollapseWindow,
+    started: Instant,
+    _surface: PhantomData<S>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct CollapseWindow {
+    length: u64,
+    start_events: u64,
+    start_t: f64,
+    longest: f64,
+}
+
+impl<B: Boundary, S: Surface> Engine<B, S> {
+    /// Starts at t = 0 from positions inside the box, velocities and (rough) spins.
+    pub fn new(
+        positions: &[Vec3],
+        velocities: &[Vec3],
+        spins: &[Vec3],
+        boundary: B,
+        law: ContactLaw,
+        spheres: Spheres,
+        limits: Limits,
+    ) -> Result<Self, Failure> {
+        let n = positions.len();
+        let lengths = boundary.lengths();
+        let grid = CellGrid::new(lengths, spheres.diameter, n);
+        if grid.n.iter().any(|&c| c < 3) {
+            return Err(Failure::BoxTooSmall {
+                lengths,
+                sigma: spheres.diameter,
+            });
+        }
+        let particles = positions
+            .iter()
+            .zip(velocities)
+            .map(|(r, v)| Particle {
+                r: *r,
+                v: *v,
+                t: 0.0,
+                collisions: 0,
+                cell: grid.cell_of(r) as u32,
+            })
+            .collect();
+        let epoch_duration = boundary.epoch_duration(&grid);
+        let mut engine = Engine {
+            particles,
+            spins: if S::ROUGH { spins.to_vec() } else { Vec::new() },
+            last_collision: vec![f64::NEG_INFINITY; n],
+            next: vec![Next::Idle; n],
+            queue: EventQueue::with_capacity(n),
+            grid,
+            boundary,
+            law,
+            sigma2: spheres.diameter * spheres.diameter,
+            spheres,
+            limits,
+            t: 0.0,
+            epoch: 0,
+            epoch_duration,
+            counters: Counters::default(),
+            window: CollapseWindow {
+                length: (16 * n as u64).max(4096),
+                start_events: 0,
+                start_t: 0.0,
+                longest: 0.0,
+            },
+            started: Instant::now(),
+            _surface: PhantomData,
+        };
+        for i in 0..n {
+            let cell = engine.particles[i].cell as usize;
+            engine.grid.insert(i, cell);
+        }
+        for i in 0..n {
+            engine.predict(i);
+        }
+        Ok(engine)
+    }
+
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    pub fn boundary(&self) -> &B {
+        &self.boundary
+    }
+
+    pub fn spheres(&self) -> &Spheres {
+        &self.spheres
+    }
+
+    pub fn grid(&self) -> &CellGrid {
+        &self.grid
+    }
+
+    /// Brings every particle to the current time (positions change, nothing else).
+    pub fn sync(&mut self) {
+        let t = self.t;
+        for p in &mut self.particles {
+            p.r = p.position_at(t);
+            p.t = t;
+        }
+    }
+
+    /// Particles, each at its own time (call `sync` first for a snapshot).
+    pub fn particles(&self) -> &[Particle] {
+        &self.particles
+    }
+
+    /// Spins (empty for smooth spheres).
+    pub fn spins(&self) -> &[Vec3] {
+        &self.spins
+    }
+
+    /// Heap bytes held by the engine's own arrays.
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.particles.capacity() * size_of::<Particle>()
+            + self.spins.capacity() * size_of::<Vec3>()
+            + self.last_collision.capacity() * size_of::<f64>()
+            + self.next.capacity() * size_of::<Next>()
+            + self.particles.len() * (size_of::<(f64, u32)>() + size_of::<u32>())
+            + self.grid.heap_bytes()
+    }
+
+    /// Executes events in time order until `stop`; leaves the clock at the stop time
+    /// (or at the event that reached the collision count).
+    pub fn advance<O: Observer>(&mut self, stop: Stop, observer: &mut O) -> Result<(), Failure> {
+        loop {
+            if self.counters.collisions >= stop.collisions || self.counters.events() >= stop.events
+            {
+                return Ok(());
+            }
+            let (t_event, i) = self.queue.peek().unwrap_or((f64::INFINITY, 0));
+            let t_rescan = (self.epoch + 1) as f64 * self.epoch_duration;
+            let t_next = t_event.min(t_rescan);
+            if t_next > stop.t {
+                self.t = stop.t.max(self.t);
+                return Ok(());
+            }
+            self.t = t_next;
+            if t_rescan < t_event {
+                self.rescan_sliding_faces();
+                continue;
+            }
+            match self.next[i] {
+                Next::Collision {
+                    partner,
+                    partner_collisions,
+                } => {
+                    let j = partner as usize;
+                    if self.particles[j].collisions == partner_collisions {
+                        self.collide(i, j, observer)?;
+                    } else {
+                        self.counters.stale += 1;
+                        self.predict(i);
+                    }
+                }
+                Next::Crossing { dim, up } => self.cross(i, dim as usize, up),
+                Next::Idle => {
+                    self.queue.set(i, f64::INFINITY);
+                }
+            }
+            if self.counters.events() & 0xfff == 0 {
+                self.check_limits()?;
+            }
+        }
+    }
+
+    fn check_limits(&mut self) -> Result<(), Failure> {
+        let events = self.counters.events();
+        if let Some(limit) = self.limits.max_events {
+            if events >= limit {
+                return Err(Failure::MaxEvents { limit });
+            }
+        }
+        if let Some(limit) = self.limits.max_wall_seconds {
+            if self.started.elapsed().as_secs_f64() >= limit {
+                return Err(Failure::MaxWallSeconds { limit });
+            }
+        }
+        let w = &mut self.window;
+        if events - w.start_events >= w.length {
+            let dt = self.t - w.start_t;
+            if dt <= self.limits.collapse_ratio * w.longest || (dt == 0.0 && w.longest == 0.0) {
+                return Err(Failure::InelasticCollapse {
+                    events: events - w.start_events,
+                    dt,
+                    dt_before: w.longest,
+                });
+            }
+            w.longest = w.longest.max(dt);
+            w.start_events = events;
+            w.start_t = self.t;
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn move_to_now(&mut self, i: usize) {
+        let p = &mut self.particles[i];
+        p.r = p.position_at(self.t);
+        p.t = self.t;
+    }
+
+    /// Finds the next event of `i` from the current time and queues it.
+    fn predict(&mut self, i: usize) {
+        self.move_to_now(i);
+        let p = self.particles[i];
+        let (mut horizon, mut next) = self.crossing(&p);
+        let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
+        let count =
+            self.boundary
+                .neighbour_cells(&self.grid, p.cell as usize, self.epoch, &mut cells);
+        for &cell in &cells[..count] {
+            let mut j = self.grid.first_member(cell as usize);
+            while j != NONE {
+                if j as usize != i {
+                    let q = &self.particles[j as usize];
+                    let mut dr = q.position_at(self.t) - p.r;
+                    let mut dv = q.v - p.v;
+                    self.boundary.nearest_image(&mut dr, &mut dv, self.t);
+                    if let Some(dt) = quadratic_contact(&dr, &dv, self.sigma2, horizon) {
+                        if dt < horizon {
+                            horizon = dt;
+                            next = Next::Collision {
+                                partner: j,
+                                partner_collisions: q.collisions,
+                            };
+                        }
+                    }
+                }
+                j = self.grid.next_member(j);
+            }
+        }
+        self.next[i] = next;
+        self.queue.set(i, self.t + horizon);
+    }
+
+    /// Time until `p` leaves its cell, and through which face.
+    #[inline]
+    fn crossing(&self, p: &Particle) -> (f64, Next) {
+        let c = self.grid.coords(p.cell as usize);
+        let mut best = (f64::INFINITY, Next::Idle);
+        for d in 0..3 {
+            let v = p.v[d];
+            let w = self.grid.width[d];
+            let (face, up) = if v > 0.0 {
+                ((c[d] + 1) as f64 * w, true)
+            } else if v < 0.0 {
+                (c[d] as f64 * w, false)
+            } else {
+                continue;
+            };
+            let dt = ((face - p.r[d]) / v).max(0.0);
+            if dt < best.0 {
+                best = (dt, Next::Crossing { dim: d as u8, up });
+            }
+        }
+        best
+    }
+
+    fn cross(&mut self, i: usize, dim: usize, up: bool) {
+        self.move_to_now(i);
+        self.counters.crossings += 1;
+        let old = self.particles[i].cell as usize;
+        let mut c = self.grid.coords(old);
+        let n = self.grid.n[dim];
+        let p = &mut self.particles[i];
+        // pin the crossed coordinate to the face: roundoff must not leave it behind
+        let w = self.grid.width[dim];
+        let leaves_box = if up { c[dim] + 1 == n } else { c[dim] == 0 };
+        if leaves_box {
+            let v_before = p.v;
+            let moved = self.boundary.reenter(dim, up, &mut p.r, &mut p.v, self.t);
+            if p.v != v_before {
+                self.counters.boundary_work +=
+                    0.5 * self.spheres.mass * (p.v.norm_squared() - v_before.norm_squared());
+            }
+            c[dim] = if up { 0 } else { n - 1 };
+            p.r[dim] = if up {
+                p.r[dim].max(0.0)
+            } else {
+                p.r[dim].min(n as f64 * w)
+            };
+            if moved {
+                for d in 0..3 {
+                    if d != dim {
+                        c[d] = self.grid.coord_of(d, p.r[d]);
+                    }
+                }
+            }
+        } else {
+            c[dim] = if up { c[dim] + 1 } else { c[dim] - 1 };
+        }
+        let new = self.grid.index(c);
+        p.cell = new as u32;
+        self.grid.remove(i, old);
+        self.grid.insert(i, new);
+        self.predict(i);
+    }
+
+    /// The sliding faces moved by one cell: particles next to them see new cells.
+    fn rescan_sliding_faces(&mut self) {
+        self.epoch += 1;
+        self.counters.rescans += 1;
+        let [nx, ny, nz] = self.grid.n;
+        let mut members = Vec::new();
+        for z in [0, nz - 1] {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let mut j = self.grid.first_member(self.grid.index([x, y, z]));
+                    while j != NONE {
+                        members.push(j as usize);
+                        j = self.grid.next_member(j);
+                    }
+                }
+            }
+        }
+        for i in members {
+            self.predict(i);
+        }
+    }
+
+    fn collide<O: Observer>(
+        &mut self,
+        i: usize,
+        j: usize,
+        observer: &mut O,
+    ) -> Result<(), Failure> {
+        self.move_to_now(i);
+        self.move_to_now(j);
+        let (pi, pj) = (self.particles[i], self.particles[j]);
+        let mut dr = pj.r - pi.r;
+        let mut dv = pj.v - pi.v;
+        self.boundary.nearest_image(&mut dr, &mut dv, self.t);
+        let distance = dr.norm();
+        let sigma = self.spheres.diameter;
+        let overlap = 1.0 - distance / sigma;
+        if overlap > 1e-10 {
+            self.counters.overlap_corrections += 1;
+            if overlap > self.limits.overlap_tolerance {
+                return Err(Failure::Overlap {
+                    i,
+                    j,
+                    relative: overlap,
+                    tolerance: self.limits.overlap_tolerance,
+                });
+            }
+        }
+        self.counters.max_overlap = self.counters.max_overlap.max(overlap);
+        let k = dr / distance;
+        let g = -dv;
+        let v_contact = if S::ROUGH {
+            contact_velocity(&k, &g, &(self.spins[i] + self.spins[j]), sigma)
+        } else {
+            g
+        };
+        let elastic = self.spheres.tc.is_some_and(|tc| {
+            self.t - self.last_collision[i] < tc || self.t - self.last_collision[j] < tc
+        });
+        let kick = self
+            .law
+            .kick(&k, &v_contact, sigma, Partner::Sphere, elastic);
+        self.particles[i].v += kick.dv_i;
+        self.particles[j].v -= kick.dv_i;
+        if S::ROUGH {
+            self.spins[i] += kick.dw;
+            self.spins[j] += kick.dw;
+        }
+        if !(self.particles[i].v.iter().all(|x| x.is_finite())
+            && self.particles[j].v.iter().all(|x| x.is_finite()))
+        {
+            return Err(Failure::NonFinite { i, t: self.t });
+        }
+        self.particles[i].collisions += 1;
+        self.particles[j].collisions += 1;
+        self.counters.collisions += 1;
+        let free = |last: f64| (last > f64::NEG_INFINITY).then_some(self.t - last);
+        let record = CollisionRecord {
+            t: self.t,
+            i,
+            j,
+            r_ij: -dr,
+            dp_i: self.spheres.mass * kick.dv_i,
+            energy_loss: self.spheres.mass * kick.loss_per_mass,
+            free_time_i: free(self.last_collision[i]),
+            free_time_j: free(self.last_collision[j]),
+        };
+        self.last_collision[i] = self.t;
+        self.last_collision[j] = self.t;
+        observer.collision(&record);
+        self.predict(i);
+        self.predict(j);
+        Ok(())
+    }
+}

@@ -1,0 +1,163 @@
+//! Initial states: non-overlapping random packings at any solid fraction up to 0.62,
+//! and Maxwellian velocities with zero total momentum. Seeded and reproducible.
+//!
+//! Random sequential insertion jams near φ ≈ 0.38, so a packing is made by placing
+//! centres uniformly and relaxing the overlaps of slightly inflated soft spheres with
+//! FIRE (Bitzek et al., PRL 97, 170201 (2006)) until none is left; below random close
+//! packing (0.64) the soft-sphere energy has zero-energy minima, so this converges.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+use crate::engine::boundary::{Boundary, Periodic, MAX_NEIGHBOUR_CELLS};
+use crate::engine::cells::{CellGrid, NONE};
+use crate::physics::Vec3;
+
+/// Diameters are inflated by this factor during relaxation so that the final packing
+/// keeps gaps of about this size at the true diameter.
+const INFLATION: f64 = 1.0 + 2e-3;
+const MAX_STEPS: usize = 200_000;
+
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PackingError {
+    #[error("relaxation to solid fraction {solid_fraction} left an overlap of {overlap:e} σ after {steps} steps")]
+    NotRelaxed {
+        solid_fraction: f64,
+        overlap: f64,
+        steps: usize,
+    },
+}
+
+/// `n` non-overlapping spheres of diameter `sigma` in the periodic box `lengths`.
+pub fn random_packing(
+    n: usize,
+    lengths: [f64; 3],
+    sigma: f64,
+    rng: &mut ChaCha8Rng,
+) -> Result<Vec<Vec3>, PackingError> {
+    // work in units of the inflated diameter
+    let d = sigma * INFLATION;
+    let l = lengths.map(|x| x / d);
+    let box_ = Periodic::new(l);
+    let mut x: Vec<Vec3> = (0..n)
+        .map(|_| {
+            Vec3::new(
+                rng.gen::<f64>() * l[0],
+                rng.gen::<f64>() * l[1],
+                rng.gen::<f64>() * l[2],
+            )
+        })
+        .collect();
+    let mut v = vec![Vec3::zeros(); n];
+    let mut f = vec![Vec3::zeros(); n];
+    let mut grid = CellGrid::new(l, 1.0, n);
+    let mut cell_of = vec![0usize; n];
+    let (dt_max, alpha_start): (f64, f64) = (0.2, 0.1);
+    let (mut dt, mut alpha, mut since_uphill): (f64, f64, usize) = (0.05, alpha_start, 0);
+    let mut worst = f64::INFINITY;
+    for _ in 0..MAX_STEPS {
+        worst = forces(&x, &box_, &mut grid, &mut cell_of, &mut f);
+        // done when every pair is farther apart than the true diameter, with margin
+        if worst < 0.5 * (1.0 - 1.0 / INFLATION) {
+            return Ok(x.into_iter().map(|p| p * d).collect());
+        }
+        let power: f64 = f.iter().zip(&v).map(|(f, v)| f.dot(v)).sum();
+        let f_norm = f.iter().map(|f| f.norm_squared()).sum::<f64>().sqrt();
+        let v_norm = v.iter().map(|v| v.norm_squared()).sum::<f64>().sqrt();
+        if power > 0.0 {
+            for (v, f) in v.iter_mut().zip(&f) {
+                *v = (1.0 - alpha) * *v + alpha * v_norm / f_norm.max(f64::MIN_POSITIVE) * f;
+            }
+            since_uphill += 1;
+            if since_uphill > 5 {
+                dt = (dt * 1.1).min(dt_max);
+                alpha *= 0.99;
+            }
+        } else {
+            since_uphill = 0;
+            dt *= 0.5;
+            alpha = alpha_start;
+            v.iter_mut().for_each(|v| *v = Vec3::zeros());
+        }
+        for ((x, v), f) in x.iter_mut().zip(v.iter_mut()).zip(&f) {
+            *v += dt * f;
+            *x += dt * *v;
+            for k in 0..3 {
+                x[k] = x[k].rem_euclid(l[k]);
+            }
+        }
+    }
+    let solid_fraction =
+        n as f64 * std::f64::consts::PI * sigma.powi(3) / (6.0 * lengths.iter().product::<f64>());
+    Err(PackingError::NotRelaxed {
+        solid_fraction,
+        overlap: worst,
+        steps: MAX_STEPS,
+    })
+}
+
+/// Harmonic overlap forces between unit spheres; returns the largest overlap.
+fn forces(
+    x: &[Vec3],
+    box_: &Periodic,
+    grid: &mut CellGrid,
+    cell_of: &mut [usize],
+    f: &mut [Vec3],
+) -> f64 {
+    grid.clear();
+    for (i, p) in x.iter().enumerate() {
+        cell_of[i] = grid.cell_of(p);
+        grid.insert(i, cell_of[i]);
+    }
+    f.iter_mut().for_each(|f| *f = Vec3::zeros());
+    let mut worst: f64 = 0.0;
+    let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
+    for i in 0..x.len() {
+        let count = box_.neighbour_cells(grid, cell_of[i], 0, &mut cells);
+        for &c in &cells[..count] {
+            let mut j = grid.first_member(c as usize);
+            while j != NONE {
+                let ju = j as usize;
+                if ju > i {
+                    let mut dr = x[ju] - x[i];
+                    box_.nearest_image(&mut dr, &mut Vec3::zeros(), 0.0);
+                    let r2 = dr.norm_squared();
+                    if r2 < 1.0 {
+                        let r = r2.sqrt();
+                        let overlap = 1.0 - r;
+                        worst = worst.max(overlap);
+                        let push = overlap / r.max(1e-12) * dr;
+                        f[i] -= push;
+                        f[ju] += push;
+                    }
+                }
+                j = grid.next_member(j);
+            }
+        }
+    }
+    worst
+}
+
+/// Gaussian velocities with exactly zero mean and exactly the variance
+/// `variance` per component (m²/s²).
+pub fn maxwellian(n: usize, variance: f64, rng: &mut ChaCha8Rng) -> Vec<Vec3> {
+    let mut v: Vec<Vec3> = (0..n)
+        .map(|_| {
+            Vec3::new(
+                rng.sample(StandardNormal),
+                rng.sample(StandardNormal),
+                rng.sample(StandardNormal),
+            )
+        })
+        .collect();
+    if n < 2 {
+        return vec![Vec3::zeros(); n];
+    }
+    let mean = v.iter().sum::<Vec3>() / n as f64;
+    v.iter_mut().for_each(|x| *x -= mean);
+    let current = v.iter().map(|x| x.norm_squared()).sum::<f64>() / (3 * n) as f64;
+    let scale = (variance / current).sqrt();
+    v.iter_mut().for_each(|x| *x *= scale);
+    v
+}

@@ -1,0 +1,257 @@
+//! From a spec to an initial state: box sizes, particle constants, contact law,
+//! limits and stop, positions, velocities and spins.
+
+pub mod init;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::engine::{Limits, Spheres, Stop};
+use crate::physics::restitution::{ContactLaw, Restitution};
+use crate::physics::{Vec3, K_SOLID_SPHERE};
+use crate::spec::{Capacity, FieldError, JobSpec, SceneKind, Until};
+use init::PackingError;
+
+/// Boundary conditions of a scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Geometry {
+    Periodic { lengths: [f64; 3] },
+    LeesEdwards { lengths: [f64; 3], shear_rate: f64 },
+}
+
+/// What `granflow validate` prints and `summary.json` keeps under `scene`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Derived {
+    pub kind: SceneKind,
+    pub particles: u64,
+    /// m
+    pub lx: f64,
+    pub ly: f64,
+    pub lz: f64,
+    /// m/s: the speed of the image box above (Lees–Edwards), 0 for a box
+    pub plate_speed: f64,
+    /// kg
+    pub particle_mass: f64,
+    pub solid_fraction: f64,
+    /// 1/m³
+    pub number_density: f64,
+    /// initial T_tr = m × velocity variance, J
+    pub temperature: f64,
+    /// Enskog collision rate per particle at the initial temperature, 1/s
+    pub enskog_collision_rate: f64,
+    /// V0 of the velocity-dependent restitution after defaults, m/s
+    pub restitution_v0: Option<f64>,
+    /// shear rate used for t* = tγ/2, 1/s (0 for a box)
+    pub shear_rate: f64,
+}
+
+impl Derived {
+    /// t* = tγ/2 of a simulated time.
+    pub fn t_star(&self, t: f64) -> f64 {
+        0.5 * t * self.shear_rate
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("invalid spec: {}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))]
+    Invalid(Vec<FieldError>),
+    #[error(transparent)]
+    Packing(#[from] PackingError),
+}
+
+/// Everything the engine starts from.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub derived: Derived,
+    pub geometry: Geometry,
+    pub positions: Vec<Vec3>,
+    pub velocities: Vec<Vec3>,
+    pub spins: Vec<Vec3>,
+    pub law: ContactLaw,
+    pub spheres: Spheres,
+    pub limits: Limits,
+    pub stop: Stop,
+    /// s between samples of the energy and temperature series
+    pub sample_interval: f64,
+}
+
+/// Carnahan–Starling contact value g(σ) = (1 − φ/2)/(1 − φ)³.
+pub fn contact_value(phi: f64) -> f64 {
+    (1.0 - 0.5 * phi) / (1.0 - phi).powi(3)
+}
+
+/// Enskog collision rate per particle ω_E = 4 n σ² g sqrt(πT/m).
+pub fn enskog_rate(number_density: f64, sigma: f64, phi: f64, temperature: f64, mass: f64) -> f64 {
+    4.0 * number_density
+        * sigma
+        * sigma
+        * contact_value(phi)
+        * (std::f64::consts::PI * temperature / mass).sqrt()
+}
+
+/// Sizes and constants of the scene, without building it.
+pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldError>> {
+    spec.validate(capacity)?;
+    let s = &spec.scene;
+    let n = s.particles as f64;
+    let sigma = s.diameter;
+    let volume = n * std::f64::consts::PI * sigma.powi(3) / (6.0 * s.solid_fraction);
+    let l = volume.cbrt();
+    if l < 3.0 * sigma * (1.0 + 1e-9) {
+        let needed = (27.0 * 6.0 * s.solid_fraction / std::f64::consts::PI).ceil() as u64 + 1;
+        return Err(vec![FieldError {
+            path: "scene.particles".into(),
+            value: s.particles.into(),
+            allowed: format!(
+                "at least {needed} at solid fraction {} (the box must be 3 diameters wide)",
+                s.solid_fraction
+            ),
+        }]);
+    }
+    let mass = s.density * std::f64::consts::PI * sigma.powi(3) / 6.0;
+    let shear_rate = if s.kind == SceneKind::LeesEdwards {
+        s.shear_rate
+    } else {
+        0.0
+    };
+    let plate_speed = shear_rate * l;
+    let temperature = mass * s.temperature;
+    let number_density = n / volume;
+    let restitution_v0 = match spec.material.restitution {
+        Restitution::VelocityDependent { v0, .. } => {
+            Some(v0.unwrap_or(default_v0(plate_speed, s.temperature)))
+        }
+        Restitution::Constant { .. } => None,
+    };
+    Ok(Derived {
+        kind: s.kind,
+        particles: s.particles,
+        lx: l,
+        ly: l,
+        lz: l,
+        plate_speed,
+        particle_mass: mass,
+        solid_fraction: s.solid_fraction,
+        number_density,
+        temperature,
+        enskog_collision_rate: enskog_rate(
+            number_density,
+            sigma,
+            s.solid_fraction,
+            temperature,
+            mass,
+        ),
+        restitution_v0,
+        shear_rate,
+    })
+}
+
+/// V0 of eq. 2 when the spec leaves it out: half the sliding speed of a sheared
+/// scene (the analogue of the couette wall speed U), else the thermal speed.
+fn default_v0(plate_speed: f64, variance: f64) -> f64 {
+    if plate_speed > 0.0 {
+        0.5 * plate_speed
+    } else {
+        variance.sqrt()
+    }
+}
+
+/// Builds the initial state of a valid spec.
+pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
+    let derived = derive(spec, capacity).map_err(SceneError::Invalid)?;
+    let s = &spec.scene;
+    let n = s.particles as usize;
+    let lengths = [derived.lx, derived.ly, derived.lz];
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.run.seed);
+    let positions = init::random_packing(n, lengths, s.diameter, &mut rng)?;
+    let mut velocities = init::maxwellian(n, s.temperature, &mut rng);
+    let geometry = match s.kind {
+        SceneKind::LeesEdwards => {
+            for (v, r) in velocities.iter_mut().zip(&positions) {
+                v.x += derived.shear_rate * (r.z - 0.5 * derived.lz);
+            }
+            Geometry::LeesEdwards {
+                lengths,
+                shear_rate: derived.shear_rate,
+            }
+        }
+        _ => Geometry::Periodic { lengths },
+    };
+    let rough = spec.material.friction > 0.0;
+    // spins start in equipartition with the translations: I⟨ω²⟩/3 = m × variance
+    let spins = if rough {
+        let inertia_ratio = K_SOLID_SPHERE * s.diameter * s.diameter / 4.0; // I/m
+        init::maxwellian(n, s.temperature / inertia_ratio, &mut rng)
+    } else {
+        Vec::new()
+    };
+    let restitution = match spec.material.restitution {
+        Restitution::VelocityDependent { e0, .. } => Restitution::VelocityDependent {
+            e0,
+            v0: derived.restitution_v0,
+        },
+        r => r,
+    };
+    let law = ContactLaw {
+        restitution,
+        friction: spec.material.friction,
+        beta0: spec.material.beta0,
+        k: K_SOLID_SPHERE,
+    };
+    let spheres = Spheres {
+        diameter: s.diameter,
+        mass: derived.particle_mass,
+        tc: spec.material.tc,
+    };
+    let limits = Limits {
+        max_events: spec.run.max_events,
+        max_wall_seconds: spec.run.max_wall_seconds,
+        overlap_tolerance: spec.run.overlap_tolerance,
+        ..Limits::default()
+    };
+    let stop = resolve_stop(spec, &derived);
+    let sample_interval = match spec.observe.sample_every {
+        Some(Until::T(t)) => t,
+        Some(Until::TStar(x)) => 2.0 * x / derived.shear_rate,
+        Some(Until::CollisionsPerParticle(c)) => c / derived.enskog_collision_rate,
+        Some(Until::Events(_)) | None => {
+            if derived.shear_rate > 0.0 {
+                2.0 * 0.05 / derived.shear_rate
+            } else {
+                0.5 / derived.enskog_collision_rate
+            }
+        }
+    };
+    Ok(Scene {
+        derived,
+        geometry,
+        positions,
+        velocities,
+        spins,
+        law,
+        spheres,
+        limits,
+        stop,
+        sample_interval,
+    })
+}
+
+fn resolve_stop(spec: &JobSpec, derived: &Derived) -> Stop {
+    let until = spec.run.until.unwrap_or(if derived.shear_rate > 0.0 {
+        Until::TStar(150.0)
+    } else {
+        Until::CollisionsPerParticle(100.0)
+    });
+    let never = Stop::at_time(f64::INFINITY);
+    match until {
+        Until::T(t) => Stop::at_time(t),
+        Until::TStar(x) => Stop::at_time(2.0 * x / derived.shear_rate),
+        Until::Events(n) => Stop { events: n, ..never },
+        Until::CollisionsPerParticle(c) => Stop {
+            collisions: (0.5 * c * derived.particles as f64).ceil() as u64,
+            ..never
+        },
+    }
+}

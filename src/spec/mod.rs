@@ -1,0 +1,514 @@
+//! Job specs (DESIGN.md section 8): serde types with documented defaults, and
+//! validation that names every bad field with its path, value and allowed range.
+
+use serde::{Deserialize, Serialize};
+
+pub use crate::physics::restitution::Restitution;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JobSpec {
+    #[serde(default)]
+    pub name: Option<String>,
+    pub scene: SceneSpec,
+    #[serde(default)]
+    pub material: MaterialSpec,
+    #[serde(default)]
+    pub run: RunSpec,
+    #[serde(default)]
+    pub observe: ObserveSpec,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SceneKind {
+    Couette,
+    Box,
+    LeesEdwards,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Drive {
+    #[default]
+    Both,
+    Top,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneSpec {
+    pub kind: SceneKind,
+    #[serde(default = "defaults::particles")]
+    pub particles: u64,
+    /// m
+    #[serde(default = "defaults::diameter")]
+    pub diameter: f64,
+    /// kg/m³
+    #[serde(default = "defaults::density")]
+    pub density: f64,
+    #[serde(default = "defaults::solid_fraction")]
+    pub solid_fraction: f64,
+    /// m (couette)
+    #[serde(default = "defaults::gap")]
+    pub gap: f64,
+    #[serde(default = "defaults::wall_spheres_per_side")]
+    pub wall_spheres_per_side: u32,
+    /// fraction of the wall lattice spacing
+    #[serde(default = "defaults::wall_jitter")]
+    pub wall_jitter: f64,
+    /// 1/s
+    #[serde(default = "defaults::shear_rate")]
+    pub shear_rate: f64,
+    #[serde(default)]
+    pub drive: Drive,
+    /// m/s², along −z
+    #[serde(default)]
+    pub gravity: f64,
+    #[serde(default)]
+    pub load: Option<LoadSpec>,
+    /// initial velocity variance per component, m²/s²
+    #[serde(default = "defaults::temperature")]
+    pub temperature: f64,
+    #[serde(default)]
+    pub initial: InitialSpec,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadSpec {
+    /// N
+    pub force: f64,
+    /// kg
+    #[serde(default)]
+    pub plate_mass: Option<f64>,
+    /// N/m
+    #[serde(default)]
+    pub spring: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum InitialSpec {
+    #[default]
+    Random,
+    Layered {
+        solid_z_star: [f64; 2],
+    },
+    Restart {
+        #[serde(default)]
+        job: Option<String>,
+        #[serde(default)]
+        path: Option<String>,
+    },
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    #[serde(default = "defaults::restitution")]
+    pub restitution: Restitution,
+    #[serde(default)]
+    pub friction: f64,
+    #[serde(default)]
+    pub beta0: f64,
+    /// s: TC model duration
+    #[serde(default)]
+    pub tc: Option<f64>,
+}
+
+impl Default for MaterialSpec {
+    fn default() -> Self {
+        MaterialSpec {
+            restitution: defaults::restitution(),
+            friction: 0.0,
+            beta0: 0.0,
+            tc: None,
+        }
+    }
+}
+
+/// When a run ends, or how often something happens.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Until {
+    /// simulated seconds
+    T(f64),
+    /// t* = tγ/2 (sheared scenes)
+    TStar(f64),
+    /// executed events
+    Events(u64),
+    /// collisions per particle (2 per pair collision)
+    CollisionsPerParticle(f64),
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Default: {"t_star": 150} for sheared scenes, {"collisions_per_particle": 100} for `box`.
+    #[serde(default)]
+    pub until: Option<Until>,
+    #[serde(default = "defaults::seed")]
+    pub seed: u64,
+    #[serde(default)]
+    pub max_events: Option<u64>,
+    #[serde(default)]
+    pub max_wall_seconds: Option<f64>,
+    /// largest overlap at a collision, relative to σ, before the run fails
+    #[serde(default = "defaults::overlap_tolerance")]
+    pub overlap_tolerance: f64,
+}
+
+impl Default for RunSpec {
+    fn default() -> Self {
+        RunSpec {
+            until: None,
+            seed: 1,
+            max_events: None,
+            max_wall_seconds: None,
+            overlap_tolerance: defaults::overlap_tolerance(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserveSpec {
+    #[serde(default = "defaults::stress_bin_t_star")]
+    pub stress_bin_t_star: f64,
+    /// Interval of the energy and temperature series. Default: {"t_star": 0.05} for
+    /// sheared scenes, {"collisions_per_particle": 0.5} for `box` (converted to time
+    /// with the Enskog collision rate at the initial temperature).
+    #[serde(default)]
+    pub sample_every: Option<Until>,
+    #[serde(default)]
+    pub q6: Q6Spec,
+    #[serde(default)]
+    pub profiles: ProfilesSpec,
+    #[serde(default)]
+    pub snapshot_every_t_star: Option<f64>,
+}
+
+impl Default for ObserveSpec {
+    fn default() -> Self {
+        ObserveSpec {
+            stress_bin_t_star: defaults::stress_bin_t_star(),
+            sample_every: None,
+            q6: Q6Spec::default(),
+            profiles: ProfilesSpec::default(),
+            snapshot_every_t_star: None,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Q6Spec {
+    #[serde(default = "defaults::q6_every")]
+    pub every_t_star: f64,
+    #[serde(default = "defaults::q6_z_star")]
+    pub z_star: [f64; 2],
+    /// bond cutoff in units of σ
+    #[serde(default = "defaults::q6_cutoff")]
+    pub cutoff: f64,
+}
+
+impl Default for Q6Spec {
+    fn default() -> Self {
+        Q6Spec {
+            every_t_star: defaults::q6_every(),
+            z_star: defaults::q6_z_star(),
+            cutoff: defaults::q6_cutoff(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProfilesSpec {
+    #[serde(default = "defaults::profiles_every")]
+    pub every_t_star: f64,
+    #[serde(default = "defaults::profiles_bins")]
+    pub bins: u32,
+}
+
+impl Default for ProfilesSpec {
+    fn default() -> Self {
+        ProfilesSpec {
+            every_t_star: defaults::profiles_every(),
+            bins: defaults::profiles_bins(),
+        }
+    }
+}
+
+pub mod defaults {
+    use super::Restitution;
+    pub fn particles() -> u64 {
+        4296
+    }
+    pub fn diameter() -> f64 {
+        0.004
+    }
+    pub fn density() -> f64 {
+        2500.0
+    }
+    pub fn solid_fraction() -> f64 {
+        0.568
+    }
+    pub fn gap() -> f64 {
+        0.041
+    }
+    pub fn wall_spheres_per_side() -> u32 {
+        20
+    }
+    pub fn wall_jitter() -> f64 {
+        0.25
+    }
+    pub fn shear_rate() -> f64 {
+        4.0
+    }
+    pub fn temperature() -> f64 {
+        1e-4
+    }
+    pub fn restitution() -> Restitution {
+        Restitution::VelocityDependent { e0: 0.84, v0: None }
+    }
+    pub fn seed() -> u64 {
+        1
+    }
+    pub fn overlap_tolerance() -> f64 {
+        1e-6
+    }
+    pub fn stress_bin_t_star() -> f64 {
+        0.05
+    }
+    pub fn q6_every() -> f64 {
+        1.0
+    }
+    pub fn q6_z_star() -> [f64; 2] {
+        [0.01, 0.2]
+    }
+    pub fn q6_cutoff() -> f64 {
+        1.2
+    }
+    pub fn profiles_every() -> f64 {
+        5.0
+    }
+    pub fn profiles_bins() -> u32 {
+        40
+    }
+}
+
+/// One bad field: where, what it was, what it may be.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FieldError {
+    pub path: String,
+    pub value: serde_json::Value,
+    pub allowed: String,
+}
+
+impl std::fmt::Display for FieldError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} = {}: allowed {}",
+            self.path, self.value, self.allowed
+        )
+    }
+}
+
+/// Limits of the installation, not of the physics.
+#[derive(Clone, Copy, Debug)]
+pub struct Capacity {
+    pub max_particles: u64,
+}
+
+impl Default for Capacity {
+    fn default() -> Self {
+        Capacity {
+            max_particles: 2_000_000,
+        }
+    }
+}
+
+/// The largest solid fraction a random start reaches (random close packing is 0.64).
+pub const MAX_RANDOM_SOLID_FRACTION: f64 = 0.62;
+
+struct Checker {
+    errors: Vec<FieldError>,
+}
+
+impl Checker {
+    fn fail(&mut self, path: &str, value: impl Serialize, allowed: impl Into<String>) {
+        let value = serde_json::to_value(value).unwrap_or(serde_json::Value::Null);
+        self.errors.push(FieldError {
+            path: path.into(),
+            value,
+            allowed: allowed.into(),
+        });
+    }
+
+    /// lo < x ≤ hi (open at lo when `open_lo`), finite.
+    fn range(&mut self, path: &str, x: f64, lo: f64, hi: f64, open_lo: bool) {
+        let ok = x.is_finite() && if open_lo { x > lo } else { x >= lo } && x <= hi;
+        if !ok {
+            let bracket = if open_lo { "(" } else { "[" };
+            self.fail(path, x, format!("{bracket}{lo}, {hi}]"));
+        }
+    }
+}
+
+impl JobSpec {
+    /// Every problem of the spec at once (empty when it can run).
+    pub fn validate(&self, capacity: Capacity) -> Result<(), Vec<FieldError>> {
+        let mut c = Checker { errors: Vec::new() };
+        let s = &self.scene;
+        let sheared = s.kind != SceneKind::Box;
+        if s.particles == 0 || s.particles > capacity.max_particles {
+            c.fail(
+                "scene.particles",
+                s.particles,
+                format!("1 to {}", capacity.max_particles),
+            );
+        }
+        c.range("scene.diameter", s.diameter, 0.0, 10.0, true);
+        c.range("scene.density", s.density, 0.0, 1e5, true);
+        c.range("scene.temperature", s.temperature, 0.0, 1e6, true);
+        match s.initial {
+            InitialSpec::Random => c.range(
+                "scene.solid_fraction",
+                s.solid_fraction,
+                0.0,
+                MAX_RANDOM_SOLID_FRACTION,
+                true,
+            ),
+            _ => c.range("scene.solid_fraction", s.solid_fraction, 0.0, 0.74, true),
+        }
+        if sheared {
+            let lo_open = s.kind == SceneKind::Couette;
+            c.range("scene.shear_rate", s.shear_rate, 0.0, 1e4, lo_open);
+        }
+        if s.kind != SceneKind::Couette {
+            if s.gravity != 0.0 {
+                c.fail(
+                    "scene.gravity",
+                    s.gravity,
+                    "0 (gravity needs walls: use kind \"couette\")",
+                );
+            }
+            if s.load.is_some() {
+                c.fail(
+                    "scene.load",
+                    &s.load,
+                    "null (load control needs kind \"couette\")",
+                );
+            }
+            if !matches!(s.initial, InitialSpec::Random) {
+                c.fail(
+                    "scene.initial.kind",
+                    &s.initial,
+                    "\"random\" for box and lees_edwards",
+                );
+            }
+        } else {
+            c.fail(
+                "scene.kind",
+                "couette",
+                "\"box\" or \"lees_edwards\" (the couette cell is not built yet)",
+            );
+        }
+        let m = &self.material;
+        c.range(
+            "material.restitution.e0",
+            m.restitution.e0(),
+            0.0,
+            1.0,
+            false,
+        );
+        if let Restitution::VelocityDependent { v0: Some(v0), .. } = m.restitution {
+            c.range("material.restitution.v0", v0, 0.0, 1e6, true);
+        }
+        c.range("material.friction", m.friction, 0.0, f64::MAX, false);
+        c.range("material.beta0", m.beta0, -1.0, 1.0, false);
+        if let Some(tc) = m.tc {
+            c.range("material.tc", tc, 0.0, 1e6, false);
+        }
+        let r = &self.run;
+        match r.until {
+            Some(Until::T(t)) => c.range("run.until.t", t, 0.0, 1e12, true),
+            Some(Until::TStar(t)) => {
+                c.range("run.until.t_star", t, 0.0, 1e12, true);
+                if !sheared || s.shear_rate == 0.0 {
+                    c.fail(
+                        "run.until.t_star",
+                        t,
+                        "only with a shear rate above 0 (use t or collisions_per_particle)",
+                    );
+                }
+            }
+            Some(Until::Events(n)) => {
+                if n == 0 {
+                    c.fail("run.until.events", n, "at least 1");
+                }
+            }
+            Some(Until::CollisionsPerParticle(x)) => {
+                c.range("run.until.collisions_per_particle", x, 0.0, 1e9, true)
+            }
+            None => {
+                if s.kind == SceneKind::LeesEdwards && s.shear_rate == 0.0 {
+                    c.fail(
+                        "run.until",
+                        serde_json::Value::Null,
+                        "a value: the default t_star needs a shear rate above 0",
+                    );
+                }
+            }
+        }
+        if r.max_events == Some(0) {
+            c.fail("run.max_events", 0, "at least 1");
+        }
+        if let Some(w) = r.max_wall_seconds {
+            c.range("run.max_wall_seconds", w, 0.0, 1e9, true);
+        }
+        c.range("run.overlap_tolerance", r.overlap_tolerance, 0.0, 0.5, true);
+        let o = &self.observe;
+        c.range(
+            "observe.stress_bin_t_star",
+            o.stress_bin_t_star,
+            0.0,
+            1e9,
+            true,
+        );
+        match o.sample_every {
+            Some(Until::T(t)) => c.range("observe.sample_every.t", t, 0.0, 1e12, true),
+            Some(Until::TStar(t)) => {
+                c.range("observe.sample_every.t_star", t, 0.0, 1e12, true);
+                if !sheared || s.shear_rate == 0.0 {
+                    c.fail(
+                        "observe.sample_every.t_star",
+                        t,
+                        "only with a shear rate above 0",
+                    );
+                }
+            }
+            Some(Until::CollisionsPerParticle(x)) => c.range(
+                "observe.sample_every.collisions_per_particle",
+                x,
+                0.0,
+                1e9,
+                true,
+            ),
+            Some(Until::Events(n)) => c.fail(
+                "observe.sample_every.events",
+                n,
+                "t, t_star or collisions_per_particle",
+            ),
+            None => {}
+        }
+        if c.errors.is_empty() {
+            Ok(())
+        } else {
+            Err(c.errors)
+        }
+    }
+}
