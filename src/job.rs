@@ -102,6 +102,8 @@ pub struct Summary {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct SeriesRow {
     pub t: f64,
+    /// pair collisions so far
+    pub collisions: u64,
     pub translational: f64,
     pub rotational: f64,
     pub dissipated: f64,
@@ -163,33 +165,13 @@ pub fn run(
         (Geometry::Periodic { lengths }, false) => {
             drive::<_, Smooth>(spec, &scene, Periodic::new(lengths), on_progress)
         }
-        (Geometry::Periodic { lengths }, true) => {
-            drive::<_, Rough>(spec, &scene, Periodic::new(lengths), on_progress)
+        (Geometry::Periodic { lengths }, true) => drive::<_, Rough>(spec, &scene, Periodic::new(lengths), on_progress),
+        (Geometry::LeesEdwards { lengths, shear_rate }, false) => {
+            drive::<_, Smooth>(spec, &scene, LeesEdwards::new(lengths, shear_rate), on_progress)
         }
-        (
-            Geometry::LeesEdwards {
-                lengths,
-                shear_rate,
-            },
-            false,
-        ) => drive::<_, Smooth>(
-            spec,
-            &scene,
-            LeesEdwards::new(lengths, shear_rate),
-            on_progress,
-        ),
-        (
-            Geometry::LeesEdwards {
-                lengths,
-                shear_rate,
-            },
-            true,
-        ) => drive::<_, Rough>(
-            spec,
-            &scene,
-            LeesEdwards::new(lengths, shear_rate),
-            on_progress,
-        ),
+        (Geometry::LeesEdwards { lengths, shear_rate }, true) => {
+            drive::<_, Rough>(spec, &scene, LeesEdwards::new(lengths, shear_rate), on_progress)
+        }
     };
     Ok(outcome)
 }
@@ -197,11 +179,7 @@ pub fn run(
 /// The stop halfway to `stop`, in whatever unit `stop` counts.
 fn halfway(stop: Stop) -> Stop {
     let half = |x: u64| if x == u64::MAX { x } else { x / 2 };
-    Stop {
-        t: 0.5 * stop.t,
-        collisions: half(stop.collisions),
-        events: half(stop.events),
-    }
+    Stop { t: 0.5 * stop.t, collisions: half(stop.collisions), events: half(stop.events) }
 }
 
 fn fraction_done(stop: &Stop, t: f64, collisions: u64, events: u64) -> f64 {
@@ -270,13 +248,12 @@ fn drive<B: Boundary, S: Surface>(
         Err(f) => return failed_before_start(spec, scene, f),
     };
     let take = |e: &Engine<B, S>| {
-        sample(e.time(), e.particles(), e.spins(), mass, inertia, |z| {
-            e.boundary().streaming_velocity(z)
-        })
+        sample(e.time(), e.particles(), e.spins(), mass, inertia, |z| e.boundary().streaming_velocity(z))
     };
     let first = take(&engine);
     let row = |s: &Sample, stats: &CollisionStats, e: &Engine<B, S>| SeriesRow {
         t: s.t,
+        collisions: e.counters().collisions,
         translational: s.translational,
         rotational: s.rotational,
         dissipated: stats.dissipated_total,
@@ -297,10 +274,7 @@ fn drive<B: Boundary, S: Surface>(
         }
         if let Err(f) = engine.advance(target, &mut stats) {
             status = Status::Failed;
-            error = Some(ErrorReport {
-                code: f.code().into(),
-                message: f.to_string(),
-            });
+            error = Some(ErrorReport { code: f.code().into(), message: f.to_string() });
             break;
         }
         let t = engine.time();
@@ -346,8 +320,7 @@ fn drive<B: Boundary, S: Surface>(
     let n = derived.particles as f64;
     let e0 = first.translational + first.rotational;
     let e_end = last.translational + last.rotational;
-    let residual =
-        (e_end - e0 - c.boundary_work + stats.dissipated_total) / e0.max(f64::MIN_POSITIVE);
+    let residual = (e_end - e0 - c.boundary_work + stats.dissipated_total) / e0.max(f64::MIN_POSITIVE);
     let mut dp = last.momentum - first.momentum;
     if sheared {
         dp.x = 0.0; // the sliding faces exchange x momentum
@@ -362,11 +335,7 @@ fn drive<B: Boundary, S: Surface>(
         .then(|| 1.0 + stats.virial.trace() / (3.0 * n * t_mean * window));
     let stress_tensor = (has_window && derived.kind == SceneKind::LeesEdwards).then(|| {
         let p = (means.kinetic / means.count as f64 + stats.virial / window) / volume;
-        [
-            [p[(0, 0)], p[(0, 1)], p[(0, 2)]],
-            [p[(1, 0)], p[(1, 1)], p[(1, 2)]],
-            [p[(2, 0)], p[(2, 1)], p[(2, 2)]],
-        ]
+        [[p[(0, 0)], p[(0, 1)], p[(0, 2)]], [p[(1, 0)], p[(1, 1)], p[(1, 2)]], [p[(2, 0)], p[(2, 1)], p[(2, 2)]]]
     });
     let summary = Summary {
         name: spec.name.clone(),
@@ -393,16 +362,8 @@ fn drive<B: Boundary, S: Surface>(
             residual,
         },
         momentum_drift: dp.norm() / thermal_momentum.max(f64::MIN_POSITIVE),
-        overlap: OverlapReport {
-            corrections: c.overlap_corrections,
-            max_relative: c.max_overlap.max(0.0),
-        },
-        averaging: AveragingWindow {
-            from_t: stats.since,
-            to_t: t,
-            samples: means.count,
-            collisions: stats.collisions,
-        },
+        overlap: OverlapReport { corrections: c.overlap_corrections, max_relative: c.max_overlap.max(0.0) },
+        averaging: AveragingWindow { from_t: stats.since, to_t: t, samples: means.count, collisions: stats.collisions },
         pressure_reduced,
         mean_free_time: stats.mean_free_time(),
         stress_tensor,
@@ -416,11 +377,7 @@ fn drive<B: Boundary, S: Surface>(
         velocities: p.iter().map(|p| p.v).collect(),
         spins: engine.spins().to_vec(),
     };
-    Outcome {
-        summary,
-        series,
-        final_state,
-    }
+    Outcome { summary, series, final_state }
 }
 
 fn failed_before_start(spec: &JobSpec, scene: &Scene, f: Failure) -> Outcome {
@@ -435,10 +392,7 @@ fn failed_before_start(spec: &JobSpec, scene: &Scene, f: Failure) -> Outcome {
     let summary = Summary {
         name: spec.name.clone(),
         status: Status::Failed,
-        error: Some(ErrorReport {
-            code: f.code().into(),
-            message: f.to_string(),
-        }),
+        error: Some(ErrorReport { code: f.code().into(), message: f.to_string() }),
         scene: scene.derived.clone(),
         events: 0,
         collisions: 0,
@@ -453,25 +407,13 @@ fn failed_before_start(spec: &JobSpec, scene: &Scene, f: Failure) -> Outcome {
         t_star: None,
         energy: zero_energy,
         momentum_drift: 0.0,
-        overlap: OverlapReport {
-            corrections: 0,
-            max_relative: 0.0,
-        },
-        averaging: AveragingWindow {
-            from_t: 0.0,
-            to_t: 0.0,
-            samples: 0,
-            collisions: 0,
-        },
+        overlap: OverlapReport { corrections: 0, max_relative: 0.0 },
+        averaging: AveragingWindow { from_t: 0.0, to_t: 0.0, samples: 0, collisions: 0 },
         pressure_reduced: None,
         mean_free_time: None,
         stress_tensor: None,
         temperature: None,
         rotational_ratio: None,
     };
-    Outcome {
-        summary,
-        series: Vec::new(),
-        final_state: FinalState::default(),
-    }
+    Outcome { summary, series: Vec::new(), final_state: FinalState::default() }
 }

@@ -12,11 +12,7 @@ use granflow::spec::{Capacity, FieldError, JobSpec};
 use granflow::store::results;
 
 #[derive(Parser)]
-#[command(
-    name = "granflow",
-    version,
-    about = "Event-driven simulator of dense sheared granular flow"
-)]
+#[command(name = "granflow", version, about = "Event-driven simulator of dense sheared granular flow")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -63,11 +59,7 @@ fn read_spec(path: &Path) -> Result<JobSpec, ExitCode> {
 }
 
 fn print_errors(errors: &[FieldError]) {
-    eprintln!(
-        "invalid spec ({} error{}):",
-        errors.len(),
-        if errors.len() == 1 { "" } else { "s" }
-    );
+    eprintln!("invalid spec ({} error{}):", errors.len(), if errors.len() == 1 { "" } else { "s" });
     for e in errors {
         eprintln!("  {e}");
     }
@@ -80,10 +72,7 @@ fn validate(path: &Path) -> ExitCode {
     };
     match scene::derive(&spec, Capacity::default()) {
         Ok(derived) => {
-            println!(
-                "{}",
-                serde_json::to_string_pretty(&derived).unwrap_or_default()
-            );
+            println!("{}", serde_json::to_string_pretty(&derived).unwrap_or_default());
             ExitCode::SUCCESS
         }
         Err(errors) => {
@@ -103,9 +92,7 @@ fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
         if !quiet && p.wall_seconds - last_print >= 0.5 {
             last_print = p.wall_seconds;
             let eta = p.eta_seconds().map_or("?".into(), |s| format!("{s:.0} s"));
-            let when = p
-                .t_star
-                .map_or(format!("t = {:.4e} s", p.t), |ts| format!("t* = {ts:.3}"));
+            let when = p.t_star.map_or(format!("t = {:.4e} s", p.t), |ts| format!("t* = {ts:.3}"));
             eprint!(
                 "\r{:5.1} %  {when}  {:.3e} events  {:.2e} events/s  ETA {eta}    ",
                 100.0 * p.fraction,

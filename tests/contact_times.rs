@@ -35,19 +35,13 @@ impl Path {
     /// Earliest grid time in [0, until] where f ≤ 0: an independent check that no
     /// earlier entry was skipped.
     fn first_grid_contact(&self, until: f64, points: usize) -> Option<f64> {
-        (0..=points)
-            .map(|k| until * k as f64 / points as f64)
-            .find(|&t| self.f(t) <= -self.f_roundoff(t))
+        (0..=points).map(|k| until * k as f64 / points as f64).find(|&t| self.f(t) <= -self.f_roundoff(t))
     }
 }
 
 fn unit(rng: &mut ChaCha8Rng) -> Vec3 {
     loop {
-        let v = Vec3::new(
-            rng.gen_range(-1.0..1.0),
-            rng.gen_range(-1.0..1.0),
-            rng.gen_range(-1.0..1.0),
-        );
+        let v = Vec3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
         let n = v.norm();
         if n > 0.1 && n <= 1.0 {
             return v / n;
@@ -60,58 +54,29 @@ fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
 }
 
 /// A path that touches at `t_hit` entering with normal speed fraction `entry` of `speed`.
-fn constructed(
-    rng: &mut ChaCha8Rng,
-    sigma: f64,
-    speed: f64,
-    accel: f64,
-    t_hit: f64,
-    entry: f64,
-) -> Path {
+fn constructed(rng: &mut ChaCha8Rng, sigma: f64, speed: f64, accel: f64, t_hit: f64, entry: f64) -> Path {
     let k = unit(rng);
     let mut w = unit(rng);
     w -= k * k.dot(&w);
-    let w = if w.norm() > 1e-3 {
-        w.normalize()
-    } else {
-        k.cross(&Vec3::x()).normalize()
-    };
+    let w = if w.norm() > 1e-3 { w.normalize() } else { k.cross(&Vec3::x()).normalize() };
     // velocity at contact: inward normal part `entry`, the rest tangential
     let v_hit = speed * (-entry * k + (1.0 - entry * entry).max(0.0).sqrt() * w);
     let a = accel * unit(rng);
     let v0 = v_hit - a * t_hit;
     let r0 = sigma * k - v0 * t_hit - a * (0.5 * t_hit * t_hit);
-    Path {
-        r: r0,
-        v: v0,
-        a,
-        sigma,
-    }
+    Path { r: r0, v: v0, a, sigma }
 }
 
 fn check_entry(path: &Path, found: Option<f64>, truth: f64, what: &str) {
     let t = found.unwrap_or_else(|| panic!("{what}: missed the contact at {truth:e}"));
     let tol_f = path.f_roundoff(t);
-    assert!(
-        path.f(t).abs() <= tol_f,
-        "{what}: f({t:e}) = {:e} is not a zero (tol {tol_f:e})",
-        path.f(t)
-    );
-    assert!(
-        path.slope(t) <= tol_f / t.max(1e-300),
-        "{what}: not entering at {t:e}"
-    );
+    assert!(path.f(t).abs() <= tol_f, "{what}: f({t:e}) = {:e} is not a zero (tol {tol_f:e})", path.f(t));
+    assert!(path.slope(t) <= tol_f / t.max(1e-300), "{what}: not entering at {t:e}");
     let tol_t = 4.0 * tol_f / path.slope(truth).abs() + 8.0 * EPS * truth;
-    assert!(
-        t <= truth + tol_t,
-        "{what}: late root {t:e} > {truth:e} (+{tol_t:e})"
-    );
+    assert!(t <= truth + tol_t, "{what}: late root {t:e} > {truth:e} (+{tol_t:e})");
     if t < truth - tol_t {
         // an earlier genuine entry; the grid must agree there is contact before truth
-        assert!(
-            path.first_grid_contact(truth, 20_000).is_some(),
-            "{what}: early root {t:e} < {truth:e}"
-        );
+        assert!(path.first_grid_contact(truth, 20_000).is_some(), "{what}: early root {t:e} < {truth:e}");
     }
 }
 
@@ -131,10 +96,7 @@ fn quadratic_roots_known_by_construction_across_scales() {
                 let found = quadratic_contact(&p.r, &p.v, sigma * sigma, f64::INFINITY);
                 check_entry(&p, found, t_hit, "quadratic");
                 // the same with a horizon just before the contact reports nothing
-                assert_eq!(
-                    quadratic_contact(&p.r, &p.v, sigma * sigma, t_hit * (1.0 - 1e-6)),
-                    None
-                );
+                assert_eq!(quadratic_contact(&p.r, &p.v, sigma * sigma, t_hit * (1.0 - 1e-6)), None);
                 cases += 1;
             }
         }
@@ -189,10 +151,7 @@ fn quartic_matches_quadratic_as_acceleration_vanishes() {
         for &tiny in &[0.0, 1e-300, 1e-20, 1e-9] {
             let a = unit(&mut rng) * tiny;
             let quart = quartic_contact(&p.r, &p.v, &a, sigma * sigma, 100.0 * t_hit).unwrap();
-            assert!(
-                (quart - quad).abs() <= 1e-9 * quad + 1e-12 * t_hit,
-                "a = {tiny:e}: {quart:e} vs {quad:e}"
-            );
+            assert!((quart - quad).abs() <= 1e-9 * quad + 1e-12 * t_hit, "a = {tiny:e}: {quart:e} vs {quad:e}");
         }
     }
 }
@@ -207,22 +166,17 @@ fn grazing_double_roots() {
         // reporting the touch or nothing are both right, but never a time far from it
         let p = constructed(&mut rng, sigma, 1.0, 0.0, t_hit, 0.0);
         if let Some(t) = quadratic_contact(&p.r, &p.v, sigma * sigma, f64::INFINITY) {
-            assert!(
-                (t - t_hit).abs() <= 1e-6 * t_hit,
-                "graze at {t:e} vs {t_hit:e}"
-            );
+            assert!((t - t_hit).abs() <= 1e-6 * t_hit, "graze at {t:e} vs {t_hit:e}");
         }
         if let Some(t) = quartic_contact(&p.r, &p.v, &Vec3::zeros(), sigma * sigma, 10.0 * t_hit) {
             assert!((t - t_hit).abs() <= 1e-6 * t_hit);
         }
         // barely entering: must be found near the tangency
         let p = constructed(&mut rng, sigma, 1.0, 0.0, t_hit, 1e-5);
-        let t =
-            quadratic_contact(&p.r, &p.v, sigma * sigma, f64::INFINITY).expect("near-graze missed");
+        let t = quadratic_contact(&p.r, &p.v, sigma * sigma, f64::INFINITY).expect("near-graze missed");
         assert!((t - t_hit).abs() <= 1e-3 * t_hit);
         let p = constructed(&mut rng, sigma, 1.0, 1e-3, t_hit, 1e-5);
-        let t = quartic_contact(&p.r, &p.v, &p.a, sigma * sigma, 10.0 * t_hit)
-            .expect("near-graze missed (quartic)");
+        let t = quartic_contact(&p.r, &p.v, &p.a, sigma * sigma, 10.0 * t_hit).expect("near-graze missed (quartic)");
         assert!((t - t_hit).abs() <= 1e-2 * t_hit);
     }
 }
@@ -237,12 +191,7 @@ fn curved_graze_from_outside_has_no_entry() {
     let v_hit = Vec3::new(1.0, 0.0, 0.0);
     let v0 = v_hit - a;
     let r0 = sigma * k - v0 - a * 0.5;
-    let p = Path {
-        r: r0,
-        v: v0,
-        a,
-        sigma,
-    };
+    let p = Path { r: r0, v: v0, a, sigma };
     assert!(p.f(0.0) > 0.0);
     if let Some(t) = quartic_contact(&p.r, &p.v, &p.a, sigma * sigma, 5.0) {
         assert!((t - 1.0).abs() < 1e-6, "reported {t}");
@@ -258,10 +207,7 @@ fn tangential_starts() {
     let leaving = Vec3::new(1.0, 0.3, 0.0);
     assert_eq!(quadratic_contact(&r, &entering, s2, 1.0), Some(0.0));
     assert_eq!(quadratic_contact(&r, &leaving, s2, 1.0), None);
-    assert_eq!(
-        quartic_contact(&r, &entering, &Vec3::zeros(), s2, 1.0),
-        Some(0.0)
-    );
+    assert_eq!(quartic_contact(&r, &entering, &Vec3::zeros(), s2, 1.0), Some(0.0));
     assert_eq!(quartic_contact(&r, &leaving, &Vec3::zeros(), s2, 1.0), None);
     // overlapping by roundoff: approaching collides now, receding has no event
     let inside = r * (1.0 - 1e-12);

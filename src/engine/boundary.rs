@@ -22,13 +22,7 @@ pub trait Boundary {
 
     /// Cells neighbouring `cell` (itself included) during rescan epoch `epoch`; returns
     /// how many were written to `out`.
-    fn neighbour_cells(
-        &self,
-        grid: &CellGrid,
-        cell: usize,
-        epoch: u64,
-        out: &mut [u32; MAX_NEIGHBOUR_CELLS],
-    ) -> usize;
+    fn neighbour_cells(&self, grid: &CellGrid, cell: usize, epoch: u64, out: &mut [u32; MAX_NEIGHBOUR_CELLS]) -> usize;
 
     /// Time between the instants at which neighbourhoods change without any particle
     /// moving (the sliding faces of Lees–Edwards); infinite when they never do.
@@ -46,9 +40,7 @@ pub struct Periodic {
 
 impl Periodic {
     pub fn new(lengths: [f64; 3]) -> Self {
-        Periodic {
-            l: Vec3::from(lengths),
-        }
+        Periodic { l: Vec3::from(lengths) }
     }
 }
 
@@ -152,10 +144,7 @@ pub struct LeesEdwards {
 
 impl LeesEdwards {
     pub fn new(lengths: [f64; 3], shear_rate: f64) -> Self {
-        LeesEdwards {
-            l: Vec3::from(lengths),
-            shear_rate,
-        }
+        LeesEdwards { l: Vec3::from(lengths), shear_rate }
     }
 
     /// Velocity of the image above relative to the box.
@@ -200,13 +189,7 @@ impl Boundary for LeesEdwards {
         true
     }
 
-    fn neighbour_cells(
-        &self,
-        grid: &CellGrid,
-        cell: usize,
-        epoch: u64,
-        out: &mut [u32; MAX_NEIGHBOUR_CELLS],
-    ) -> usize {
+    fn neighbour_cells(&self, grid: &CellGrid, cell: usize, epoch: u64, out: &mut [u32; MAX_NEIGHBOUR_CELLS]) -> usize {
         let c = grid.coords(cell);
         let (nx, nz) = (grid.n[0], grid.n[2]);
         // the image offset is in [k w, (k + 1) w) during the epoch

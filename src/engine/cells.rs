@@ -65,11 +65,7 @@ impl CellGrid {
     }
 
     pub fn cell_of(&self, r: &Vec3) -> usize {
-        self.index([
-            self.coord_of(0, r.x),
-            self.coord_of(1, r.y),
-            self.coord_of(2, r.z),
-        ])
+        self.index([self.coord_of(0, r.x), self.coord_of(1, r.y), self.coord_of(2, r.z)])
     }
 
     /// First member of `cell`, then follow `next_member`.

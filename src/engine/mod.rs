@@ -53,14 +53,8 @@ impl Surface for Rough {
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Next {
-    Collision {
-        partner: u32,
-        partner_collisions: u32,
-    },
-    Crossing {
-        dim: u8,
-        up: bool,
-    },
+    Collision { partner: u32, partner_collisions: u32 },
+    Crossing { dim: u8, up: bool },
     Idle,
 }
 
@@ -94,19 +88,12 @@ impl Observer for () {
 /// Why a run cannot go on: every variant has a stable code for reports.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum Failure {
-    #[error("inelastic collapse: {events} events advanced time by only {dt:e} s (the window before took {dt_before:e} s)")]
-    InelasticCollapse {
-        events: u64,
-        dt: f64,
-        dt_before: f64,
-    },
+    #[error(
+        "inelastic collapse: {events} events advanced time by only {dt:e} s (the window before took {dt_before:e} s)"
+    )]
+    InelasticCollapse { events: u64, dt: f64, dt_before: f64 },
     #[error("overlap of {relative:e} σ between particles {i} and {j} exceeds the tolerance {tolerance:e}")]
-    Overlap {
-        i: usize,
-        j: usize,
-        relative: f64,
-        tolerance: f64,
-    },
+    Overlap { i: usize, j: usize, relative: f64, tolerance: f64 },
     #[error("event limit of {limit} reached")]
     MaxEvents { limit: u64 },
     #[error("wall-time limit of {limit} s reached")]
@@ -144,12 +131,7 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits {
-            max_events: None,
-            max_wall_seconds: None,
-            overlap_tolerance: 1e-6,
-            collapse_ratio: 1e-10,
-        }
+        Limits { max_events: None, max_wall_seconds: None, overlap_tolerance: 1e-6, collapse_ratio: 1e-10 }
     }
 }
 
@@ -163,11 +145,7 @@ pub struct Stop {
 
 impl Stop {
     pub fn at_time(t: f64) -> Self {
-        Stop {
-            t,
-            collisions: u64::MAX,
-            events: u64::MAX,
-        }
+        Stop { t, collisions: u64::MAX, events: u64::MAX }
     }
 
     /// The earlier of two stops.
@@ -197,8 +175,9 @@ pub struct Counters {
     pub overlap_corrections: u64,
     /// Largest overlap at a collision, relative to σ.
     pub max_overlap: f64,
-    /// Kinetic energy given to particles by the boundary when they re-enter the box
-    /// (the sliding faces of Lees–Edwards), J.
+    /// Kinetic energy given to the stored particle velocities by the boundary: at
+    /// re-entry through a sliding face and in collisions with images that move
+    /// relative to the box (Lees–Edwards), J.
     pub boundary_work: f64,
 }
 
@@ -262,21 +241,12 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
         let lengths = boundary.lengths();
         let grid = CellGrid::new(lengths, spheres.diameter, n);
         if grid.n.iter().any(|&c| c < 3) {
-            return Err(Failure::BoxTooSmall {
-                lengths,
-                sigma: spheres.diameter,
-            });
+            return Err(Failure::BoxTooSmall { lengths, sigma: spheres.diameter });
         }
         let particles = positions
             .iter()
             .zip(velocities)
-            .map(|(r, v)| Particle {
-                r: *r,
-                v: *v,
-                t: 0.0,
-                collisions: 0,
-                cell: grid.cell_of(r) as u32,
-            })
+            .map(|(r, v)| Particle { r: *r, v: *v, t: 0.0, collisions: 0, cell: grid.cell_of(r) as u32 })
             .collect();
         let epoch_duration = boundary.epoch_duration(&grid);
         let mut engine = Engine {
@@ -295,12 +265,7 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
             epoch: 0,
             epoch_duration,
             counters: Counters::default(),
-            window: CollapseWindow {
-                length: (16 * n as u64).max(4096),
-                start_events: 0,
-                start_t: 0.0,
-                longest: 0.0,
-            },
+            window: CollapseWindow { length: (16 * n as u64).max(4096), start_events: 0, start_t: 0.0, longest: 0.0 },
             started: Instant::now(),
             _surface: PhantomData,
         };
@@ -368,8 +333,7 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
     /// (or at the event that reached the collision count).
     pub fn advance<O: Observer>(&mut self, stop: Stop, observer: &mut O) -> Result<(), Failure> {
         loop {
-            if self.counters.collisions >= stop.collisions || self.counters.events() >= stop.events
-            {
+            if self.counters.collisions >= stop.collisions || self.counters.events() >= stop.events {
                 return Ok(());
             }
             let (t_event, i) = self.queue.peek().unwrap_or((f64::INFINITY, 0));
@@ -385,10 +349,7 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
                 continue;
             }
             match self.next[i] {
-                Next::Collision {
-                    partner,
-                    partner_collisions,
-                } => {
+                Next::Collision { partner, partner_collisions } => {
                     let j = partner as usize;
                     if self.particles[j].collisions == partner_collisions {
                         self.collide(i, j, observer)?;
@@ -424,11 +385,7 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
         if events - w.start_events >= w.length {
             let dt = self.t - w.start_t;
             if dt <= self.limits.collapse_ratio * w.longest || (dt == 0.0 && w.longest == 0.0) {
-                return Err(Failure::InelasticCollapse {
-                    events: events - w.start_events,
-                    dt,
-                    dt_before: w.longest,
-                });
+                return Err(Failure::InelasticCollapse { events: events - w.start_events, dt, dt_before: w.longest });
             }
             w.longest = w.longest.max(dt);
             w.start_events = events;
@@ -450,9 +407,7 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
         let p = self.particles[i];
         let (mut horizon, mut next) = self.crossing(&p);
         let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
-        let count =
-            self.boundary
-                .neighbour_cells(&self.grid, p.cell as usize, self.epoch, &mut cells);
+        let count = self.boundary.neighbour_cells(&self.grid, p.cell as usize, self.epoch, &mut cells);
         for &cell in &cells[..count] {
             let mut j = self.grid.first_member(cell as usize);
             while j != NONE {
@@ -464,10 +419,7 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
                     if let Some(dt) = quadratic_contact(&dr, &dv, self.sigma2, horizon) {
                         if dt < horizon {
                             horizon = dt;
-                            next = Next::Collision {
-                                partner: j,
-                                partner_collisions: q.collisions,
-                            };
+                            next = Next::Collision { partner: j, partner_collisions: q.collisions };
                         }
                     }
                 }
@@ -515,15 +467,10 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
             let v_before = p.v;
             let moved = self.boundary.reenter(dim, up, &mut p.r, &mut p.v, self.t);
             if p.v != v_before {
-                self.counters.boundary_work +=
-                    0.5 * self.spheres.mass * (p.v.norm_squared() - v_before.norm_squared());
+                self.counters.boundary_work += 0.5 * self.spheres.mass * (p.v.norm_squared() - v_before.norm_squared());
             }
             c[dim] = if up { 0 } else { n - 1 };
-            p.r[dim] = if up {
-                p.r[dim].max(0.0)
-            } else {
-                p.r[dim].min(n as f64 * w)
-            };
+            p.r[dim] = if up { p.r[dim].max(0.0) } else { p.r[dim].min(n as f64 * w) };
             if moved {
                 for d in 0..3 {
                     if d != dim {
@@ -563,56 +510,46 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
         }
     }
 
-    fn collide<O: Observer>(
-        &mut self,
-        i: usize,
-        j: usize,
-        observer: &mut O,
-    ) -> Result<(), Failure> {
+    fn collide<O: Observer>(&mut self, i: usize, j: usize, observer: &mut O) -> Result<(), Failure> {
         self.move_to_now(i);
         self.move_to_now(j);
         let (pi, pj) = (self.particles[i], self.particles[j]);
         let mut dr = pj.r - pi.r;
-        let mut dv = pj.v - pi.v;
+        let stored_dv = pj.v - pi.v;
+        let mut dv = stored_dv;
         self.boundary.nearest_image(&mut dr, &mut dv, self.t);
+        // velocity of j's image relative to j: a collision across a sliding face
+        // exchanges energy with the boundary
+        let image_velocity = dv - stored_dv;
         let distance = dr.norm();
         let sigma = self.spheres.diameter;
         let overlap = 1.0 - distance / sigma;
         if overlap > 1e-10 {
             self.counters.overlap_corrections += 1;
             if overlap > self.limits.overlap_tolerance {
-                return Err(Failure::Overlap {
-                    i,
-                    j,
-                    relative: overlap,
-                    tolerance: self.limits.overlap_tolerance,
-                });
+                return Err(Failure::Overlap { i, j, relative: overlap, tolerance: self.limits.overlap_tolerance });
             }
         }
         self.counters.max_overlap = self.counters.max_overlap.max(overlap);
         let k = dr / distance;
         let g = -dv;
-        let v_contact = if S::ROUGH {
-            contact_velocity(&k, &g, &(self.spins[i] + self.spins[j]), sigma)
-        } else {
-            g
-        };
-        let elastic = self.spheres.tc.is_some_and(|tc| {
-            self.t - self.last_collision[i] < tc || self.t - self.last_collision[j] < tc
-        });
-        let kick = self
-            .law
-            .kick(&k, &v_contact, sigma, Partner::Sphere, elastic);
+        let v_contact = if S::ROUGH { contact_velocity(&k, &g, &(self.spins[i] + self.spins[j]), sigma) } else { g };
+        let elastic = self
+            .spheres
+            .tc
+            .is_some_and(|tc| self.t - self.last_collision[i] < tc || self.t - self.last_collision[j] < tc);
+        let kick = self.law.kick(&k, &v_contact, sigma, Partner::Sphere, elastic);
         self.particles[i].v += kick.dv_i;
         self.particles[j].v -= kick.dv_i;
         if S::ROUGH {
             self.spins[i] += kick.dw;
             self.spins[j] += kick.dw;
         }
-        if !(self.particles[i].v.iter().all(|x| x.is_finite())
-            && self.particles[j].v.iter().all(|x| x.is_finite()))
-        {
+        if !(self.particles[i].v.iter().all(|x| x.is_finite()) && self.particles[j].v.iter().all(|x| x.is_finite())) {
             return Err(Failure::NonFinite { i, t: self.t });
+        }
+        if image_velocity != Vec3::zeros() {
+            self.counters.boundary_work += self.spheres.mass * image_velocity.dot(&kick.dv_i);
         }
         self.particles[i].collisions += 1;
         self.particles[j].collisions += 1;

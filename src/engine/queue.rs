@@ -11,10 +11,7 @@ pub struct EventQueue {
 
 impl EventQueue {
     pub fn with_capacity(n: usize) -> Self {
-        EventQueue {
-            heap: Vec::with_capacity(n),
-            position: vec![ABSENT; n],
-        }
+        EventQueue { heap: Vec::with_capacity(n), position: vec![ABSENT; n] }
     }
 
     pub fn len(&self) -> usize {
@@ -75,11 +72,7 @@ impl EventQueue {
                 break;
             }
             let right = left + 1;
-            let child = if right < n && self.heap[right].0 < self.heap[left].0 {
-                right
-            } else {
-                left
-            };
+            let child = if right < n && self.heap[right].0 < self.heap[left].0 { right } else { left };
             if self.heap[child].0 >= entry.0 {
                 break;
             }

@@ -35,11 +35,7 @@ impl Default for CollisionStats {
 impl CollisionStats {
     /// Starts a new averaging window at time `t` (the dissipation total is kept).
     pub fn reset(&mut self, t: f64) {
-        *self = CollisionStats {
-            since: t,
-            dissipated_total: self.dissipated_total,
-            ..CollisionStats::default()
-        };
+        *self = CollisionStats { since: t, dissipated_total: self.dissipated_total, ..CollisionStats::default() };
     }
 
     pub fn mean_free_time(&self) -> Option<f64> {

@@ -44,20 +44,10 @@ impl ContactLaw {
     pub fn kick(&self, k: &Vec3, v: &Vec3, sigma: f64, partner: Partner, elastic: bool) -> Kick {
         let vn = k.dot(v);
         if vn <= 0.0 {
-            return Kick {
-                dv_i: Vec3::zeros(),
-                dw: Vec3::zeros(),
-                e: 1.0,
-                beta: -1.0,
-                loss_per_mass: 0.0,
-            };
+            return Kick { dv_i: Vec3::zeros(), dw: Vec3::zeros(), e: 1.0, beta: -1.0, loss_per_mass: 0.0 };
         }
         let f = partner.factor();
-        let e = if elastic {
-            1.0
-        } else {
-            self.restitution.coefficient(vn)
-        };
+        let e = if elastic { 1.0 } else { self.restitution.coefficient(vn) };
         let eta1 = 0.5 * (1.0 + e);
         let normal_loss = (1.0 - e * e) * vn * vn;
         if self.is_smooth() || elastic {
@@ -106,20 +96,11 @@ mod tests {
         } else {
             Restitution::Constant { e0 }
         };
-        ContactLaw {
-            restitution,
-            friction: mu,
-            beta0,
-            k: 0.4,
-        }
+        ContactLaw { restitution, friction: mu, beta0, k: 0.4 }
     }
 
     fn random_vec(rng: &mut ChaCha8Rng, scale: f64) -> Vec3 {
-        Vec3::new(
-            rng.gen_range(-1.0..1.0),
-            rng.gen_range(-1.0..1.0),
-            rng.gen_range(-1.0..1.0),
-        ) * scale
+        Vec3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)) * scale
     }
 
     struct Pair {
@@ -139,33 +120,19 @@ mod tests {
         if vn < 0.0 {
             vi -= 2.0 * vn * k;
         }
-        Pair {
-            k,
-            vi,
-            vj,
-            wi: random_vec(rng, 300.0),
-            wj: random_vec(rng, 300.0),
-        }
+        Pair { k, vi, vj, wi: random_vec(rng, 300.0), wj: random_vec(rng, 300.0) }
     }
 
     fn apply(law: &ContactLaw, p: &Pair) -> (Kick, Vec3, Vec3, Vec3, Vec3) {
         let v = contact_velocity(&p.k, &(p.vi - p.vj), &(p.wi + p.wj), SIGMA);
         let kick = law.kick(&p.k, &v, SIGMA, Partner::Sphere, false);
-        (
-            kick,
-            p.vi + kick.dv_i,
-            p.vj - kick.dv_i,
-            p.wi + kick.dw,
-            p.wj + kick.dw,
-        )
+        (kick, p.vi + kick.dv_i, p.vj - kick.dv_i, p.wi + kick.dw, p.wj + kick.dw)
     }
 
     fn energy(v: &[Vec3], w: &[Vec3]) -> f64 {
         let inertia = 0.1 * M * SIGMA * SIGMA;
         v.iter().map(|v| 0.5 * M * v.norm_squared()).sum::<f64>()
-            + w.iter()
-                .map(|w| 0.5 * inertia * w.norm_squared())
-                .sum::<f64>()
+            + w.iter().map(|w| 0.5 * inertia * w.norm_squared()).sum::<f64>()
     }
 
     #[test]
@@ -185,37 +152,21 @@ mod tests {
             let after = contact_velocity(&p.k, &(vi - vj), &(wi + wj), SIGMA);
             let scale = before.norm();
             let (vn, vn_after) = (p.k.dot(&before), p.k.dot(&after));
-            assert!(
-                (vn_after + kick.e * vn).abs() <= 1e-12 * scale,
-                "k·V' = −e k·V"
-            );
+            assert!((vn_after + kick.e * vn).abs() <= 1e-12 * scale, "k·V' = −e k·V");
             let (vt, vt_after) = (before - vn * p.k, after - vn_after * p.k);
-            assert!(
-                (vt_after + kick.beta * vt).norm() <= 1e-12 * scale,
-                "Vt' = −β Vt"
-            );
-            assert!(
-                (vi + vj - p.vi - p.vj).norm() <= 1e-14 * scale,
-                "linear momentum"
-            );
+            assert!((vt_after + kick.beta * vt).norm() <= 1e-12 * scale, "Vt' = −β Vt");
+            assert!((vi + vj - p.vi - p.vj).norm() <= 1e-14 * scale, "linear momentum");
             // Angular momentum about the contact point c: for each sphere L = I ω + m (r − c) × v,
             // with r_i − c = −(σ/2)k and r_j − c = +(σ/2)k.
             let h = 0.5 * SIGMA * p.k;
-            let l_about_c = |vi: Vec3, vj: Vec3, wi: Vec3, wj: Vec3| {
-                inertia * (wi + wj) + M * ((-h).cross(&vi) + h.cross(&vj))
-            };
+            let l_about_c =
+                |vi: Vec3, vj: Vec3, wi: Vec3, wj: Vec3| inertia * (wi + wj) + M * ((-h).cross(&vi) + h.cross(&vj));
             let l0 = l_about_c(p.vi, p.vj, p.wi, p.wj);
             let l1 = l_about_c(vi, vj, wi, wj);
-            assert!(
-                (l1 - l0).norm() <= 1e-12 * (l0.norm() + M * SIGMA * scale),
-                "angular momentum"
-            );
+            assert!((l1 - l0).norm() <= 1e-12 * (l0.norm() + M * SIGMA * scale), "angular momentum");
             let lost = energy(&[p.vi, p.vj], &[p.wi, p.wj]) - energy(&[vi, vj], &[wi, wj]);
             let e0 = energy(&[p.vi, p.vj], &[p.wi, p.wj]);
-            assert!(
-                (lost - M * kick.loss_per_mass).abs() <= 1e-12 * e0,
-                "closed-form energy loss"
-            );
+            assert!((lost - M * kick.loss_per_mass).abs() <= 1e-12 * e0, "closed-form energy loss");
             assert!((0.0..=1.0).contains(&kick.e));
             assert!(kick.beta >= -1.0 && kick.beta <= l.beta0.max(-1.0) + 1e-15);
         }
@@ -247,13 +198,7 @@ mod tests {
     #[test]
     fn receding_contact_exchanges_nothing() {
         let k = Vec3::new(1.0, 0.0, 0.0);
-        let kick = law(0.5, 0.3, 0.0, false).kick(
-            &k,
-            &Vec3::new(-1.0, 1.0, 0.0),
-            SIGMA,
-            Partner::Sphere,
-            false,
-        );
+        let kick = law(0.5, 0.3, 0.0, false).kick(&k, &Vec3::new(-1.0, 1.0, 0.0), SIGMA, Partner::Sphere, false);
         assert_eq!(kick.dv_i, Vec3::zeros());
         assert_eq!(kick.loss_per_mass, 0.0);
     }
@@ -267,10 +212,7 @@ mod tests {
             let v = contact_velocity(&p.k, &(p.vi - p.vj), &(p.wi + p.wj), SIGMA);
             let kick = l.kick(&p.k, &v, SIGMA, Partner::Sphere, true);
             let before = energy(&[p.vi, p.vj], &[p.wi, p.wj]);
-            let after = energy(
-                &[p.vi + kick.dv_i, p.vj - kick.dv_i],
-                &[p.wi + kick.dw, p.wj + kick.dw],
-            );
+            let after = energy(&[p.vi + kick.dv_i, p.vj - kick.dv_i], &[p.wi + kick.dw, p.wj + kick.dw]);
             assert!((before - after).abs() <= 1e-13 * before);
         }
     }
@@ -280,23 +222,14 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(10);
         let inertia = 0.1 * M * SIGMA * SIGMA;
         for case in 0..5000 {
-            let l = law(
-                rng.gen_range(0.0..=1.0),
-                [0.0, 0.2, 1e9][case % 3],
-                rng.gen_range(-1.0..=1.0),
-                case % 2 == 0,
-            );
+            let l = law(rng.gen_range(0.0..=1.0), [0.0, 0.2, 1e9][case % 3], rng.gen_range(-1.0..=1.0), case % 2 == 0);
             let p = random_pair(&mut rng);
             let uw = random_vec(&mut rng, 0.5); // plate velocity
             let v = contact_velocity(&p.k, &(p.vi - uw), &p.wi, SIGMA);
             let kick = l.kick(&p.k, &v, SIGMA, Partner::Fixed, false);
             let vn = p.k.dot(&v);
             if vn <= 0.0 {
-                assert_eq!(
-                    kick.dv_i,
-                    Vec3::zeros(),
-                    "a receding contact gets no impulse"
-                );
+                assert_eq!(kick.dv_i, Vec3::zeros(), "a receding contact gets no impulse");
                 continue;
             }
             let (vi, wi) = (p.vi + kick.dv_i, p.wi + kick.dw);
@@ -306,9 +239,7 @@ mod tests {
             let vt_after = after - p.k.dot(&after) * p.k;
             assert!((vt_after + kick.beta * vt).norm() <= 1e-12 * v.norm());
             // energy in the plate frame falls by the closed form
-            let e_rel = |v: Vec3, w: Vec3| {
-                0.5 * M * (v - uw).norm_squared() + 0.5 * inertia * w.norm_squared()
-            };
+            let e_rel = |v: Vec3, w: Vec3| 0.5 * M * (v - uw).norm_squared() + 0.5 * inertia * w.norm_squared();
             let lost = e_rel(p.vi, p.wi) - e_rel(vi, wi);
             assert!((lost - M * kick.loss_per_mass).abs() <= 1e-12 * e_rel(p.vi, p.wi));
         }

@@ -36,18 +36,8 @@ pub fn quadratic_contact(r: &Vec3, v: &Vec3, sigma2: f64, horizon: f64) -> Optio
 /// `horizon` is replaced by the Cauchy bound on the roots.
 pub fn quartic_contact(r: &Vec3, v: &Vec3, a: &Vec3, sigma2: f64, horizon: f64) -> Option<f64> {
     // f(t) = c0 + c1 t + c2 t² + c3 t³ + c4 t⁴
-    let c = [
-        r.norm_squared() - sigma2,
-        2.0 * r.dot(v),
-        v.norm_squared() + a.dot(r),
-        a.dot(v),
-        0.25 * a.norm_squared(),
-    ];
-    let horizon = if horizon.is_finite() {
-        horizon
-    } else {
-        cauchy_bound(&c)
-    };
+    let c = [r.norm_squared() - sigma2, 2.0 * r.dot(v), v.norm_squared() + a.dot(r), a.dot(v), 0.25 * a.norm_squared()];
+    let horizon = if horizon.is_finite() { horizon } else { cauchy_bound(&c) };
     first_entering_root(&c, horizon)
 }
 
@@ -158,22 +148,14 @@ fn roots_in(c: &[f64; 4], lo: f64, hi: f64) -> [Option<f64>; 3] {
 /// Real roots of q2 t² + q1 t + q0, cancellation-free, in ascending order.
 fn quadratic_roots(q2: f64, q1: f64, q0: f64) -> [Option<f64>; 2] {
     if q2 == 0.0 {
-        return if q1 == 0.0 {
-            [None, None]
-        } else {
-            [Some(-q0 / q1), None]
-        };
+        return if q1 == 0.0 { [None, None] } else { [Some(-q0 / q1), None] };
     }
     let disc = q1 * q1 - 4.0 * q2 * q0;
     if disc < 0.0 {
         return [None, None];
     }
     let s = -0.5 * (q1 + q1.signum() * disc.sqrt());
-    let (x1, x2) = if s == 0.0 {
-        (0.0, 0.0)
-    } else {
-        (s / q2, q0 / s)
-    };
+    let (x1, x2) = if s == 0.0 { (0.0, 0.0) } else { (s / q2, q0 / s) };
     [Some(x1.min(x2)), Some(x1.max(x2))]
 }
 
@@ -203,11 +185,7 @@ fn monotone_root(c: &[f64], mut lo: f64, mut hi: f64, f_lo: f64, f_hi: f64) -> f
             break;
         }
         let newton = t - ft / dft;
-        t = if width < 0.5 * last_width && newton > lo && newton < hi {
-            newton
-        } else {
-            0.5 * (lo + hi)
-        };
+        t = if width < 0.5 * last_width && newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
         last_width = width;
     }
     lo

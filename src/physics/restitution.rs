@@ -79,10 +79,7 @@ mod tests {
 
     #[test]
     fn velocity_dependent_restitution_matches_eq2_and_clamps() {
-        let r = Restitution::VelocityDependent {
-            e0: 0.84,
-            v0: Some(0.5),
-        };
+        let r = Restitution::VelocityDependent { e0: 0.84, v0: Some(0.5) };
         assert_eq!(r.coefficient(0.0), 1.0);
         assert!((r.coefficient(0.5) - 0.84).abs() < 1e-15);
         let vn = 0.05;
@@ -95,12 +92,8 @@ mod tests {
 
     #[test]
     fn coulomb_beta_limits() {
-        let law = |mu: f64| ContactLaw {
-            restitution: Restitution::Constant { e0: 0.9 },
-            friction: mu,
-            beta0: 0.3,
-            k: 0.4,
-        };
+        let law =
+            |mu: f64| ContactLaw { restitution: Restitution::Constant { e0: 0.9 }, friction: mu, beta0: 0.3, k: 0.4 };
         assert_eq!(law(0.0).tangential(0.9, 1.0, 1.0), -1.0);
         assert_eq!(law(1e9).tangential(0.9, 1.0, 1.0), 0.3);
         assert_eq!(law(0.5).tangential(0.9, 1.0, 0.0), 0.3);

@@ -22,11 +22,7 @@ const MAX_STEPS: usize = 200_000;
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum PackingError {
     #[error("relaxation to solid fraction {solid_fraction} left an overlap of {overlap:e} σ after {steps} steps")]
-    NotRelaxed {
-        solid_fraction: f64,
-        overlap: f64,
-        steps: usize,
-    },
+    NotRelaxed { solid_fraction: f64, overlap: f64, steps: usize },
 }
 
 /// `n` non-overlapping spheres of diameter `sigma` in the periodic box `lengths`.
@@ -40,15 +36,8 @@ pub fn random_packing(
     let d = sigma * INFLATION;
     let l = lengths.map(|x| x / d);
     let box_ = Periodic::new(l);
-    let mut x: Vec<Vec3> = (0..n)
-        .map(|_| {
-            Vec3::new(
-                rng.gen::<f64>() * l[0],
-                rng.gen::<f64>() * l[1],
-                rng.gen::<f64>() * l[2],
-            )
-        })
-        .collect();
+    let mut x: Vec<Vec3> =
+        (0..n).map(|_| Vec3::new(rng.gen::<f64>() * l[0], rng.gen::<f64>() * l[1], rng.gen::<f64>() * l[2])).collect();
     let mut v = vec![Vec3::zeros(); n];
     let mut f = vec![Vec3::zeros(); n];
     let mut grid = CellGrid::new(l, 1.0, n);
@@ -88,23 +77,12 @@ pub fn random_packing(
             }
         }
     }
-    let solid_fraction =
-        n as f64 * std::f64::consts::PI * sigma.powi(3) / (6.0 * lengths.iter().product::<f64>());
-    Err(PackingError::NotRelaxed {
-        solid_fraction,
-        overlap: worst,
-        steps: MAX_STEPS,
-    })
+    let solid_fraction = n as f64 * std::f64::consts::PI * sigma.powi(3) / (6.0 * lengths.iter().product::<f64>());
+    Err(PackingError::NotRelaxed { solid_fraction, overlap: worst, steps: MAX_STEPS })
 }
 
 /// Harmonic overlap forces between unit spheres; returns the largest overlap.
-fn forces(
-    x: &[Vec3],
-    box_: &Periodic,
-    grid: &mut CellGrid,
-    cell_of: &mut [usize],
-    f: &mut [Vec3],
-) -> f64 {
+fn forces(x: &[Vec3], box_: &Periodic, grid: &mut CellGrid, cell_of: &mut [usize], f: &mut [Vec3]) -> f64 {
     grid.clear();
     for (i, p) in x.iter().enumerate() {
         cell_of[i] = grid.cell_of(p);
@@ -143,13 +121,7 @@ fn forces(
 /// `variance` per component (m²/s²).
 pub fn maxwellian(n: usize, variance: f64, rng: &mut ChaCha8Rng) -> Vec<Vec3> {
     let mut v: Vec<Vec3> = (0..n)
-        .map(|_| {
-            Vec3::new(
-                rng.sample(StandardNormal),
-                rng.sample(StandardNormal),
-                rng.sample(StandardNormal),
-            )
-        })
+        .map(|_| Vec3::new(rng.sample(StandardNormal), rng.sample(StandardNormal), rng.sample(StandardNormal)))
         .collect();
     if n < 2 {
         return vec![Vec3::zeros(); n];

@@ -84,11 +84,7 @@ pub fn contact_value(phi: f64) -> f64 {
 
 /// Enskog collision rate per particle ω_E = 4 n σ² g sqrt(πT/m).
 pub fn enskog_rate(number_density: f64, sigma: f64, phi: f64, temperature: f64, mass: f64) -> f64 {
-    4.0 * number_density
-        * sigma
-        * sigma
-        * contact_value(phi)
-        * (std::f64::consts::PI * temperature / mass).sqrt()
+    4.0 * number_density * sigma * sigma * contact_value(phi) * (std::f64::consts::PI * temperature / mass).sqrt()
 }
 
 /// Sizes and constants of the scene, without building it.
@@ -111,18 +107,12 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
         }]);
     }
     let mass = s.density * std::f64::consts::PI * sigma.powi(3) / 6.0;
-    let shear_rate = if s.kind == SceneKind::LeesEdwards {
-        s.shear_rate
-    } else {
-        0.0
-    };
+    let shear_rate = if s.kind == SceneKind::LeesEdwards { s.shear_rate } else { 0.0 };
     let plate_speed = shear_rate * l;
     let temperature = mass * s.temperature;
     let number_density = n / volume;
     let restitution_v0 = match spec.material.restitution {
-        Restitution::VelocityDependent { v0, .. } => {
-            Some(v0.unwrap_or(default_v0(plate_speed, s.temperature)))
-        }
+        Restitution::VelocityDependent { v0, .. } => Some(v0.unwrap_or(default_v0(plate_speed, s.temperature))),
         Restitution::Constant { .. } => None,
     };
     Ok(Derived {
@@ -136,13 +126,7 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
         solid_fraction: s.solid_fraction,
         number_density,
         temperature,
-        enskog_collision_rate: enskog_rate(
-            number_density,
-            sigma,
-            s.solid_fraction,
-            temperature,
-            mass,
-        ),
+        enskog_collision_rate: enskog_rate(number_density, sigma, s.solid_fraction, temperature, mass),
         restitution_v0,
         shear_rate,
     })
@@ -172,10 +156,7 @@ pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
             for (v, r) in velocities.iter_mut().zip(&positions) {
                 v.x += derived.shear_rate * (r.z - 0.5 * derived.lz);
             }
-            Geometry::LeesEdwards {
-                lengths,
-                shear_rate: derived.shear_rate,
-            }
+            Geometry::LeesEdwards { lengths, shear_rate: derived.shear_rate }
         }
         _ => Geometry::Periodic { lengths },
     };
@@ -188,23 +169,12 @@ pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
         Vec::new()
     };
     let restitution = match spec.material.restitution {
-        Restitution::VelocityDependent { e0, .. } => Restitution::VelocityDependent {
-            e0,
-            v0: derived.restitution_v0,
-        },
+        Restitution::VelocityDependent { e0, .. } => Restitution::VelocityDependent { e0, v0: derived.restitution_v0 },
         r => r,
     };
-    let law = ContactLaw {
-        restitution,
-        friction: spec.material.friction,
-        beta0: spec.material.beta0,
-        k: K_SOLID_SPHERE,
-    };
-    let spheres = Spheres {
-        diameter: s.diameter,
-        mass: derived.particle_mass,
-        tc: spec.material.tc,
-    };
+    let law =
+        ContactLaw { restitution, friction: spec.material.friction, beta0: spec.material.beta0, k: K_SOLID_SPHERE };
+    let spheres = Spheres { diameter: s.diameter, mass: derived.particle_mass, tc: spec.material.tc };
     let limits = Limits {
         max_events: spec.run.max_events,
         max_wall_seconds: spec.run.max_wall_seconds,
@@ -224,18 +194,7 @@ pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
             }
         }
     };
-    Ok(Scene {
-        derived,
-        geometry,
-        positions,
-        velocities,
-        spins,
-        law,
-        spheres,
-        limits,
-        stop,
-        sample_interval,
-    })
+    Ok(Scene { derived, geometry, positions, velocities, spins, law, spheres, limits, stop, sample_interval })
 }
 
 fn resolve_stop(spec: &JobSpec, derived: &Derived) -> Stop {
@@ -249,9 +208,8 @@ fn resolve_stop(spec: &JobSpec, derived: &Derived) -> Stop {
         Until::T(t) => Stop::at_time(t),
         Until::TStar(x) => Stop::at_time(2.0 * x / derived.shear_rate),
         Until::Events(n) => Stop { events: n, ..never },
-        Until::CollisionsPerParticle(c) => Stop {
-            collisions: (0.5 * c * derived.particles as f64).ceil() as u64,
-            ..never
-        },
+        Until::CollisionsPerParticle(c) => {
+            Stop { collisions: (0.5 * c * derived.particles as f64).ceil() as u64, ..never }
+        }
     }
 }

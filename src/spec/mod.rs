@@ -119,12 +119,7 @@ pub struct MaterialSpec {
 
 impl Default for MaterialSpec {
     fn default() -> Self {
-        MaterialSpec {
-            restitution: defaults::restitution(),
-            friction: 0.0,
-            beta0: 0.0,
-            tc: None,
-        }
+        MaterialSpec { restitution: defaults::restitution(), friction: 0.0, beta0: 0.0, tc: None }
     }
 }
 
@@ -215,11 +210,7 @@ pub struct Q6Spec {
 
 impl Default for Q6Spec {
     fn default() -> Self {
-        Q6Spec {
-            every_t_star: defaults::q6_every(),
-            z_star: defaults::q6_z_star(),
-            cutoff: defaults::q6_cutoff(),
-        }
+        Q6Spec { every_t_star: defaults::q6_every(), z_star: defaults::q6_z_star(), cutoff: defaults::q6_cutoff() }
     }
 }
 
@@ -234,10 +225,7 @@ pub struct ProfilesSpec {
 
 impl Default for ProfilesSpec {
     fn default() -> Self {
-        ProfilesSpec {
-            every_t_star: defaults::profiles_every(),
-            bins: defaults::profiles_bins(),
-        }
+        ProfilesSpec { every_t_star: defaults::profiles_every(), bins: defaults::profiles_bins() }
     }
 }
 
@@ -309,11 +297,7 @@ pub struct FieldError {
 
 impl std::fmt::Display for FieldError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{} = {}: allowed {}",
-            self.path, self.value, self.allowed
-        )
+        write!(f, "{} = {}: allowed {}", self.path, self.value, self.allowed)
     }
 }
 
@@ -325,9 +309,7 @@ pub struct Capacity {
 
 impl Default for Capacity {
     fn default() -> Self {
-        Capacity {
-            max_particles: 2_000_000,
-        }
+        Capacity { max_particles: 2_000_000 }
     }
 }
 
@@ -341,11 +323,7 @@ struct Checker {
 impl Checker {
     fn fail(&mut self, path: &str, value: impl Serialize, allowed: impl Into<String>) {
         let value = serde_json::to_value(value).unwrap_or(serde_json::Value::Null);
-        self.errors.push(FieldError {
-            path: path.into(),
-            value,
-            allowed: allowed.into(),
-        });
+        self.errors.push(FieldError { path: path.into(), value, allowed: allowed.into() });
     }
 
     /// lo < x ≤ hi (open at lo when `open_lo`), finite.
@@ -365,23 +343,15 @@ impl JobSpec {
         let s = &self.scene;
         let sheared = s.kind != SceneKind::Box;
         if s.particles == 0 || s.particles > capacity.max_particles {
-            c.fail(
-                "scene.particles",
-                s.particles,
-                format!("1 to {}", capacity.max_particles),
-            );
+            c.fail("scene.particles", s.particles, format!("1 to {}", capacity.max_particles));
         }
         c.range("scene.diameter", s.diameter, 0.0, 10.0, true);
         c.range("scene.density", s.density, 0.0, 1e5, true);
         c.range("scene.temperature", s.temperature, 0.0, 1e6, true);
         match s.initial {
-            InitialSpec::Random => c.range(
-                "scene.solid_fraction",
-                s.solid_fraction,
-                0.0,
-                MAX_RANDOM_SOLID_FRACTION,
-                true,
-            ),
+            InitialSpec::Random => {
+                c.range("scene.solid_fraction", s.solid_fraction, 0.0, MAX_RANDOM_SOLID_FRACTION, true)
+            }
             _ => c.range("scene.solid_fraction", s.solid_fraction, 0.0, 0.74, true),
         }
         if sheared {
@@ -390,41 +360,19 @@ impl JobSpec {
         }
         if s.kind != SceneKind::Couette {
             if s.gravity != 0.0 {
-                c.fail(
-                    "scene.gravity",
-                    s.gravity,
-                    "0 (gravity needs walls: use kind \"couette\")",
-                );
+                c.fail("scene.gravity", s.gravity, "0 (gravity needs walls: use kind \"couette\")");
             }
             if s.load.is_some() {
-                c.fail(
-                    "scene.load",
-                    &s.load,
-                    "null (load control needs kind \"couette\")",
-                );
+                c.fail("scene.load", &s.load, "null (load control needs kind \"couette\")");
             }
             if !matches!(s.initial, InitialSpec::Random) {
-                c.fail(
-                    "scene.initial.kind",
-                    &s.initial,
-                    "\"random\" for box and lees_edwards",
-                );
+                c.fail("scene.initial.kind", &s.initial, "\"random\" for box and lees_edwards");
             }
         } else {
-            c.fail(
-                "scene.kind",
-                "couette",
-                "\"box\" or \"lees_edwards\" (the couette cell is not built yet)",
-            );
+            c.fail("scene.kind", "couette", "\"box\" or \"lees_edwards\" (the couette cell is not built yet)");
         }
         let m = &self.material;
-        c.range(
-            "material.restitution.e0",
-            m.restitution.e0(),
-            0.0,
-            1.0,
-            false,
-        );
+        c.range("material.restitution.e0", m.restitution.e0(), 0.0, 1.0, false);
         if let Restitution::VelocityDependent { v0: Some(v0), .. } = m.restitution {
             c.range("material.restitution.v0", v0, 0.0, 1e6, true);
         }
@@ -439,11 +387,7 @@ impl JobSpec {
             Some(Until::TStar(t)) => {
                 c.range("run.until.t_star", t, 0.0, 1e12, true);
                 if !sheared || s.shear_rate == 0.0 {
-                    c.fail(
-                        "run.until.t_star",
-                        t,
-                        "only with a shear rate above 0 (use t or collisions_per_particle)",
-                    );
+                    c.fail("run.until.t_star", t, "only with a shear rate above 0 (use t or collisions_per_particle)");
                 }
             }
             Some(Until::Events(n)) => {
@@ -451,9 +395,7 @@ impl JobSpec {
                     c.fail("run.until.events", n, "at least 1");
                 }
             }
-            Some(Until::CollisionsPerParticle(x)) => {
-                c.range("run.until.collisions_per_particle", x, 0.0, 1e9, true)
-            }
+            Some(Until::CollisionsPerParticle(x)) => c.range("run.until.collisions_per_particle", x, 0.0, 1e9, true),
             None => {
                 if s.kind == SceneKind::LeesEdwards && s.shear_rate == 0.0 {
                     c.fail(
@@ -472,37 +414,19 @@ impl JobSpec {
         }
         c.range("run.overlap_tolerance", r.overlap_tolerance, 0.0, 0.5, true);
         let o = &self.observe;
-        c.range(
-            "observe.stress_bin_t_star",
-            o.stress_bin_t_star,
-            0.0,
-            1e9,
-            true,
-        );
+        c.range("observe.stress_bin_t_star", o.stress_bin_t_star, 0.0, 1e9, true);
         match o.sample_every {
             Some(Until::T(t)) => c.range("observe.sample_every.t", t, 0.0, 1e12, true),
             Some(Until::TStar(t)) => {
                 c.range("observe.sample_every.t_star", t, 0.0, 1e12, true);
                 if !sheared || s.shear_rate == 0.0 {
-                    c.fail(
-                        "observe.sample_every.t_star",
-                        t,
-                        "only with a shear rate above 0",
-                    );
+                    c.fail("observe.sample_every.t_star", t, "only with a shear rate above 0");
                 }
             }
-            Some(Until::CollisionsPerParticle(x)) => c.range(
-                "observe.sample_every.collisions_per_particle",
-                x,
-                0.0,
-                1e9,
-                true,
-            ),
-            Some(Until::Events(n)) => c.fail(
-                "observe.sample_every.events",
-                n,
-                "t, t_star or collisions_per_particle",
-            ),
+            Some(Until::CollisionsPerParticle(x)) => {
+                c.range("observe.sample_every.collisions_per_particle", x, 0.0, 1e9, true)
+            }
+            Some(Until::Events(n)) => c.fail("observe.sample_every.events", n, "t, t_star or collisions_per_particle"),
             None => {}
         }
         if c.errors.is_empty() {

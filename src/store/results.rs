@@ -23,28 +23,20 @@ pub fn write_atomic(dir: &Path, name: &str, contents: &[u8]) -> io::Result<()> {
 pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     fs::create_dir_all(dir)?;
     let mut energy = String::from("t,translational,rotational,dissipated,plate_work\n");
-    let mut temperature = String::from("t,t_translational,t_rotational\n");
+    let mut temperature = String::from("t,t_translational,t_rotational,collisions\n");
     for r in &outcome.series {
         let _ = writeln!(
             energy,
             "{:e},{:e},{:e},{:e},{:e}",
             r.t, r.translational, r.rotational, r.dissipated, r.plate_work
         );
-        let _ = writeln!(
-            temperature,
-            "{:e},{:e},{:e}",
-            r.t, r.t_translational, r.t_rotational
-        );
+        let _ = writeln!(temperature, "{:e},{:e},{:e},{}", r.t, r.t_translational, r.t_rotational, r.collisions);
     }
     write_atomic(dir, "energy.csv", energy.as_bytes())?;
     if outcome.summary.scene.kind != SceneKind::Couette {
         write_atomic(dir, "temperature.csv", temperature.as_bytes())?;
     }
-    write_atomic(
-        dir,
-        "final_state.xyz",
-        extended_xyz(&outcome.final_state).as_bytes(),
-    )?;
+    write_atomic(dir, "final_state.xyz", extended_xyz(&outcome.final_state).as_bytes())?;
     // the summary last: its presence means every other file is complete
     let summary = serde_json::to_vec_pretty(&outcome.summary).map_err(io::Error::other)?;
     write_atomic(dir, "summary.json", &summary)

@@ -1,0 +1,33 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use granflow::job::{self, Control, Outcome};
+use granflow::spec::{Capacity, JobSpec};
+
+/// Mass 1 for σ = 1: ρ = 6/π.
+pub const UNIT_DENSITY: f64 = 6.0 / std::f64::consts::PI;
+
+pub fn spec(json: serde_json::Value) -> JobSpec {
+    serde_json::from_value(json).expect("test spec parses")
+}
+
+pub fn run(json: serde_json::Value) -> Outcome {
+    job::run(&spec(json), Capacity::default(), &mut |_| Control::Continue).expect("scene builds")
+}
+
+/// Mean and standard error of the mean.
+pub fn mean_se(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// Least-squares slope of y against x.
+pub fn slope(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
+    sxy / sxx
+}
