@@ -11,7 +11,7 @@ use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
 use crate::engine::{Engine, Failure, Rough, Smooth, Stop, Surface};
 use crate::observe::{sample, CollisionStats, Sample};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
-use crate::scene::{self, Derived, Geometry, Scene, SceneError};
+use crate::scene::{self, Derived, Geometry, Sampling, Scene, SceneError};
 use crate::spec::{Capacity, JobSpec, SceneKind};
 
 /// Events between two progress reports (and cancellation checks): about 0.1 s.
@@ -196,24 +196,46 @@ fn fraction_done(stop: &Stop, t: f64, collisions: u64, events: u64) -> f64 {
     f.clamp(0.0, 1.0)
 }
 
-/// Time averages over the samples of the averaging window.
+/// Time averages over the samples of the averaging window, each sample weighted by
+/// the time since the one before it.
 #[derive(Default)]
 struct SampleMeans {
     count: usize,
+    weight: f64,
+    last_t: f64,
     kinetic: Matrix3<f64>,
     t_tr: f64,
     t_rot: f64,
 }
 
 impl SampleMeans {
-    fn add(&mut self, s: &Sample) {
-        self.count += 1;
-        self.kinetic += s.kinetic_tensor;
-        self.t_tr += s.t_translational;
-        self.t_rot += s.t_rotational;
+    fn starting_at(t: f64) -> Self {
+        SampleMeans { last_t: t, ..SampleMeans::default() }
     }
-    fn mean(&self, x: f64) -> f64 {
-        x / self.count.max(1) as f64
+    fn add(&mut self, s: &Sample) {
+        let w = s.t - self.last_t;
+        self.last_t = s.t;
+        self.count += 1;
+        self.weight += w;
+        self.kinetic += w * s.kinetic_tensor;
+        self.t_tr += w * s.t_translational;
+        self.t_rot += w * s.t_rotational;
+    }
+    fn mean<T: std::ops::Div<f64, Output = T>>(&self, x: T) -> T {
+        x / self.weight
+    }
+}
+
+/// The next instant to sample at, after `now`.
+fn next_sample_stop(sampling: Sampling, t: f64, collisions: u64) -> Stop {
+    match sampling {
+        Sampling::Time(dt) => {
+            let next = ((t / dt).floor() + 1.0) * dt;
+            Stop::at_time(if next > t { next } else { next + dt })
+        }
+        Sampling::Collisions(every) => {
+            Stop { collisions: (collisions / every + 1) * every, ..Stop::at_time(f64::INFINITY) }
+        }
     }
 }
 
@@ -264,10 +286,10 @@ fn drive<B: Boundary, S: Surface>(
     series.push(row(&first, &stats, &engine));
     let half = halfway(scene.stop);
     let mut averaging = false;
-    let mut next_sample = scene.sample_interval;
+    let mut next_sample = next_sample_stop(scene.sampling, 0.0, 0);
     loop {
         let counters = *engine.counters();
-        let mut target = scene.stop.min(Stop::at_time(next_sample));
+        let mut target = scene.stop.min(next_sample);
         target.events = target.events.min(counters.events() + EVENTS_PER_CHUNK);
         if !averaging {
             target = target.min(half);
@@ -281,19 +303,17 @@ fn drive<B: Boundary, S: Surface>(
         if !averaging && half.reached(t, engine.counters()) {
             averaging = true;
             stats.reset(t);
-            means = SampleMeans::default();
+            means = SampleMeans::starting_at(t);
         }
         let done = scene.stop.reached(t, engine.counters());
-        if t >= next_sample || done {
+        if next_sample.reached(t, engine.counters()) || done {
             engine.sync();
             let s = take(&engine);
             if averaging {
                 means.add(&s);
             }
             series.push(row(&s, &stats, &engine));
-            while next_sample <= t {
-                next_sample += scene.sample_interval;
-            }
+            next_sample = next_sample_stop(scene.sampling, t, engine.counters().collisions);
         }
         if done {
             break;
@@ -330,11 +350,11 @@ fn drive<B: Boundary, S: Surface>(
     let window = t - stats.since;
     let volume = derived.lx * derived.ly * derived.lz;
     let t_mean = means.mean(means.t_tr);
-    let has_window = window > 0.0 && means.count > 0;
+    let has_window = window > 0.0 && means.weight > 0.0;
     let pressure_reduced = (has_window && derived.kind == SceneKind::Box)
         .then(|| 1.0 + stats.virial.trace() / (3.0 * n * t_mean * window));
     let stress_tensor = (has_window && derived.kind == SceneKind::LeesEdwards).then(|| {
-        let p = (means.kinetic / means.count as f64 + stats.virial / window) / volume;
+        let p = (means.mean(means.kinetic) + stats.virial / window) / volume;
         [[p[(0, 0)], p[(0, 1)], p[(0, 2)]], [p[(1, 0)], p[(1, 1)], p[(1, 2)]], [p[(2, 0)], p[(2, 1)], p[(2, 2)]]]
     });
     let summary = Summary {

@@ -52,7 +52,7 @@ fn read_spec(path: &Path) -> Result<JobSpec, ExitCode> {
         eprintln!("cannot read {}: {e}", path.display());
         ExitCode::from(2)
     })?;
-    serde_json::from_str(&text).map_err(|e| {
+    JobSpec::from_json(&text).map_err(|e| {
         eprintln!("{}: {e}", path.display());
         ExitCode::from(2)
     })

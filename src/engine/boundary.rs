@@ -221,3 +221,81 @@ impl Boundary for LeesEdwards {
         Vec3::new(self.shear_rate * (z - 0.5 * self.l.z), 0.0, 0.0)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Every pair closer than one cell width at any time of an epoch (nearest image by
+    /// brute force) lies in the neighbourhood the boundary gives for that epoch.
+    fn neighbourhoods_cover_all_close_pairs(boundary: &impl Boundary, lengths: [f64; 3], sigma: f64) {
+        let grid = CellGrid::new(lengths, sigma, 0);
+        let epoch_duration = boundary.epoch_duration(&grid);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut close_pairs = 0;
+        for round in 0..200 {
+            let epoch = round as u64 * 7;
+            let t = if epoch_duration.is_finite() {
+                (epoch as f64 + [0.0, 0.5, 0.999_999][round % 3]) * epoch_duration
+            } else {
+                0.0
+            };
+            let pts: Vec<Vec3> = (0..300)
+                .map(|_| {
+                    Vec3::new(
+                        rng.gen::<f64>() * lengths[0],
+                        rng.gen::<f64>() * lengths[1],
+                        rng.gen::<f64>() * lengths[2],
+                    )
+                })
+                .collect();
+            for (i, a) in pts.iter().enumerate() {
+                let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
+                let count = boundary.neighbour_cells(&grid, grid.cell_of(a), epoch, &mut cells);
+                for (j, b) in pts.iter().enumerate() {
+                    if i == j {
+                        continue;
+                    }
+                    let mut dr = b - a;
+                    boundary.nearest_image(&mut dr, &mut Vec3::zeros(), t);
+                    if dr.norm() < sigma {
+                        close_pairs += 1;
+                        let cell = grid.cell_of(b) as u32;
+                        assert!(
+                            cells[..count].contains(&cell),
+                            "pair at {} in epoch {epoch} (t = {t}) not covered",
+                            dr.norm()
+                        );
+                    }
+                }
+            }
+        }
+        assert!(close_pairs > 1000);
+    }
+
+    #[test]
+    fn periodic_neighbourhoods_are_complete() {
+        neighbourhoods_cover_all_close_pairs(&Periodic::new([5.0, 6.0, 7.0]), [5.0, 6.0, 7.0], 1.0);
+    }
+
+    #[test]
+    fn sliding_brick_neighbourhoods_are_complete_over_each_epoch() {
+        let l = [7.0, 5.0, 6.0];
+        neighbourhoods_cover_all_close_pairs(&LeesEdwards::new(l, 0.37), l, 1.0);
+        let l = [4.0, 3.0, 3.0];
+        neighbourhoods_cover_all_close_pairs(&LeesEdwards::new(l, 2.0), l, 1.0);
+    }
+
+    #[test]
+    fn reentry_through_a_sliding_face_shifts_and_boosts() {
+        let le = LeesEdwards::new([4.0, 4.0, 5.0], 2.0);
+        let mut r = Vec3::new(1.0, 2.0, 5.0);
+        let mut v = Vec3::new(0.1, 0.0, 1.0);
+        let t = 0.3; // offset s t = 10 × 0.3 = 3
+        assert!(le.reenter(2, true, &mut r, &mut v, t));
+        assert!((r - Vec3::new(2.0, 2.0, 0.0)).norm() < 1e-12, "{r}");
+        assert!((v.x - (0.1 - 10.0)).abs() < 1e-12);
+    }
+}

@@ -435,13 +435,12 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
     fn crossing(&self, p: &Particle) -> (f64, Next) {
         let c = self.grid.coords(p.cell as usize);
         let mut best = (f64::INFINITY, Next::Idle);
-        for d in 0..3 {
+        for (d, (&cell, &w)) in c.iter().zip(&self.grid.width).enumerate() {
             let v = p.v[d];
-            let w = self.grid.width[d];
             let (face, up) = if v > 0.0 {
-                ((c[d] + 1) as f64 * w, true)
+                ((cell + 1) as f64 * w, true)
             } else if v < 0.0 {
-                (c[d] as f64 * w, false)
+                (cell as f64 * w, false)
             } else {
                 continue;
             };
@@ -472,10 +471,8 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
             c[dim] = if up { 0 } else { n - 1 };
             p.r[dim] = if up { p.r[dim].max(0.0) } else { p.r[dim].min(n as f64 * w) };
             if moved {
-                for d in 0..3 {
-                    if d != dim {
-                        c[d] = self.grid.coord_of(d, p.r[d]);
-                    }
+                for (d, cell) in c.iter_mut().enumerate().filter(|&(d, _)| d != dim) {
+                    *cell = self.grid.coord_of(d, p.r[d]);
                 }
             }
         } else {

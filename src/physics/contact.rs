@@ -53,7 +53,7 @@ fn cauchy_bound(c: &[f64; 5]) -> f64 {
 /// First t in [0, horizon] where the polynomial with coefficients `c` (ascending)
 /// falls to zero from above, or starts to fall while already non-positive.
 pub fn first_entering_root(c: &[f64; 5], horizon: f64) -> Option<f64> {
-    if !(horizon >= 0.0) {
+    if horizon.is_nan() || horizon < 0.0 {
         return None;
     }
     let f = |t: f64| horner(c, t);

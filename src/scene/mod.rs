@@ -73,8 +73,18 @@ pub struct Scene {
     pub spheres: Spheres,
     pub limits: Limits,
     pub stop: Stop,
-    /// s between samples of the energy and temperature series
-    pub sample_interval: f64,
+    /// when the energy and temperature series are sampled
+    pub sampling: Sampling,
+}
+
+/// Sampling in simulated time, or in collisions (a cooling gas slows down: samples
+/// fixed in time would outnumber its collisions).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Sampling {
+    /// every this many seconds
+    Time(f64),
+    /// every this many pair collisions
+    Collisions(u64),
 }
 
 /// Carnahan–Starling contact value g(σ) = (1 − φ/2)/(1 − φ)³.
@@ -182,19 +192,15 @@ pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
         ..Limits::default()
     };
     let stop = resolve_stop(spec, &derived);
-    let sample_interval = match spec.observe.sample_every {
-        Some(Until::T(t)) => t,
-        Some(Until::TStar(x)) => 2.0 * x / derived.shear_rate,
-        Some(Until::CollisionsPerParticle(c)) => c / derived.enskog_collision_rate,
-        Some(Until::Events(_)) | None => {
-            if derived.shear_rate > 0.0 {
-                2.0 * 0.05 / derived.shear_rate
-            } else {
-                0.5 / derived.enskog_collision_rate
-            }
-        }
+    let per_collisions = |c: f64| Sampling::Collisions(((0.5 * c * n as f64).round() as u64).max(1));
+    let sampling = match spec.observe.sample_every {
+        Some(Until::T(t)) => Sampling::Time(t),
+        Some(Until::TStar(x)) => Sampling::Time(2.0 * x / derived.shear_rate),
+        Some(Until::CollisionsPerParticle(c)) => per_collisions(c),
+        Some(Until::Events(_)) | None if derived.shear_rate > 0.0 => Sampling::Time(2.0 * 0.05 / derived.shear_rate),
+        Some(Until::Events(_)) | None => per_collisions(0.5),
     };
-    Ok(Scene { derived, geometry, positions, velocities, spins, law, spheres, limits, stop, sample_interval })
+    Ok(Scene { derived, geometry, positions, velocities, spins, law, spheres, limits, stop, sampling })
 }
 
 fn resolve_stop(spec: &JobSpec, derived: &Derived) -> Stop {

@@ -172,8 +172,7 @@ pub struct ObserveSpec {
     #[serde(default = "defaults::stress_bin_t_star")]
     pub stress_bin_t_star: f64,
     /// Interval of the energy and temperature series. Default: {"t_star": 0.05} for
-    /// sheared scenes, {"collisions_per_particle": 0.5} for `box` (converted to time
-    /// with the Enskog collision rate at the initial temperature).
+    /// sheared scenes, {"collisions_per_particle": 0.5} for `box`.
     #[serde(default)]
     pub sample_every: Option<Until>,
     #[serde(default)]
@@ -298,6 +297,24 @@ pub struct FieldError {
 impl std::fmt::Display for FieldError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{} = {}: allowed {}", self.path, self.value, self.allowed)
+    }
+}
+
+/// A spec that is not well-formed JSON of the spec's shape.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct ParseError {
+    /// field path where parsing stopped (`.` for the document itself)
+    pub path: String,
+    pub message: String,
+}
+
+impl JobSpec {
+    /// Parses JSON text, naming the field path of the first problem.
+    pub fn from_json(text: &str) -> Result<JobSpec, ParseError> {
+        let de = &mut serde_json::Deserializer::from_str(text);
+        serde_path_to_error::deserialize(de)
+            .map_err(|e| ParseError { path: e.path().to_string(), message: e.inner().to_string() })
     }
 }
 
