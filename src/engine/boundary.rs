@@ -53,7 +53,22 @@ fn wrap_component(x: &mut f64, l: f64) {
     }
 }
 
-/// Writes the cells at offsets −1..=1 around `c` in x and y (wrapped) for layer `z`.
+/// `first + k` wrapped into [0, n), for 0 ≤ k < n and −n ≤ first < 2n, without division.
+#[inline]
+fn wrap_index(first: isize, k: usize, n: usize) -> usize {
+    let x = first + k as isize;
+    let n = n as isize;
+    (if x < 0 {
+        x + n
+    } else if x >= n {
+        x - n
+    } else {
+        x
+    }) as usize
+}
+
+/// Writes the cells of layer `z` at y offsets −1..=1 around `c` and at the x cells
+/// `x_cells` (first, count), all wrapped.
 #[inline]
 fn push_layer(
     grid: &CellGrid,
@@ -65,30 +80,26 @@ fn push_layer(
 ) {
     let (x_first, x_count) = x_cells;
     let [nx, ny, _] = grid.n;
-    let y_count = ny.min(3);
-    for dy in 0..y_count {
-        let y = (c[1] + ny + dy - (y_count > 1) as usize) % ny;
+    let plane = grid.index([0, 0, z]);
+    for dy in 0..3 {
+        let row = plane + nx * wrap_index(c[1] as isize - 1, dy, ny);
         for dx in 0..x_count {
-            let x = (x_first + dx as isize).rem_euclid(nx as isize) as usize;
-            out[*n] = grid.index([x, y, z]) as u32;
+            out[*n] = (row + wrap_index(x_first, dx, nx)) as u32;
             *n += 1;
         }
     }
 }
 
-/// The 3 (or fewer, in a narrow grid) x cells around `cx`.
+/// The 3 x cells around `cx`.
 #[inline]
-fn local_x_cells(grid: &CellGrid, cx: usize) -> (isize, usize) {
-    let count = grid.n[0].min(3);
-    (cx as isize - (count > 1) as isize, count)
+fn local_x_cells(cx: usize) -> (isize, usize) {
+    (cx as isize - 1, 3)
 }
 
-/// The z layers at offsets −1..=1 of `cz`, each once: (layer, offset).
+/// The z layers at offsets −1..=1 of `cz`: (layer, offset).
 #[inline]
 fn layers(nz: usize, cz: usize) -> impl Iterator<Item = (usize, isize)> {
-    let count = nz.min(3) as isize;
-    let first = if count > 1 { -1 } else { 0 };
-    (first..first + count).map(move |dz| (((cz + nz) as isize + dz) as usize % nz, dz))
+    (-1..=1).map(move |dz| (wrap_index(cz as isize + dz, 0, nz), dz))
 }
 
 impl Boundary for Periodic {
@@ -119,7 +130,7 @@ impl Boundary for Periodic {
         let c = grid.coords(cell);
         let mut n = 0;
         for (z, _) in layers(grid.n[2], c[2]) {
-            push_layer(grid, c, z, local_x_cells(grid, c[0]), out, &mut n);
+            push_layer(grid, c, z, local_x_cells(c[0]), out, &mut n);
         }
         n
     }
@@ -202,11 +213,11 @@ impl Boundary for LeesEdwards {
             let x_cells = if nx <= 4 && (crosses_top || crosses_bottom) {
                 (0, nx)
             } else if crosses_top {
-                (cx - k - 2, 4)
+                ((cx - k - 2).rem_euclid(nx as isize), 4)
             } else if crosses_bottom {
-                (cx + k - 1, 4)
+                ((cx + k - 1).rem_euclid(nx as isize), 4)
             } else {
-                local_x_cells(grid, c[0])
+                local_x_cells(c[0])
             };
             push_layer(grid, c, z, x_cells, out, &mut n);
         }

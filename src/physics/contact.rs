@@ -19,9 +19,18 @@ pub fn quadratic_contact(r: &Vec3, v: &Vec3, sigma2: f64, horizon: f64) -> Optio
     if f0 <= 0.0 {
         return Some(0.0);
     }
+    // the root is at least f0/(−2b) (as sqrt(disc) ≤ −b): cheap rejection beyond the horizon
+    if f0 > -2.0 * b * horizon {
+        return None;
+    }
     let v2 = v.norm_squared();
     let disc = b * b - v2 * f0;
     if disc < 0.0 {
+        return None;
+    }
+    // both roots after the horizon (f(h) > 0 with the vertex beyond h): no need for the
+    // square root, the costliest step
+    if f0 + horizon * (2.0 * b + v2 * horizon) > 0.0 && -b > v2 * horizon {
         return None;
     }
     let t = f0 / (disc.sqrt() - b);

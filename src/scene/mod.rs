@@ -105,8 +105,10 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
     let sigma = s.diameter;
     let volume = n * std::f64::consts::PI * sigma.powi(3) / (6.0 * s.solid_fraction);
     let l = volume.cbrt();
-    if l < 3.0 * sigma * (1.0 + 1e-9) {
-        let needed = (27.0 * 6.0 * s.solid_fraction / std::f64::consts::PI).ceil() as u64 + 1;
+    // the cell lists need 3 cells per side (with 1 % to spare for the packing's
+    // inflated spheres)
+    if l < 3.03 * sigma {
+        let needed = (3.03f64.powi(3) * 6.0 * s.solid_fraction / std::f64::consts::PI).ceil() as u64;
         return Err(vec![FieldError {
             path: "scene.particles".into(),
             value: s.particles.into(),
