@@ -1,1 +1,56 @@
-fn main() {}
+//! Criterion benchmark of the event loop: elastic box, N = 4000, φ = 0.5,
+//! T = m = σ = 1, single thread. Throughput is in pair collisions; the events per
+//! collision (cell crossings added) are printed once.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use granflow::engine::boundary::Periodic;
+use granflow::engine::{Engine, Limits, Smooth, Stop};
+use granflow::scene::{self, Geometry};
+use granflow::spec::{Capacity, JobSpec};
+
+const COLLISIONS_PER_ITERATION: u64 = 100_000;
+
+/// An elastic box of `n` unit spheres at solid fraction `phi`, warmed up.
+pub fn elastic_box(n: u64, phi: f64) -> Engine<Periodic, Smooth> {
+    let spec = JobSpec::from_json(&format!(
+        r#"{{"scene": {{"kind": "box", "particles": {n}, "diameter": 1.0, "density": {rho},
+             "solid_fraction": {phi}, "temperature": 1.0}},
+            "material": {{"restitution": {{"model": "constant", "e0": 1.0}}}}}}"#,
+        rho = 6.0 / std::f64::consts::PI
+    ))
+    .expect("bench spec");
+    let s = scene::build(&spec, Capacity::default()).expect("bench scene");
+    let Geometry::Periodic { lengths } = s.geometry else { unreachable!("box is periodic") };
+    let mut engine =
+        Engine::new(&s.positions, &s.velocities, &s.spins, Periodic::new(lengths), s.law, s.spheres, Limits::default())
+            .expect("engine");
+    // leave the packing's structure behind: 5 collisions per particle
+    let warm = Stop { collisions: 5 * n / 2, ..Stop::at_time(f64::INFINITY) };
+    engine.advance(warm, &mut ()).expect("warm-up");
+    engine
+}
+
+fn bench_elastic_box(c: &mut Criterion) {
+    let mut engine = elastic_box(4000, 0.5);
+    let mut group = c.benchmark_group("elastic_box_n4000_phi0.5");
+    group.sample_size(20);
+    group.throughput(Throughput::Elements(COLLISIONS_PER_ITERATION));
+    let before = *engine.counters();
+    group.bench_function("collisions", |b| {
+        b.iter(|| {
+            let target = engine.counters().collisions + COLLISIONS_PER_ITERATION;
+            engine.advance(Stop { collisions: target, ..Stop::at_time(f64::INFINITY) }, &mut ()).expect("advance");
+        })
+    });
+    group.finish();
+    let after = engine.counters();
+    let collisions = after.collisions - before.collisions;
+    let events = after.events() - before.events();
+    println!(
+        "events per collision: {:.4} ({events} events, {collisions} collisions)",
+        events as f64 / collisions as f64
+    );
+}
+
+criterion_group!(benches, bench_elastic_box);
+criterion_main!(benches);

@@ -20,8 +20,9 @@ use crate::physics::contact::quadratic_contact;
 use crate::physics::restitution::ContactLaw;
 use crate::physics::Vec3;
 
-/// Position and velocity at the particle's own time `t`.
+/// Position and velocity at the particle's own time `t`; one cache line each.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(align(64))]
 pub struct Particle {
     pub r: Vec3,
     pub v: Vec3,
@@ -49,6 +50,21 @@ impl Surface for Smooth {
 }
 impl Surface for Rough {
     const ROUGH: bool = true;
+}
+
+/// Neighbours gathered (and prefetched) before their states are read.
+const GATHER: usize = 64;
+
+/// Asks the cache for the line holding `p` without waiting for it.
+#[inline(always)]
+fn prefetch(p: &Particle) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is only a hint; it never faults and reads nothing into the program.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((p as *const Particle).cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -406,28 +422,48 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
         self.move_to_now(i);
         let p = self.particles[i];
         let (mut horizon, mut next) = self.crossing(&p);
+        // Gather the neighbours and prefetch their states before reading any: in a
+        // large system each is a cache miss, and this lets the misses overlap.
         let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
         let count = self.boundary.neighbour_cells(&self.grid, p.cell as usize, self.epoch, &mut cells);
+        let mut neighbours = [0u32; GATHER];
+        let mut found = 0;
         for &cell in &cells[..count] {
             let mut j = self.grid.first_member(cell as usize);
             while j != NONE {
-                if j as usize != i {
-                    let q = &self.particles[j as usize];
-                    let mut dr = q.position_at(self.t) - p.r;
-                    let mut dv = q.v - p.v;
-                    self.boundary.nearest_image(&mut dr, &mut dv, self.t);
-                    if let Some(dt) = quadratic_contact(&dr, &dv, self.sigma2, horizon) {
-                        if dt < horizon {
-                            horizon = dt;
-                            next = Next::Collision { partner: j, partner_collisions: q.collisions };
-                        }
-                    }
+                if found == GATHER {
+                    self.scan(i, &p, &neighbours, &mut horizon, &mut next);
+                    found = 0;
                 }
+                prefetch(&self.particles[j as usize]);
+                neighbours[found] = j;
+                found += 1;
                 j = self.grid.next_member(j);
             }
         }
+        self.scan(i, &p, &neighbours[..found], &mut horizon, &mut next);
         self.next[i] = next;
         self.queue.set(i, self.t + horizon);
+    }
+
+    /// Earliest contact of `p` (particle `i`) with `candidates` before `horizon`.
+    #[inline]
+    fn scan(&self, i: usize, p: &Particle, candidates: &[u32], horizon: &mut f64, next: &mut Next) {
+        for &j in candidates {
+            if j as usize == i {
+                continue;
+            }
+            let q = &self.particles[j as usize];
+            let mut dr = q.position_at(self.t) - p.r;
+            let mut dv = q.v - p.v;
+            self.boundary.nearest_image(&mut dr, &mut dv, self.t);
+            if let Some(dt) = quadratic_contact(&dr, &dv, self.sigma2, *horizon) {
+                if dt < *horizon {
+                    *horizon = dt;
+                    *next = Next::Collision { partner: j, partner_collisions: q.collisions };
+                }
+            }
+        }
     }
 
     /// Time until `p` leaves its cell, and through which face.

@@ -1,7 +1,9 @@
-//! Indexed binary min-heap: one entry per particle, keyed by the time of that
-//! particle's next event. O(log N) update, O(1) peek.
+//! Indexed 4-ary min-heap: one entry per particle, keyed by the time of that
+//! particle's next event. O(log N) update, O(1) peek. Four children per node halve
+//! the depth of a binary heap, and so the cache misses of a sift in a large system.
 
 const ABSENT: u32 = u32::MAX;
+const ARITY: usize = 4;
 
 #[derive(Clone, Debug, Default)]
 pub struct EventQueue {
@@ -51,7 +53,7 @@ impl EventQueue {
     fn sift_up(&mut self, mut at: usize) {
         let entry = self.heap[at];
         while at > 0 {
-            let parent = (at - 1) / 2;
+            let parent = (at - 1) / ARITY;
             if self.heap[parent].0 <= entry.0 {
                 break;
             }
@@ -67,12 +69,16 @@ impl EventQueue {
         let entry = self.heap[at];
         let n = self.heap.len();
         loop {
-            let left = 2 * at + 1;
-            if left >= n {
+            let first = ARITY * at + 1;
+            if first >= n {
                 break;
             }
-            let right = left + 1;
-            let child = if right < n && self.heap[right].0 < self.heap[left].0 { right } else { left };
+            let mut child = first;
+            for c in first + 1..(first + ARITY).min(n) {
+                if self.heap[c].0 < self.heap[child].0 {
+                    child = c;
+                }
+            }
             if self.heap[child].0 >= entry.0 {
                 break;
             }

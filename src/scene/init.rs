@@ -49,7 +49,11 @@ pub fn random_packing(
         worst = forces(&x, &box_, &mut grid, &mut cell_of, &mut f);
         // done when every pair is farther apart than the true diameter, with margin
         if worst < 0.5 * (1.0 - 1.0 / INFLATION) {
-            return Ok(x.into_iter().map(|p| p * d).collect());
+            // number particles along a Morton curve of their cells, so that the cells a
+            // particle scans lie close together in memory
+            let mut order: Vec<usize> = (0..n).collect();
+            order.sort_by_key(|&i| morton(grid.coords(cell_of[i])));
+            return Ok(order.into_iter().map(|i| x[i] * d).collect());
         }
         let power: f64 = f.iter().zip(&v).map(|(f, v)| f.dot(v)).sum();
         let f_norm = f.iter().map(|f| f.norm_squared()).sum::<f64>().sqrt();
@@ -79,6 +83,19 @@ pub fn random_packing(
     }
     let solid_fraction = n as f64 * std::f64::consts::PI * sigma.powi(3) / (6.0 * lengths.iter().product::<f64>());
     Err(PackingError::NotRelaxed { solid_fraction, overlap: worst, steps: MAX_STEPS })
+}
+
+/// Interleaves the bits of three cell coordinates (21 bits each).
+fn morton(c: [usize; 3]) -> u64 {
+    let spread = |x: usize| {
+        let mut x = x as u64 & 0x1f_ffff;
+        x = (x | x << 32) & 0x1f00000000ffff;
+        x = (x | x << 16) & 0x1f0000ff0000ff;
+        x = (x | x << 8) & 0x100f00f00f00f00f;
+        x = (x | x << 4) & 0x10c30c30c30c30c3;
+        (x | x << 2) & 0x1249249249249249
+    };
+    spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2
 }
 
 /// Harmonic overlap forces between unit spheres; returns the largest overlap.
