@@ -1,6 +1,11 @@
 //! Observables computed as the run goes: collision statistics (virial, dissipation,
 //! free times) and instantaneous samples of the particle state.
 
+pub mod bond_order;
+pub mod distribution;
+pub mod spectrum;
+pub mod wavelet;
+
 use nalgebra::Matrix3;
 
 use crate::engine::{CollisionRecord, Observer, Particle};

@@ -1,0 +1,227 @@
+//! Steinhardt bond-orientational order over bonds (Steinhardt, Nelson & Ronchetti,
+//! PRB 28, 784 (1983); paper eqs. 11–12): Q_lm = mean over bonds of Y_lm(bond
+//! direction), Q_l = sqrt(4π/(2l+1) Σ_m |Q_lm|²). Random bonds give E[Q_l²] = 1/N_b.
+
+use crate::engine::boundary::{Boundary, MAX_NEIGHBOUR_CELLS};
+use crate::engine::cells::{CellGrid, NONE};
+use crate::physics::Vec3;
+
+/// Running sums of Y_lm over bonds, m = 0..=l (Y_{l,−m} = (−1)^m conj(Y_lm) adds nothing new).
+#[derive(Clone, Debug)]
+pub struct BondOrder {
+    l: usize,
+    /// Σ Re Y_lm and Σ Im Y_lm
+    sums: Vec<(f64, f64)>,
+    bonds: u64,
+    /// scratch for the associated Legendre functions
+    legendre: Vec<f64>,
+    norms: Vec<f64>,
+}
+
+impl BondOrder {
+    pub fn new(l: usize) -> Self {
+        // N_lm = sqrt((2l+1)/(4π) (l−m)!/(l+m)!)
+        let norms = (0..=l)
+            .map(|m| {
+                let ratio: f64 = ((l - m + 1)..=(l + m)).map(|k| k as f64).product::<f64>().recip();
+                ((2 * l + 1) as f64 / (4.0 * std::f64::consts::PI) * ratio).sqrt()
+            })
+            .collect();
+        BondOrder { l, sums: vec![(0.0, 0.0); l + 1], bonds: 0, legendre: vec![0.0; l + 1], norms }
+    }
+
+    pub fn bonds(&self) -> u64 {
+        self.bonds
+    }
+
+    /// Adds one bond (any length; only its direction counts).
+    pub fn add(&mut self, bond: &Vec3) {
+        let r = bond.norm();
+        if r == 0.0 {
+            return;
+        }
+        let (x, y, z) = (bond.x / r, bond.y / r, bond.z / r);
+        self.associated_legendre(z);
+        let rho = (x * x + y * y).sqrt();
+        // e^{imφ} from the unit vector (cos φ, sin φ) by repeated multiplication
+        let (c, s) = if rho > 0.0 { (x / rho, y / rho) } else { (1.0, 0.0) };
+        let (mut re, mut im) = (1.0, 0.0);
+        for m in 0..=self.l {
+            let amplitude = self.norms[m] * self.legendre[m];
+            self.sums[m].0 += amplitude * re;
+            self.sums[m].1 += amplitude * im;
+            (re, im) = (re * c - im * s, re * s + im * c);
+        }
+        self.bonds += 1;
+    }
+
+    /// P_l^m(x) for m = 0..=l into `self.legendre` (standard upward recurrences).
+    fn associated_legendre(&mut self, x: f64) {
+        let l = self.l;
+        let sin_theta = (1.0 - x * x).max(0.0).sqrt();
+        let mut p_mm = 1.0;
+        for m in 0..=l {
+            if m > 0 {
+                p_mm *= -((2 * m - 1) as f64) * sin_theta;
+            }
+            if m == l {
+                self.legendre[m] = p_mm;
+                break;
+            }
+            let mut p_prev = p_mm;
+            let mut p = x * (2 * m + 1) as f64 * p_mm;
+            for k in (m + 2)..=l {
+                let next = ((2 * k - 1) as f64 * x * p - (k + m - 1) as f64 * p_prev) / (k - m) as f64;
+                p_prev = p;
+                p = next;
+            }
+            self.legendre[m] = p;
+        }
+    }
+
+    /// Q_l, or None without bonds.
+    pub fn value(&self) -> Option<f64> {
+        if self.bonds == 0 {
+            return None;
+        }
+        let n = self.bonds as f64;
+        let power: f64 = self
+            .sums
+            .iter()
+            .enumerate()
+            .map(|(m, (re, im))| (if m == 0 { 1.0 } else { 2.0 }) * (re * re + im * im) / (n * n))
+            .sum();
+        Some((4.0 * std::f64::consts::PI / (2 * self.l + 1) as f64 * power).sqrt())
+    }
+
+    /// The random-bond reference 1/sqrt(N_b) (paper eq. 15).
+    pub fn random_reference(&self) -> Option<f64> {
+        (self.bonds > 0).then(|| (self.bonds as f64).powf(-0.5))
+    }
+}
+
+/// Visits each pair of `positions` closer than `cutoff` once, with its bond vector
+/// (nearest image) and midpoint.
+pub fn for_each_bond(positions: &[Vec3], boundary: &impl Boundary, cutoff: f64, mut visit: impl FnMut(&Vec3, &Vec3)) {
+    let mut grid = CellGrid::new(boundary.lengths(), cutoff, positions.len());
+    let cells: Vec<usize> = positions.iter().map(|p| grid.cell_of(p)).collect();
+    for (i, &c) in cells.iter().enumerate() {
+        grid.insert(i, c);
+    }
+    let mut neighbours = [0u32; MAX_NEIGHBOUR_CELLS];
+    let cutoff2 = cutoff * cutoff;
+    for (i, a) in positions.iter().enumerate() {
+        let count = boundary.neighbour_cells(&grid, cells[i], 0, &mut neighbours);
+        for &c in &neighbours[..count] {
+            let mut j = grid.first_member(c as usize);
+            while j != NONE {
+                let ju = j as usize;
+                if ju > i {
+                    let mut d = positions[ju] - a;
+                    boundary.nearest_image(&mut d, &mut Vec3::zeros(), 0.0);
+                    if d.norm_squared() < cutoff2 {
+                        visit(&d, &(a + 0.5 * d));
+                    }
+                }
+                j = grid.next_member(j);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::boundary::Periodic;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn order(l: usize, bonds: &[Vec3]) -> f64 {
+        let mut q = BondOrder::new(l);
+        bonds.iter().for_each(|b| q.add(b));
+        q.value().unwrap()
+    }
+
+    fn fcc_shell() -> Vec<Vec3> {
+        let mut v = Vec::new();
+        for (a, b) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            v.extend([Vec3::new(a, b, 0.0), Vec3::new(a, 0.0, b), Vec3::new(0.0, a, b)]);
+        }
+        v
+    }
+
+    #[test]
+    fn reference_structures() {
+        assert!((order(6, &fcc_shell()) - 0.57452).abs() < 5e-5);
+        assert!((order(4, &fcc_shell()) - 0.19094).abs() < 5e-5);
+        let sc = [Vec3::x(), -Vec3::x(), Vec3::y(), -Vec3::y(), Vec3::z(), -Vec3::z()];
+        assert!((order(6, &sc) - 0.35355).abs() < 5e-5);
+        let g = (1.0 + 5f64.sqrt()) / 2.0;
+        let mut ico = Vec::new();
+        for (a, b) in [(1.0, g), (1.0, -g), (-1.0, g), (-1.0, -g)] {
+            ico.extend([Vec3::new(0.0, a, b), Vec3::new(a, b, 0.0), Vec3::new(b, 0.0, a)]);
+        }
+        assert!((order(6, &ico) - 0.66332).abs() < 5e-5);
+    }
+
+    /// Independent check through the addition theorem: Q_l² = (1/N²) Σ_ab P_l(â·b̂).
+    #[test]
+    fn matches_the_addition_theorem_for_random_bonds() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let legendre6 = |x: f64| (231.0 * x.powi(6) - 315.0 * x.powi(4) + 105.0 * x * x - 5.0) / 16.0;
+        for _ in 0..50 {
+            let bonds: Vec<Vec3> = (0..40)
+                .map(|_| Vec3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)))
+                .collect();
+            let units: Vec<Vec3> = bonds.iter().map(|b| b.normalize()).collect();
+            let direct: f64 = units.iter().flat_map(|a| units.iter().map(move |b| legendre6(a.dot(b)))).sum::<f64>()
+                / (units.len() * units.len()) as f64;
+            assert!((order(6, &bonds).powi(2) - direct).abs() < 1e-12);
+        }
+    }
+
+    /// E[Q6²] = 1/N_b for isotropic bonds; tolerance 4 standard errors.
+    #[test]
+    fn random_bonds_give_the_random_reference() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let n_b = 100;
+        let q2: Vec<f64> = (0..2000)
+            .map(|_| {
+                let bonds: Vec<Vec3> = (0..n_b)
+                    .map(|_| loop {
+                        let v = Vec3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+                        if v.norm() <= 1.0 && v.norm() > 1e-6 {
+                            break v;
+                        }
+                    })
+                    .collect();
+                order(6, &bonds).powi(2)
+            })
+            .collect();
+        let mean = q2.iter().sum::<f64>() / q2.len() as f64;
+        let se = (q2.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (q2.len() - 1) as f64 / q2.len() as f64).sqrt();
+        assert!((mean - 1.0 / n_b as f64).abs() < 4.0 * se, "{mean} ± {se}");
+    }
+
+    #[test]
+    fn bonds_of_a_periodic_fcc_crystal() {
+        // 4×4×4 conventional cells, nearest-neighbour distance 1
+        let a = 2f64.sqrt();
+        let basis = [Vec3::zeros(), Vec3::new(0.5, 0.5, 0.0), Vec3::new(0.5, 0.0, 0.5), Vec3::new(0.0, 0.5, 0.5)];
+        let mut pos = Vec::new();
+        for i in 0..4 {
+            for j in 0..4 {
+                for k in 0..4 {
+                    for b in &basis {
+                        pos.push((Vec3::new(i as f64, j as f64, k as f64) + b) * a);
+                    }
+                }
+            }
+        }
+        let l = 4.0 * a;
+        let mut q = BondOrder::new(6);
+        for_each_bond(&pos, &Periodic::new([l; 3]), 1.2, |b, _| q.add(b));
+        assert_eq!(q.bonds(), 256 * 6); // 12 neighbours each, every bond once
+        assert!((q.value().unwrap() - 0.57452).abs() < 5e-5);
+    }
+}
