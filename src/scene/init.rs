@@ -45,15 +45,21 @@ pub fn random_packing(
     let (dt_max, alpha_start): (f64, f64) = (0.2, 0.1);
     let (mut dt, mut alpha, mut since_uphill): (f64, f64, usize) = (0.05, alpha_start, 0);
     let mut worst = f64::INFINITY;
-    for _ in 0..MAX_STEPS {
+    for step in 0..MAX_STEPS {
         worst = forces(&x, &box_, &mut grid, &mut cell_of, &mut f);
         // done when every pair is farther apart than the true diameter, with margin
-        if worst < 0.5 * (1.0 - 1.0 / INFLATION) {
+        let done = worst < 0.5 * (1.0 - 1.0 / INFLATION);
+        if done || step % 64 == 0 {
             // number particles along a Morton curve of their cells, so that the cells a
-            // particle scans lie close together in memory
+            // particle scans lie close together in memory (here and in the engine)
             let mut order: Vec<usize> = (0..n).collect();
             order.sort_by_key(|&i| morton(grid.coords(cell_of[i])));
-            return Ok(order.into_iter().map(|i| x[i] * d).collect());
+            if done {
+                return Ok(order.into_iter().map(|i| x[i] * d).collect());
+            }
+            x = order.iter().map(|&i| x[i]).collect();
+            v = order.iter().map(|&i| v[i]).collect();
+            worst = forces(&x, &box_, &mut grid, &mut cell_of, &mut f);
         }
         let power: f64 = f.iter().zip(&v).map(|(f, v)| f.dot(v)).sum();
         let f_norm = f.iter().map(|f| f.norm_squared()).sum::<f64>().sqrt();
