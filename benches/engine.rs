@@ -4,7 +4,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use granflow::engine::boundary::Periodic;
-use granflow::engine::{Engine, Limits, Smooth, Stop};
+use granflow::engine::field::NoGravity;
+use granflow::engine::{Engine, Limits, Smooth, Start, Stop};
 use granflow::scene::{self, Geometry};
 use granflow::spec::{Capacity, JobSpec};
 
@@ -21,9 +22,9 @@ pub fn elastic_box(n: u64, phi: f64) -> Engine<Periodic, Smooth> {
     .expect("bench spec");
     let s = scene::build(&spec, Capacity::default()).expect("bench scene");
     let Geometry::Periodic { lengths } = s.geometry else { unreachable!("box is periodic") };
+    let start = Start { positions: &s.positions, velocities: &s.velocities, spins: &s.spins };
     let mut engine =
-        Engine::new(&s.positions, &s.velocities, &s.spins, Periodic::new(lengths), s.law, s.spheres, Limits::default())
-            .expect("engine");
+        Engine::new(start, Periodic::new(lengths), NoGravity, s.law, s.spheres, Limits::default()).expect("engine");
     // leave the packing's structure behind: 5 collisions per particle
     let warm = Stop { collisions: 5 * n / 2, ..Stop::at_time(f64::INFINITY) };
     engine.advance(warm, &mut ()).expect("warm-up");

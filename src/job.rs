@@ -8,8 +8,11 @@ use nalgebra::Matrix3;
 use serde::Serialize;
 
 use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
-use crate::engine::{Engine, Failure, Rough, Smooth, Stop, Surface};
-use crate::observe::{sample, CollisionStats, Sample};
+use crate::engine::field::{Field, Gravity, NoGravity};
+use crate::engine::{Engine, Observer, Rough, Smooth, Start, Stop, Surface, WallRecord};
+use crate::observe::bond_order::{for_each_bond, BondOrder};
+use crate::observe::wall_stress::{self, PlateStress, StressAnalysis, StressRow, WallStress};
+use crate::observe::{profiles, sample, Body, CollisionStats, Sample};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
 use crate::scene::{self, Derived, Geometry, Sampling, Scene, SceneError};
 use crate::spec::{Capacity, JobSpec, SceneKind};
@@ -31,28 +34,37 @@ pub struct ErrorReport {
     pub message: String,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct EnergyReport {
     /// at the end, J
     pub translational: f64,
     pub rotational: f64,
+    /// m g Σ z at the end (couette with gravity), J
+    pub potential: f64,
     /// by collisions since the start, J
     pub dissipated: f64,
     /// done on the particles by plates or sliding boundaries, J
     pub plate_work: f64,
+    /// added by the least hops off a wall under gravity, J
+    pub hop_energy: f64,
     /// at the start, J
     pub initial: f64,
-    /// (E_end − E_initial − plate_work + dissipated) / E_initial: roundoff only
+    /// (E_end − E_initial − plate_work − hop_energy + dissipated) / E_initial with E
+    /// kinetic plus potential: roundoff only
     pub residual: f64,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct OverlapReport {
     pub corrections: u64,
     pub max_relative: f64,
+    /// particles caught past a plate (0 unless the wall events failed)
+    pub wall_escapes: u64,
+    /// least hops off a wall under gravity (see `hop_energy`)
+    pub hop_kicks: u64,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct AveragingWindow {
     pub from_t: f64,
     pub to_t: f64,
@@ -69,6 +81,7 @@ pub struct Summary {
     pub scene: Derived,
     pub events: u64,
     pub collisions: u64,
+    pub wall_collisions: u64,
     pub cell_crossings: u64,
     pub stale_predictions: u64,
     pub wall_seconds: f64,
@@ -81,8 +94,8 @@ pub struct Summary {
     pub t: f64,
     pub t_star: Option<f64>,
     pub energy: EnergyReport,
-    /// |ΔP| / (N m sqrt(⟨v²⟩/3)) of the conserved momentum components
-    pub momentum_drift: f64,
+    /// |ΔP| / (N m sqrt(⟨v²⟩/3)) of the conserved momentum components (none with walls)
+    pub momentum_drift: Option<f64>,
     pub overlap: OverlapReport,
     pub averaging: AveragingWindow,
     /// box: P/(n T) from the collision virial, averaged over the window
@@ -96,6 +109,62 @@ pub struct Summary {
     pub temperature: Option<f64>,
     /// ⟨T_rot⟩/⟨T_tr⟩ over the window (rough spheres)
     pub rotational_ratio: Option<f64>,
+    /// couette: P* of each plate over the window
+    pub stress: Option<StressSummary>,
+    /// couette: Q6 in the slab of `observe.q6`
+    pub q6: Option<Q6Summary>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StressSummary {
+    pub top: PlateStress,
+    pub bottom: PlateStress,
+    /// P*_bottom − P*_top expected from the weight of the particles (0 without gravity)
+    pub weight_star: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Q6Summary {
+    pub initial: Option<f64>,
+    #[serde(rename = "final")]
+    pub last: Option<f64>,
+    pub bonds_final: u64,
+    pub random_reference: Option<f64>,
+}
+
+impl Summary {
+    /// A summary with nothing run yet.
+    fn empty(spec: &JobSpec, scene: &Derived) -> Self {
+        Summary {
+            name: spec.name.clone(),
+            status: Status::Succeeded,
+            error: None,
+            scene: scene.clone(),
+            events: 0,
+            collisions: 0,
+            wall_collisions: 0,
+            cell_crossings: 0,
+            stale_predictions: 0,
+            wall_seconds: 0.0,
+            events_per_second: 0.0,
+            collisions_per_second: 0.0,
+            engine_bytes_per_particle: 0.0,
+            peak_memory_bytes: None,
+            t: 0.0,
+            t_star: None,
+            energy: EnergyReport::default(),
+            momentum_drift: None,
+            overlap: OverlapReport::default(),
+            averaging: AveragingWindow::default(),
+            pressure_reduced: None,
+            mean_free_time: None,
+            stress_tensor: None,
+            temperature: None,
+            rotational_ratio: None,
+            stress: None,
+            q6: None,
+        }
+    }
 }
 
 /// One row of `energy.csv` and `temperature.csv`.
@@ -106,25 +175,51 @@ pub struct SeriesRow {
     pub collisions: u64,
     pub translational: f64,
     pub rotational: f64,
+    pub potential: f64,
     pub dissipated: f64,
     pub plate_work: f64,
     pub t_translational: f64,
     pub t_rotational: f64,
 }
 
+/// One row of `q6.csv`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Q6Row {
+    pub t_star: f64,
+    pub q6: Option<f64>,
+    pub bonds: u64,
+    pub random_reference: Option<f64>,
+}
+
+/// One row of `profiles.csv`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ProfileRow {
+    pub t_star: f64,
+    pub z_star: f64,
+    pub solid_fraction: f64,
+    pub vx_star: f64,
+}
+
 /// The final particle state.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct FinalState {
     pub lengths: [f64; 3],
+    /// couette: z from mid-gap (the paper's axis)
     pub positions: Vec<Vec3>,
     pub velocities: Vec<Vec3>,
     pub spins: Vec<Vec3>,
+    /// couette: each wall hemisphere's centre and velocity
+    pub walls: Vec<(Vec3, Vec3)>,
 }
 
 #[derive(Clone, Debug)]
 pub struct Outcome {
     pub summary: Summary,
     pub series: Vec<SeriesRow>,
+    pub stress: Vec<StressRow>,
+    pub stress_analysis: Option<StressAnalysis>,
+    pub q6: Vec<Q6Row>,
+    pub profiles: Vec<ProfileRow>,
     pub final_state: FinalState,
 }
 
@@ -160,20 +255,32 @@ pub fn run(
     on_progress: &mut dyn FnMut(&Progress) -> Control,
 ) -> Result<Outcome, SceneError> {
     let scene = scene::build(spec, capacity)?;
-    let rough = scene.law.friction > 0.0;
-    let outcome = match (scene.geometry, rough) {
-        (Geometry::Periodic { lengths }, false) => {
-            drive::<_, Smooth>(spec, &scene, Periodic::new(lengths), on_progress)
+    let outcome = match &scene.geometry {
+        Geometry::Periodic { lengths } => with_surface(spec, &scene, Periodic::new(*lengths), NoGravity, on_progress),
+        Geometry::LeesEdwards { lengths, shear_rate } => {
+            with_surface(spec, &scene, LeesEdwards::new(*lengths, *shear_rate), NoGravity, on_progress)
         }
-        (Geometry::Periodic { lengths }, true) => drive::<_, Rough>(spec, &scene, Periodic::new(lengths), on_progress),
-        (Geometry::LeesEdwards { lengths, shear_rate }, false) => {
-            drive::<_, Smooth>(spec, &scene, LeesEdwards::new(lengths, shear_rate), on_progress)
+        Geometry::Couette { walls, gravity } if *gravity > 0.0 => {
+            with_surface(spec, &scene, walls.clone(), Gravity(*gravity), on_progress)
         }
-        (Geometry::LeesEdwards { lengths, shear_rate }, true) => {
-            drive::<_, Rough>(spec, &scene, LeesEdwards::new(lengths, shear_rate), on_progress)
-        }
+        Geometry::Couette { walls, .. } => with_surface(spec, &scene, walls.clone(), NoGravity, on_progress),
     };
     Ok(outcome)
+}
+
+/// Rough spheres only when there is friction: smooth ones never touch spins.
+fn with_surface<B: Boundary, F: Field>(
+    spec: &JobSpec,
+    scene: &Scene,
+    boundary: B,
+    field: F,
+    on_progress: &mut dyn FnMut(&Progress) -> Control,
+) -> Outcome {
+    if scene.law.friction > 0.0 {
+        drive::<B, Rough, F>(spec, scene, boundary, field, on_progress)
+    } else {
+        drive::<B, Smooth, F>(spec, scene, boundary, field, on_progress)
+    }
 }
 
 /// The stop halfway to `stop`, in whatever unit `stop` counts.
@@ -239,70 +346,166 @@ fn next_sample_stop(sampling: Sampling, t: f64, collisions: u64) -> Stop {
     }
 }
 
-fn drive<B: Boundary, S: Surface>(
+/// What the engine reports to during a run: collision statistics and, with walls,
+/// the momentum into each plate.
+struct Recorder {
+    stats: CollisionStats,
+    stress: Option<WallStress>,
+}
+
+impl Observer for Recorder {
+    #[inline]
+    fn collision(&mut self, record: &crate::engine::CollisionRecord) {
+        self.stats.collision(record);
+    }
+
+    #[inline]
+    fn wall(&mut self, record: &WallRecord) {
+        self.stats.wall(record);
+        if let Some(s) = &mut self.stress {
+            s.add(record.t, record.plate, record.dp_plate.z);
+        }
+    }
+}
+
+/// Couette observables taken from snapshots: Q6 in a slab and profiles.
+struct Snapshots {
+    q6_every: f64,
+    next_q6: f64,
+    q6: Vec<Q6Row>,
+    last_bonds: u64,
+    profiles_every: f64,
+    next_profile: f64,
+    profiles: Vec<ProfileRow>,
+}
+
+fn drive<B: Boundary, S: Surface, F: Field>(
     spec: &JobSpec,
     scene: &Scene,
     boundary: B,
+    field: F,
     on_progress: &mut dyn FnMut(&Progress) -> Control,
 ) -> Outcome {
     let started = Instant::now();
     let derived = &scene.derived;
-    let mass = scene.spheres.mass;
-    let inertia = K_SOLID_SPHERE * mass * scene.spheres.diameter.powi(2) / 4.0;
+    let couette = derived.kind == SceneKind::Couette;
+    let sigma = scene.spheres.diameter;
+    let body = Body {
+        mass: scene.spheres.mass,
+        inertia: K_SOLID_SPHERE * scene.spheres.mass * sigma.powi(2) / 4.0,
+        gravity: field.g(),
+    };
     let sheared = derived.shear_rate > 0.0;
-    let mut stats = CollisionStats::default();
+    let t_star_scale = 0.5 * derived.shear_rate;
+    let area = derived.lx * derived.ly;
+    let p_star_scale = 1.0 / (spec.scene.density * sigma * sigma * derived.shear_rate.powi(2));
+    let stress_bin = spec.observe.stress_bin_t_star / t_star_scale;
+    let mut recorder =
+        Recorder { stats: CollisionStats::default(), stress: couette.then(|| WallStress::new(stress_bin, area)) };
     let mut series = Vec::new();
     let mut means = SampleMeans::default();
-    let mut status = Status::Succeeded;
-    let mut error = None;
+    let mut summary = Summary::empty(spec, derived);
 
-    let engine = Engine::<B, S>::new(
-        &scene.positions,
-        &scene.velocities,
-        &scene.spins,
-        boundary,
-        scene.law,
-        scene.spheres,
-        scene.limits,
-    );
-    let mut engine = match engine {
+    let start = Start { positions: &scene.positions, velocities: &scene.velocities, spins: &scene.spins };
+    let mut engine = match Engine::<B, S, F>::new(start, boundary, field, scene.law, scene.spheres, scene.limits) {
         Ok(e) => e,
-        Err(f) => return failed_before_start(spec, scene, f),
+        Err(f) => {
+            summary.status = Status::Failed;
+            summary.error = Some(ErrorReport { code: f.code().into(), message: f.to_string() });
+            return Outcome {
+                summary,
+                series,
+                stress: Vec::new(),
+                stress_analysis: None,
+                q6: Vec::new(),
+                profiles: Vec::new(),
+                final_state: FinalState::default(),
+            };
+        }
     };
-    let take = |e: &Engine<B, S>| {
-        sample(e.time(), e.particles(), e.spins(), mass, inertia, |z| e.boundary().streaming_velocity(z))
-    };
-    let first = take(&engine);
-    let row = |s: &Sample, stats: &CollisionStats, e: &Engine<B, S>| SeriesRow {
+    let take =
+        |e: &Engine<B, S, F>| sample(e.time(), e.particles(), e.spins(), body, |z| e.boundary().streaming_velocity(z));
+    let row = |s: &Sample, stats: &CollisionStats, e: &Engine<B, S, F>| SeriesRow {
         t: s.t,
         collisions: e.counters().collisions,
         translational: s.translational,
         rotational: s.rotational,
+        potential: s.potential,
         dissipated: stats.dissipated_total,
         plate_work: e.counters().boundary_work,
         t_translational: s.t_translational,
         t_rotational: s.t_rotational,
     };
-    series.push(row(&first, &stats, &engine));
+    let q6_spec = &spec.observe.q6;
+    let z_star = |z: f64| (z - 0.5 * derived.lz) / derived.lx;
+    let q6_now = |e: &Engine<B, S, F>| {
+        let mut q = BondOrder::new(6);
+        let positions: Vec<Vec3> = e.particles().iter().map(|p| p.r).collect();
+        for_each_bond(&positions, e.boundary(), q6_spec.cutoff * sigma, |bond, mid| {
+            let zs = z_star(mid.z);
+            if zs >= q6_spec.z_star[0] && zs <= q6_spec.z_star[1] {
+                q.add(bond);
+            }
+        });
+        Q6Row {
+            t_star: derived.t_star(e.time()),
+            q6: q.value(),
+            bonds: q.bonds(),
+            random_reference: q.random_reference(),
+        }
+    };
+    let profile_now = |e: &Engine<B, S, F>| {
+        let positions: Vec<Vec3> = e.particles().iter().map(|p| p.r).collect();
+        let velocities: Vec<Vec3> = e.particles().iter().map(|p| p.v).collect();
+        let bins = spec.observe.profiles.bins as usize;
+        profiles::profile(&positions, &velocities, sigma, area, derived.lz, bins)
+            .into_iter()
+            .map(|(z, phi, vx)| ProfileRow {
+                t_star: derived.t_star(e.time()),
+                z_star: z_star(z),
+                solid_fraction: phi,
+                vx_star: vx / derived.plate_speed,
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut snapshots = Snapshots {
+        q6_every: spec.observe.q6.every_t_star / t_star_scale,
+        next_q6: f64::INFINITY,
+        q6: Vec::new(),
+        last_bonds: 0,
+        profiles_every: spec.observe.profiles.every_t_star / t_star_scale,
+        next_profile: f64::INFINITY,
+        profiles: Vec::new(),
+    };
+    if couette {
+        let q = q6_now(&engine);
+        snapshots.last_bonds = q.bonds;
+        snapshots.q6.push(q);
+        snapshots.profiles.extend(profile_now(&engine));
+        snapshots.next_q6 = snapshots.q6_every;
+        snapshots.next_profile = snapshots.profiles_every;
+    }
+    let first = take(&engine);
+    series.push(row(&first, &recorder.stats, &engine));
     let half = halfway(scene.stop);
     let mut averaging = false;
     let mut next_sample = next_sample_stop(scene.sampling, 0.0, 0);
     loop {
         let counters = *engine.counters();
-        let mut target = scene.stop.min(next_sample);
+        let mut target = scene.stop.min(next_sample).min(Stop::at_time(snapshots.next_q6.min(snapshots.next_profile)));
         target.events = target.events.min(counters.events() + EVENTS_PER_CHUNK);
         if !averaging {
             target = target.min(half);
         }
-        if let Err(f) = engine.advance(target, &mut stats) {
-            status = Status::Failed;
-            error = Some(ErrorReport { code: f.code().into(), message: f.to_string() });
+        if let Err(f) = engine.advance(target, &mut recorder) {
+            summary.status = Status::Failed;
+            summary.error = Some(ErrorReport { code: f.code().into(), message: f.to_string() });
             break;
         }
         let t = engine.time();
         if !averaging && half.reached(t, engine.counters()) {
             averaging = true;
-            stats.reset(t);
+            recorder.stats.reset(t);
             means = SampleMeans::starting_at(t);
         }
         let done = scene.stop.reached(t, engine.counters());
@@ -312,8 +515,20 @@ fn drive<B: Boundary, S: Surface>(
             if averaging {
                 means.add(&s);
             }
-            series.push(row(&s, &stats, &engine));
+            series.push(row(&s, &recorder.stats, &engine));
             next_sample = next_sample_stop(scene.sampling, t, engine.counters().collisions);
+        }
+        if t >= snapshots.next_q6 {
+            engine.sync();
+            let q = q6_now(&engine);
+            snapshots.last_bonds = q.bonds;
+            snapshots.q6.push(q);
+            snapshots.next_q6 += snapshots.q6_every;
+        }
+        if t >= snapshots.next_profile {
+            engine.sync();
+            snapshots.profiles.extend(profile_now(&engine));
+            snapshots.next_profile += snapshots.profiles_every;
         }
         if done {
             break;
@@ -329,21 +544,23 @@ fn drive<B: Boundary, S: Surface>(
             wall_seconds: wall,
         };
         if on_progress(&progress) == Control::Cancel {
-            status = Status::Canceled;
+            summary.status = Status::Canceled;
             break;
         }
     }
     engine.sync();
     let last = take(&engine);
+    let stats = &recorder.stats;
     let wall_seconds = started.elapsed().as_secs_f64();
     let c = *engine.counters();
     let n = derived.particles as f64;
-    let e0 = first.translational + first.rotational;
-    let e_end = last.translational + last.rotational;
-    let residual = (e_end - e0 - c.boundary_work + stats.dissipated_total) / e0.max(f64::MIN_POSITIVE);
+    let mass = body.mass;
+    let e0 = first.translational + first.rotational + first.potential;
+    let e_end = last.translational + last.rotational + last.potential;
+    let residual = (e_end - e0 - c.boundary_work - c.hop_energy + stats.dissipated_total) / e0.max(f64::MIN_POSITIVE);
     let mut dp = last.momentum - first.momentum;
     if sheared {
-        dp.x = 0.0; // the sliding faces exchange x momentum
+        dp.x = 0.0; // the sliding faces or plates exchange x momentum
     }
     let thermal_momentum = n * mass * (first.t_translational / mass).sqrt();
     let t = engine.time();
@@ -351,89 +568,83 @@ fn drive<B: Boundary, S: Surface>(
     let volume = derived.lx * derived.ly * derived.lz;
     let t_mean = means.mean(means.t_tr);
     let has_window = window > 0.0 && means.weight > 0.0;
-    let pressure_reduced = (has_window && derived.kind == SceneKind::Box)
-        .then(|| 1.0 + stats.virial.trace() / (3.0 * n * t_mean * window));
-    let stress_tensor = (has_window && derived.kind == SceneKind::LeesEdwards).then(|| {
-        let p = (means.mean(means.kinetic) + stats.virial / window) / volume;
-        [[p[(0, 0)], p[(0, 1)], p[(0, 2)]], [p[(1, 0)], p[(1, 1)], p[(1, 2)]], [p[(2, 0)], p[(2, 1)], p[(2, 2)]]]
-    });
-    let summary = Summary {
-        name: spec.name.clone(),
-        status,
-        error,
-        scene: derived.clone(),
+    let stress_rows = recorder.stress.as_ref().map(|s| s.rows(t, p_star_scale, t_star_scale)).unwrap_or_default();
+    let window_rows: Vec<StressRow> = stress_rows.iter().filter(|r| r.t >= stats.since).copied().collect();
+    let stress_analysis =
+        (couette && window_rows.len() >= 2).then(|| wall_stress::analyse(&window_rows, spec.observe.stress_bin_t_star));
+    summary = Summary {
         events: c.events(),
         collisions: c.collisions,
+        wall_collisions: c.wall_collisions,
         cell_crossings: c.crossings,
         stale_predictions: c.stale,
         wall_seconds,
         events_per_second: c.events() as f64 / wall_seconds.max(1e-9),
         collisions_per_second: c.collisions as f64 / wall_seconds.max(1e-9),
         engine_bytes_per_particle: engine.heap_bytes() as f64 / n,
-        peak_memory_bytes: None,
         t,
         t_star: sheared.then(|| derived.t_star(t)),
         energy: EnergyReport {
             translational: last.translational,
             rotational: last.rotational,
+            potential: last.potential,
             dissipated: stats.dissipated_total,
             plate_work: c.boundary_work,
+            hop_energy: c.hop_energy,
             initial: e0,
             residual,
         },
-        momentum_drift: dp.norm() / thermal_momentum.max(f64::MIN_POSITIVE),
-        overlap: OverlapReport { corrections: c.overlap_corrections, max_relative: c.max_overlap.max(0.0) },
+        momentum_drift: (!couette).then(|| dp.norm() / thermal_momentum.max(f64::MIN_POSITIVE)),
+        overlap: OverlapReport {
+            corrections: c.overlap_corrections,
+            max_relative: c.max_overlap.max(0.0),
+            wall_escapes: c.wall_escapes,
+            hop_kicks: c.hop_kicks,
+        },
         averaging: AveragingWindow { from_t: stats.since, to_t: t, samples: means.count, collisions: stats.collisions },
-        pressure_reduced,
+        pressure_reduced: (has_window && derived.kind == SceneKind::Box)
+            .then(|| 1.0 + stats.virial.trace() / (3.0 * n * t_mean * window)),
         mean_free_time: stats.mean_free_time(),
-        stress_tensor,
+        stress_tensor: (has_window && derived.kind == SceneKind::LeesEdwards).then(|| {
+            let p = (means.mean(means.kinetic) + stats.virial / window) / volume;
+            [[p[(0, 0)], p[(0, 1)], p[(0, 2)]], [p[(1, 0)], p[(1, 1)], p[(1, 2)]], [p[(2, 0)], p[(2, 1)], p[(2, 2)]]]
+        }),
         temperature: (has_window && derived.kind == SceneKind::LeesEdwards).then_some(t_mean),
         rotational_ratio: (S::ROUGH && has_window).then(|| means.t_rot / means.t_tr),
+        stress: stress_analysis.as_ref().map(|a| StressSummary {
+            top: a.top.clone(),
+            bottom: a.bottom.clone(),
+            weight_star: n * mass * body.gravity / area * p_star_scale,
+        }),
+        q6: couette.then(|| Q6Summary {
+            initial: snapshots.q6.first().and_then(|q| q.q6),
+            last: snapshots.q6.last().and_then(|q| q.q6),
+            bonds_final: snapshots.last_bonds,
+            random_reference: snapshots.q6.last().and_then(|q| q.random_reference),
+        }),
+        ..summary
     };
     let p = engine.particles();
+    let mid_gap = Vec3::new(0.0, 0.0, if couette { 0.5 * derived.lz } else { 0.0 });
     let final_state = FinalState {
         lengths: [derived.lx, derived.ly, derived.lz],
-        positions: p.iter().map(|p| p.r).collect(),
+        positions: p.iter().map(|p| p.r - mid_gap).collect(),
         velocities: p.iter().map(|p| p.v).collect(),
         spins: engine.spins().to_vec(),
+        walls: match &scene.geometry {
+            Geometry::Couette { walls, .. } => {
+                walls.wall_spheres(t).into_iter().map(|(r, v)| (r - mid_gap, v)).collect()
+            }
+            _ => Vec::new(),
+        },
     };
-    Outcome { summary, series, final_state }
-}
-
-fn failed_before_start(spec: &JobSpec, scene: &Scene, f: Failure) -> Outcome {
-    let zero_energy = EnergyReport {
-        translational: 0.0,
-        rotational: 0.0,
-        dissipated: 0.0,
-        plate_work: 0.0,
-        initial: 0.0,
-        residual: 0.0,
-    };
-    let summary = Summary {
-        name: spec.name.clone(),
-        status: Status::Failed,
-        error: Some(ErrorReport { code: f.code().into(), message: f.to_string() }),
-        scene: scene.derived.clone(),
-        events: 0,
-        collisions: 0,
-        cell_crossings: 0,
-        stale_predictions: 0,
-        wall_seconds: 0.0,
-        events_per_second: 0.0,
-        collisions_per_second: 0.0,
-        engine_bytes_per_particle: 0.0,
-        peak_memory_bytes: None,
-        t: 0.0,
-        t_star: None,
-        energy: zero_energy,
-        momentum_drift: 0.0,
-        overlap: OverlapReport { corrections: 0, max_relative: 0.0 },
-        averaging: AveragingWindow { from_t: 0.0, to_t: 0.0, samples: 0, collisions: 0 },
-        pressure_reduced: None,
-        mean_free_time: None,
-        stress_tensor: None,
-        temperature: None,
-        rotational_ratio: None,
-    };
-    Outcome { summary, series: Vec::new(), final_state: FinalState::default() }
+    Outcome {
+        summary,
+        series,
+        stress: stress_rows,
+        stress_analysis,
+        q6: snapshots.q6,
+        profiles: snapshots.profiles,
+        final_state,
+    }
 }

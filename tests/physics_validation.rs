@@ -50,10 +50,13 @@ fn elastic_box_conserves_energy_and_momentum_over_ten_million_events() {
     assert!(s.events >= 10_000_000);
     eprintln!(
         "energy residual {:e}, momentum drift {:e}, max overlap {:e}",
-        s.energy.residual, s.momentum_drift, s.overlap.max_relative
+        s.energy.residual,
+        s.momentum_drift.unwrap(),
+        s.overlap.max_relative
     );
     assert!(s.energy.residual.abs() < 1e-10, "energy drift {}", s.energy.residual);
-    assert!(s.momentum_drift < 1e-12, "momentum drift {}", s.momentum_drift);
+    let drift = s.momentum_drift.expect("a box conserves momentum");
+    assert!(drift < 1e-12, "momentum drift {drift}");
     assert!(s.overlap.max_relative < 1e-10);
     assert_eq!(s.energy.dissipated, 0.0);
 }

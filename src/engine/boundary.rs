@@ -2,13 +2,33 @@
 //! happens when a particle leaves the box, and which cells neighbour a cell.
 
 use super::cells::CellGrid;
+use super::walls::WallHit;
 use crate::physics::Vec3;
 
 /// The largest neighbourhood any boundary visits (3×3 cells in two layers plus 4×3
 /// shifted cells across a sliding-brick face).
 pub const MAX_NEIGHBOUR_CELLS: usize = 36;
 
+/// A particle asking for its next wall event.
+#[derive(Clone, Copy, Debug)]
+pub struct WallQuery {
+    pub r: Vec3,
+    pub v: Vec3,
+    /// its cell coordinates, and the number of cell layers in z
+    pub cell: [usize; 3],
+    pub n_z: usize,
+    pub t: f64,
+    pub epoch: u64,
+    /// acceleration along −z
+    pub g: f64,
+    /// only events within this time matter
+    pub horizon: f64,
+}
+
 pub trait Boundary {
+    /// True when the box has walls: only then are `predict_wall` and `wall_contact` called.
+    const WALLS: bool = false;
+
     fn lengths(&self) -> [f64; 3];
 
     /// Turns `dr = r_j − r_i` and `dv = v_j − v_i` into those of the image of j nearest
@@ -30,6 +50,17 @@ pub trait Boundary {
 
     /// The streaming velocity at height z (zero without shear).
     fn streaming_velocity(&self, z: f64) -> Vec3;
+
+    /// Time from now and obstacle of the particle's next wall contact within the horizon.
+    fn predict_wall(&self, _query: &WallQuery) -> Option<(f64, WallHit)> {
+        None
+    }
+
+    /// For a wall contact of a particle at `r` at time `t`: the unit normal from the
+    /// centre toward the contact, and the wall's velocity.
+    fn wall_contact(&self, _hit: WallHit, _r: &Vec3, _t: f64) -> Option<(Vec3, Vec3)> {
+        None
+    }
 }
 
 /// Periodic in x, y and z.
@@ -55,7 +86,7 @@ fn wrap_component(x: &mut f64, l: f64) {
 
 /// `first + k` wrapped into [0, n), for 0 ≤ k < n and −n ≤ first < 2n, without division.
 #[inline]
-fn wrap_index(first: isize, k: usize, n: usize) -> usize {
+pub(crate) fn wrap_index(first: isize, k: usize, n: usize) -> usize {
     let x = first + k as isize;
     let n = n as isize;
     (if x < 0 {
@@ -70,7 +101,7 @@ fn wrap_index(first: isize, k: usize, n: usize) -> usize {
 /// Writes the cells of layer `z` at y offsets −1..=1 around `c` and at the x cells
 /// `x_cells` (first, count), all wrapped.
 #[inline]
-fn push_layer(
+pub(crate) fn layer_cells(
     grid: &CellGrid,
     c: [usize; 3],
     z: usize,
@@ -130,7 +161,7 @@ impl Boundary for Periodic {
         let c = grid.coords(cell);
         let mut n = 0;
         for (z, _) in layers(grid.n[2], c[2]) {
-            push_layer(grid, c, z, local_x_cells(c[0]), out, &mut n);
+            layer_cells(grid, c, z, local_x_cells(c[0]), out, &mut n);
         }
         n
     }
@@ -219,7 +250,7 @@ impl Boundary for LeesEdwards {
             } else {
                 local_x_cells(c[0])
             };
-            push_layer(grid, c, z, x_cells, out, &mut n);
+            layer_cells(grid, c, z, x_cells, out, &mut n);
         }
         n
     }

@@ -6,14 +6,18 @@
 
 pub mod boundary;
 pub mod cells;
+pub mod field;
 pub mod queue;
+pub mod walls;
 
 use std::marker::PhantomData;
 use std::time::Instant;
 
-use boundary::{Boundary, MAX_NEIGHBOUR_CELLS};
+use boundary::{Boundary, WallQuery, MAX_NEIGHBOUR_CELLS};
 use cells::{CellGrid, NONE};
+use field::{Field, NoGravity};
 use queue::EventQueue;
+use walls::{Plate, WallHit};
 
 use crate::physics::collision::{contact_velocity, Partner};
 use crate::physics::contact::quadratic_contact;
@@ -33,6 +37,7 @@ pub struct Particle {
 }
 
 impl Particle {
+    /// Position at time `t` in free flight without a body force.
     #[inline]
     pub fn position_at(&self, t: f64) -> Vec3 {
         self.r + self.v * (t - self.t)
@@ -51,6 +56,9 @@ impl Surface for Smooth {
 impl Surface for Rough {
     const ROUGH: bool = true;
 }
+
+/// Height in σ of the least hop off a wall under gravity (see `Counters::hop_kicks`).
+pub const HOP: f64 = 1e-6;
 
 /// Neighbours gathered (and prefetched) before their states are read.
 const GATHER: usize = 64;
@@ -71,6 +79,7 @@ fn prefetch(p: &Particle) {
 enum Next {
     Collision { partner: u32, partner_collisions: u32 },
     Crossing { dim: u8, up: bool },
+    Wall(WallHit),
     Idle,
 }
 
@@ -91,9 +100,22 @@ pub struct CollisionRecord {
     pub free_time_j: Option<f64>,
 }
 
+/// One executed collision with a wall sphere or a plate plane.
+#[derive(Clone, Copy, Debug)]
+pub struct WallRecord {
+    pub t: f64,
+    pub i: usize,
+    pub plate: Plate,
+    /// momentum given to the plate (the particle receives the opposite)
+    pub dp_plate: Vec3,
+    pub energy_loss: f64,
+    pub free_time: Option<f64>,
+}
+
 /// Receives every collision as it happens.
 pub trait Observer {
     fn collision(&mut self, record: &CollisionRecord);
+    fn wall(&mut self, _record: &WallRecord) {}
 }
 
 impl Observer for () {
@@ -182,7 +204,10 @@ impl Stop {
 /// Counts that make up the cost and error report.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Counters {
+    /// pair collisions
     pub collisions: u64,
+    /// collisions with wall spheres and plate planes
+    pub wall_collisions: u64,
     pub crossings: u64,
     /// Predictions found stale when due (not counted as events).
     pub stale: u64,
@@ -191,16 +216,25 @@ pub struct Counters {
     pub overlap_corrections: u64,
     /// Largest overlap at a collision, relative to σ.
     pub max_overlap: f64,
-    /// Kinetic energy given to the stored particle velocities by the boundary: at
-    /// re-entry through a sliding face and in collisions with images that move
-    /// relative to the box (Lees–Edwards), J.
+    /// Particles found past a wall (kept inside by the boundary's last resort): a
+    /// leak that the wall events should have prevented.
+    pub wall_escapes: u64,
+    /// Wall contacts under gravity that left too slowly to get off the wall, given
+    /// the least speed that lifts the centre by `HOP` σ (a resting contact has no
+    /// hard-sphere solution: without this, time would stop).
+    pub hop_kicks: u64,
+    /// Kinetic energy those kicks added, J (part of the energy budget).
+    pub hop_energy: f64,
+    /// Kinetic energy given to the stored particle velocities by the boundary: by the
+    /// moving plates, at re-entry through a sliding face and in collisions with
+    /// images that move relative to the box (Lees–Edwards), J.
     pub boundary_work: f64,
 }
 
 impl Counters {
-    /// Events executed: collisions and cell crossings.
+    /// Events executed: collisions (pair and wall) and cell crossings.
     pub fn events(&self) -> u64 {
-        self.collisions + self.crossings
+        self.collisions + self.wall_collisions + self.crossings
     }
 }
 
@@ -213,7 +247,7 @@ pub struct Spheres {
     pub tc: Option<f64>,
 }
 
-pub struct Engine<B: Boundary, S: Surface> {
+pub struct Engine<B: Boundary, S: Surface, F: Field = NoGravity> {
     particles: Vec<Particle>,
     spins: Vec<Vec3>,
     last_collision: Vec<f64>,
@@ -221,6 +255,7 @@ pub struct Engine<B: Boundary, S: Surface> {
     queue: EventQueue,
     grid: CellGrid,
     boundary: B,
+    field: F,
     law: ContactLaw,
     spheres: Spheres,
     sigma2: f64,
@@ -242,17 +277,26 @@ struct CollapseWindow {
     longest: f64,
 }
 
-impl<B: Boundary, S: Surface> Engine<B, S> {
+/// The initial state of a run.
+#[derive(Clone, Copy, Debug)]
+pub struct Start<'a> {
+    pub positions: &'a [Vec3],
+    pub velocities: &'a [Vec3],
+    /// ignored for smooth spheres
+    pub spins: &'a [Vec3],
+}
+
+impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
     /// Starts at t = 0 from positions inside the box, velocities and (rough) spins.
     pub fn new(
-        positions: &[Vec3],
-        velocities: &[Vec3],
-        spins: &[Vec3],
+        start: Start,
         boundary: B,
+        field: F,
         law: ContactLaw,
         spheres: Spheres,
         limits: Limits,
     ) -> Result<Self, Failure> {
+        let Start { positions, velocities, spins } = start;
         let n = positions.len();
         let lengths = boundary.lengths();
         let grid = CellGrid::new(lengths, spheres.diameter, n);
@@ -273,6 +317,7 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
             queue: EventQueue::with_capacity(n),
             grid,
             boundary,
+            field,
             law,
             sigma2: spheres.diameter * spheres.diameter,
             spheres,
@@ -315,13 +360,15 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
         &self.grid
     }
 
-    /// Brings every particle to the current time (positions change, nothing else).
+    /// Brings every particle to the current time (its stored state changes, not its motion).
     pub fn sync(&mut self) {
-        let t = self.t;
-        for p in &mut self.particles {
-            p.r = p.position_at(t);
-            p.t = t;
+        for i in 0..self.particles.len() {
+            self.move_to_now(i);
         }
+    }
+
+    pub fn field(&self) -> &F {
+        &self.field
     }
 
     /// Particles, each at its own time (call `sync` first for a snapshot).
@@ -375,6 +422,7 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
                     }
                 }
                 Next::Crossing { dim, up } => self.cross(i, dim as usize, up),
+                Next::Wall(hit) => self.collide_with_wall(i, hit, observer)?,
                 Next::Idle => {
                     self.queue.set(i, f64::INFINITY);
                 }
@@ -413,7 +461,7 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
     #[inline]
     fn move_to_now(&mut self, i: usize) {
         let p = &mut self.particles[i];
-        p.r = p.position_at(self.t);
+        (p.r, p.v) = self.field.fly(&p.r, &p.v, self.t - p.t);
         p.t = self.t;
     }
 
@@ -442,6 +490,22 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
             }
         }
         self.scan(i, &p, &neighbours[..found], &mut horizon, &mut next);
+        if B::WALLS {
+            let query = WallQuery {
+                r: p.r,
+                v: p.v,
+                cell: self.grid.coords(p.cell as usize),
+                n_z: self.grid.n[2],
+                t: self.t,
+                epoch: self.epoch,
+                g: self.field.g(),
+                horizon,
+            };
+            if let Some((dt, hit)) = self.boundary.predict_wall(&query) {
+                horizon = dt;
+                next = Next::Wall(hit);
+            }
+        }
         self.next[i] = next;
         self.queue.set(i, self.t + horizon);
     }
@@ -454,8 +518,10 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
                 continue;
             }
             let q = &self.particles[j as usize];
-            let mut dr = q.position_at(self.t) - p.r;
-            let mut dv = q.v - p.v;
+            // equal accelerations cancel: relative motion is a straight line
+            let (r_j, v_j) = self.field.fly(&q.r, &q.v, self.t - q.t);
+            let mut dr = r_j - p.r;
+            let mut dv = v_j - p.v;
             self.boundary.nearest_image(&mut dr, &mut dv, self.t);
             if let Some(dt) = quadratic_contact(&dr, &dv, self.sigma2, *horizon) {
                 if dt < *horizon {
@@ -473,6 +539,20 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
         let mut best = (f64::INFINITY, Next::Idle);
         for (d, (&cell, &w)) in c.iter().zip(&self.grid.width).enumerate() {
             let v = p.v[d];
+            if F::PRESENT && d == 2 {
+                // parabolic in z: the upper face if reached, else the lower one
+                let (lo, hi) = (cell as f64 * w, (cell + 1) as f64 * w);
+                let up_t = self.field.time_to_level(p.r.z, v, hi, true);
+                let (dt, up) = if up_t.is_finite() {
+                    (up_t, true)
+                } else {
+                    (self.field.time_to_level(p.r.z, v, lo, false), false)
+                };
+                if dt < best.0 {
+                    best = (dt, Next::Crossing { dim: 2, up });
+                }
+                continue;
+            }
             let (face, up) = if v > 0.0 {
                 ((cell + 1) as f64 * w, true)
             } else if v < 0.0 {
@@ -499,6 +579,9 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
         let w = self.grid.width[dim];
         let leaves_box = if up { c[dim] + 1 == n } else { c[dim] == 0 };
         if leaves_box {
+            if B::WALLS && dim == 2 {
+                self.counters.wall_escapes += 1;
+            }
             let v_before = p.v;
             let moved = self.boundary.reenter(dim, up, &mut p.r, &mut p.v, self.t);
             if p.v != v_before {
@@ -513,6 +596,8 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
             }
         } else {
             c[dim] = if up { c[dim] + 1 } else { c[dim] - 1 };
+            // exactly on the face crossed: roundoff must not leave it on the old side
+            p.r[dim] = if up { c[dim] as f64 * w } else { (c[dim] + 1) as f64 * w };
         }
         let new = self.grid.index(c);
         p.cell = new as u32;
@@ -541,6 +626,57 @@ impl<B: Boundary, S: Surface> Engine<B, S> {
         for i in members {
             self.predict(i);
         }
+    }
+
+    fn collide_with_wall<O: Observer>(&mut self, i: usize, hit: WallHit, observer: &mut O) -> Result<(), Failure> {
+        self.move_to_now(i);
+        let p = self.particles[i];
+        let Some((k, wall_velocity)) = self.boundary.wall_contact(hit, &p.r, self.t) else {
+            self.predict(i);
+            return Ok(());
+        };
+        let sigma = self.spheres.diameter;
+        let g = p.v - wall_velocity;
+        let v_contact = if S::ROUGH { contact_velocity(&k, &g, &self.spins[i], sigma) } else { g };
+        let elastic = self.spheres.tc.is_some_and(|tc| self.t - self.last_collision[i] < tc);
+        let kick = self.law.kick(&k, &v_contact, sigma, Partner::Fixed, elastic);
+        let m = self.spheres.mass;
+        self.particles[i].v += kick.dv_i;
+        if F::PRESENT {
+            // gravity presses the particle onto the wall with g_n; it must leave at
+            // least fast enough to rise HOP σ, or the next contact would come at once
+            let g_n = -self.field.g() * k.z;
+            let leaving = -k.dot(&(self.particles[i].v - wall_velocity));
+            let least = (2.0 * g_n * HOP * sigma).max(0.0).sqrt();
+            if g_n > 0.0 && leaving < least {
+                let before = self.particles[i].v.norm_squared();
+                self.particles[i].v -= (least - leaving) * k;
+                self.counters.hop_kicks += 1;
+                self.counters.hop_energy += 0.5 * m * (self.particles[i].v.norm_squared() - before);
+            }
+        }
+        if S::ROUGH {
+            self.spins[i] += kick.dw;
+        }
+        if !self.particles[i].v.iter().all(|x| x.is_finite()) {
+            return Err(Failure::NonFinite { i, t: self.t });
+        }
+        // in the lab frame the plate does work U·Δp on the particle
+        self.counters.boundary_work += m * wall_velocity.dot(&kick.dv_i);
+        self.counters.wall_collisions += 1;
+        self.particles[i].collisions += 1;
+        let last = self.last_collision[i];
+        self.last_collision[i] = self.t;
+        observer.wall(&WallRecord {
+            t: self.t,
+            i,
+            plate: hit.plate,
+            dp_plate: -m * kick.dv_i,
+            energy_loss: m * kick.loss_per_mass,
+            free_time: (last > f64::NEG_INFINITY).then_some(self.t - last),
+        });
+        self.predict(i);
+        Ok(())
     }
 
     fn collide<O: Observer>(&mut self, i: usize, j: usize, observer: &mut O) -> Result<(), Failure> {

@@ -3,12 +3,14 @@
 
 pub mod bond_order;
 pub mod distribution;
+pub mod profiles;
 pub mod spectrum;
+pub mod wall_stress;
 pub mod wavelet;
 
 use nalgebra::Matrix3;
 
-use crate::engine::{CollisionRecord, Observer, Particle};
+use crate::engine::{CollisionRecord, Observer, Particle, WallRecord};
 use crate::physics::Vec3;
 
 /// Sums over collisions since the last `reset`.
@@ -59,15 +61,25 @@ impl Observer for CollisionStats {
             self.free_time_count += 1;
         }
     }
+
+    #[inline]
+    fn wall(&mut self, w: &WallRecord) {
+        self.dissipated_total += w.energy_loss;
+        if let Some(f) = w.free_time {
+            self.free_time_sum += f;
+            self.free_time_count += 1;
+        }
+    }
 }
 
 /// The state at one instant, all particles at the same time.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sample {
     pub t: f64,
-    /// lab-frame kinetic energies, J
+    /// lab-frame kinetic energies and the potential energy m g Σ z, J
     pub translational: f64,
     pub rotational: f64,
+    pub potential: f64,
     /// T_tr = m⟨|c|²⟩/3 with c the velocity less the streaming velocity and the
     /// centre-of-mass drift; T_rot = I⟨|ω|²⟩/3; J
     pub t_translational: f64,
@@ -78,15 +90,18 @@ pub struct Sample {
     pub momentum: Vec3,
 }
 
+/// Constants of the particles and the field, for sampling.
+#[derive(Clone, Copy, Debug)]
+pub struct Body {
+    pub mass: f64,
+    pub inertia: f64,
+    /// acceleration along −z
+    pub gravity: f64,
+}
+
 /// Samples particles that are all at time `t`.
-pub fn sample(
-    t: f64,
-    particles: &[Particle],
-    spins: &[Vec3],
-    mass: f64,
-    inertia: f64,
-    streaming: impl Fn(f64) -> Vec3,
-) -> Sample {
+pub fn sample(t: f64, particles: &[Particle], spins: &[Vec3], body: Body, streaming: impl Fn(f64) -> Vec3) -> Sample {
+    let Body { mass, inertia, gravity } = body;
     let n = particles.len().max(1) as f64;
     let momentum = mass * particles.iter().map(|p| p.v).sum::<Vec3>();
     let peculiar: Vec<Vec3> = particles.iter().map(|p| p.v - streaming(p.r.z)).collect();
@@ -102,6 +117,7 @@ pub fn sample(
         t,
         translational,
         rotational: 0.5 * inertia * spin2,
+        potential: mass * gravity * particles.iter().map(|p| p.r.z).sum::<f64>(),
         t_translational: kinetic_tensor.trace() / (3.0 * n),
         t_rotational: inertia * spin2 / (3.0 * n),
         kinetic_tensor,

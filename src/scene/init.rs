@@ -12,12 +12,15 @@ use rand_distr::StandardNormal;
 
 use crate::engine::boundary::{Boundary, Periodic, MAX_NEIGHBOUR_CELLS};
 use crate::engine::cells::{CellGrid, NONE};
+use crate::engine::walls::Couette;
 use crate::physics::Vec3;
 
 /// Diameters are inflated by this factor during relaxation so that the final packing
 /// keeps gaps of about this size at the true diameter.
 const INFLATION: f64 = 1.0 + 2e-3;
 const MAX_STEPS: usize = 200_000;
+/// A relaxation whose largest overlap has not halved over this many steps is jammed.
+const STAGNATION_STEPS: usize = 20_000;
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum PackingError {
@@ -25,28 +28,89 @@ pub enum PackingError {
     NotRelaxed { solid_fraction: f64, overlap: f64, steps: usize },
 }
 
-/// `n` non-overlapping spheres of diameter `sigma` in the periodic box `lengths`.
+/// Where a packing lives.
+#[derive(Clone, Copy, Debug)]
+pub enum Container<'a> {
+    /// periodic in x, y and z
+    Periodic([f64; 3]),
+    /// periodic in x and y, between the planes z = 0 and z = Lz that centres keep σ/2
+    /// away from, around fixed obstacle spheres (the wall hemispheres)
+    Slab { lengths: [f64; 3], obstacles: &'a [Vec3] },
+}
+
+/// `n` non-overlapping spheres of diameter `sigma` in `container`.
 pub fn random_packing(
     n: usize,
-    lengths: [f64; 3],
+    container: Container,
     sigma: f64,
     rng: &mut ChaCha8Rng,
 ) -> Result<Vec<Vec3>, PackingError> {
     // work in units of the inflated diameter
     let d = sigma * INFLATION;
-    let l = lengths.map(|x| x / d);
-    let box_ = Periodic::new(l);
-    let mut x: Vec<Vec3> =
-        (0..n).map(|_| Vec3::new(rng.gen::<f64>() * l[0], rng.gen::<f64>() * l[1], rng.gen::<f64>() * l[2])).collect();
+    match container {
+        Container::Periodic(lengths) => {
+            let l = lengths.map(|x| x / d);
+            relax(n, &Periodic::new(l), &[], None, rng).map(|x| scaled(x, d))
+        }
+        Container::Slab { lengths, obstacles } => {
+            let l = lengths.map(|x| x / d);
+            let slab = Couette::new(l, 1.0, (0.0, Vec::new()), (0.0, Vec::new()));
+            let fixed: Vec<Vec3> = obstacles.iter().map(|o| o / d).collect();
+            relax(n, &slab, &fixed, Some(l[2]), rng).map(|x| scaled(x, d))
+        }
+    }
+    .map_err(|(overlap, steps)| {
+        let volume: f64 = match container {
+            Container::Periodic(l) | Container::Slab { lengths: l, .. } => l.iter().product(),
+        };
+        let solid_fraction = n as f64 * std::f64::consts::PI * sigma.powi(3) / (6.0 * volume);
+        PackingError::NotRelaxed { solid_fraction, overlap, steps }
+    })
+}
+
+fn scaled(x: Vec<Vec3>, d: f64) -> Vec<Vec3> {
+    x.into_iter().map(|p| p * d).collect()
+}
+
+/// FIRE relaxation of `n` unit spheres around `fixed` ones; with `slab_height`, z is
+/// bounded by planes at 0 and the height instead of periodic. Returns the largest
+/// overlap and the step count on failure.
+fn relax(
+    n: usize,
+    boundary: &impl Boundary,
+    fixed: &[Vec3],
+    slab_height: Option<f64>,
+    rng: &mut ChaCha8Rng,
+) -> Result<Vec<Vec3>, (f64, usize)> {
+    let l = boundary.lengths();
+    let z_range = match slab_height {
+        Some(h) => (0.5, h - 0.5),
+        None => (0.0, l[2]),
+    };
+    let mut x: Vec<Vec3> = (0..n)
+        .map(|_| Vec3::new(rng.gen::<f64>() * l[0], rng.gen::<f64>() * l[1], rng.gen_range(z_range.0..z_range.1)))
+        .collect();
+    x.extend_from_slice(fixed);
+    let total = x.len();
     let mut v = vec![Vec3::zeros(); n];
-    let mut f = vec![Vec3::zeros(); n];
-    let mut grid = CellGrid::new(l, 1.0, n);
-    let mut cell_of = vec![0usize; n];
+    let mut f = vec![Vec3::zeros(); total];
+    let mut grid = CellGrid::new(l, 1.0, total);
+    let mut cell_of = vec![0usize; total];
     let (dt_max, alpha_start): (f64, f64) = (0.2, 0.1);
     let (mut dt, mut alpha, mut since_uphill): (f64, f64, usize) = (0.05, alpha_start, 0);
     let mut worst = f64::INFINITY;
+    let overlaps = |x: &[Vec3], grid: &mut CellGrid, cell_of: &mut [usize], f: &mut [Vec3]| {
+        forces(x, n, boundary, slab_height, grid, cell_of, f)
+    };
+    let mut checkpoint = f64::INFINITY;
     for step in 0..MAX_STEPS {
-        worst = forces(&x, &box_, &mut grid, &mut cell_of, &mut f);
+        worst = overlaps(&x, &mut grid, &mut cell_of, &mut f);
+        if step % STAGNATION_STEPS == 0 {
+            if step > 0 && worst > 0.5 * checkpoint {
+                return Err((worst, step));
+            }
+            checkpoint = worst;
+        }
         // done when every pair is farther apart than the true diameter, with margin
         let done = worst < 0.5 * (1.0 - 1.0 / INFLATION);
         if done || step % 64 == 0 {
@@ -55,14 +119,15 @@ pub fn random_packing(
             let mut order: Vec<usize> = (0..n).collect();
             order.sort_by_key(|&i| morton(grid.coords(cell_of[i])));
             if done {
-                return Ok(order.into_iter().map(|i| x[i] * d).collect());
+                return Ok(order.into_iter().map(|i| x[i]).collect());
             }
-            x = order.iter().map(|&i| x[i]).collect();
+            let mobile: Vec<Vec3> = order.iter().map(|&i| x[i]).collect();
+            x[..n].copy_from_slice(&mobile);
             v = order.iter().map(|&i| v[i]).collect();
-            worst = forces(&x, &box_, &mut grid, &mut cell_of, &mut f);
+            worst = overlaps(&x, &mut grid, &mut cell_of, &mut f);
         }
-        let power: f64 = f.iter().zip(&v).map(|(f, v)| f.dot(v)).sum();
-        let f_norm = f.iter().map(|f| f.norm_squared()).sum::<f64>().sqrt();
+        let power: f64 = f[..n].iter().zip(&v).map(|(f, v)| f.dot(v)).sum();
+        let f_norm = f[..n].iter().map(|f| f.norm_squared()).sum::<f64>().sqrt();
         let v_norm = v.iter().map(|v| v.norm_squared()).sum::<f64>().sqrt();
         if power > 0.0 {
             for (v, f) in v.iter_mut().zip(&f) {
@@ -82,13 +147,12 @@ pub fn random_packing(
         for ((x, v), f) in x.iter_mut().zip(v.iter_mut()).zip(&f) {
             *v += dt * f;
             *x += dt * *v;
-            for k in 0..3 {
-                x[k] = x[k].rem_euclid(l[k]);
-            }
+            x[0] = x[0].rem_euclid(l[0]);
+            x[1] = x[1].rem_euclid(l[1]);
+            x[2] = if slab_height.is_some() { x[2].clamp(0.0, l[2]) } else { x[2].rem_euclid(l[2]) };
         }
     }
-    let solid_fraction = n as f64 * std::f64::consts::PI * sigma.powi(3) / (6.0 * lengths.iter().product::<f64>());
-    Err(PackingError::NotRelaxed { solid_fraction, overlap: worst, steps: MAX_STEPS })
+    Err((worst, MAX_STEPS))
 }
 
 /// Interleaves the bits of three cell coordinates (21 bits each).
@@ -104,8 +168,17 @@ fn morton(c: [usize; 3]) -> u64 {
     spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2
 }
 
-/// Harmonic overlap forces between unit spheres; returns the largest overlap.
-fn forces(x: &[Vec3], box_: &Periodic, grid: &mut CellGrid, cell_of: &mut [usize], f: &mut [Vec3]) -> f64 {
+/// Harmonic overlap forces between unit spheres (the first `mobile` move) and with
+/// the slab's planes; returns the largest overlap.
+fn forces(
+    x: &[Vec3],
+    mobile: usize,
+    boundary: &impl Boundary,
+    slab_height: Option<f64>,
+    grid: &mut CellGrid,
+    cell_of: &mut [usize],
+    f: &mut [Vec3],
+) -> f64 {
     grid.clear();
     for (i, p) in x.iter().enumerate() {
         cell_of[i] = grid.cell_of(p);
@@ -115,14 +188,14 @@ fn forces(x: &[Vec3], box_: &Periodic, grid: &mut CellGrid, cell_of: &mut [usize
     let mut worst: f64 = 0.0;
     let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
     for i in 0..x.len() {
-        let count = box_.neighbour_cells(grid, cell_of[i], 0, &mut cells);
+        let count = boundary.neighbour_cells(grid, cell_of[i], 0, &mut cells);
         for &c in &cells[..count] {
             let mut j = grid.first_member(c as usize);
             while j != NONE {
                 let ju = j as usize;
-                if ju > i {
+                if ju > i && i < mobile {
                     let mut dr = x[ju] - x[i];
-                    box_.nearest_image(&mut dr, &mut Vec3::zeros(), 0.0);
+                    boundary.nearest_image(&mut dr, &mut Vec3::zeros(), 0.0);
                     let r2 = dr.norm_squared();
                     if r2 < 1.0 {
                         let r = r2.sqrt();
@@ -134,6 +207,19 @@ fn forces(x: &[Vec3], box_: &Periodic, grid: &mut CellGrid, cell_of: &mut [usize
                     }
                 }
                 j = grid.next_member(j);
+            }
+        }
+    }
+    if let Some(h) = slab_height {
+        for (p, f) in x[..mobile].iter().zip(f.iter_mut()) {
+            let (below, above) = (0.5 - p.z, p.z - (h - 0.5));
+            if below > 0.0 {
+                f.z += below;
+                worst = worst.max(below);
+            }
+            if above > 0.0 {
+                f.z -= above;
+                worst = worst.max(above);
             }
         }
     }

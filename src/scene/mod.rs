@@ -7,17 +7,29 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use crate::engine::boundary::{Boundary, LeesEdwards};
+use crate::engine::walls::Couette;
 use crate::engine::{Limits, Spheres, Stop};
 use crate::physics::restitution::{ContactLaw, Restitution};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
-use crate::spec::{Capacity, FieldError, JobSpec, SceneKind, Until};
+use crate::spec::{Capacity, Drive, FieldError, JobSpec, SceneKind, Until};
 use init::PackingError;
 
 /// Boundary conditions of a scene.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub enum Geometry {
-    Periodic { lengths: [f64; 3] },
-    LeesEdwards { lengths: [f64; 3], shear_rate: f64 },
+    Periodic {
+        lengths: [f64; 3],
+    },
+    LeesEdwards {
+        lengths: [f64; 3],
+        shear_rate: f64,
+    },
+    /// box coordinates z ∈ [0, Lz]; gravity in m/s² along −z
+    Couette {
+        walls: Couette,
+        gravity: f64,
+    },
 }
 
 /// What `granflow validate` prints and `summary.json` keeps under `scene`.
@@ -44,6 +56,11 @@ pub struct Derived {
     pub restitution_v0: Option<f64>,
     /// shear rate used for t* = tγ/2, 1/s (0 for a box)
     pub shear_rate: f64,
+    /// couette: hemispheres per plate and the closest pair of them, m
+    pub wall_spheres: Option<usize>,
+    /// couette: interior particles and hemispheres over the gap volume
+    pub nominal_solid_fraction: Option<f64>,
+    pub wall_min_distance: Option<f64>,
 }
 
 impl Derived {
@@ -103,8 +120,17 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
     let s = &spec.scene;
     let n = s.particles as f64;
     let sigma = s.diameter;
+    let couette = s.kind == SceneKind::Couette;
     let volume = n * std::f64::consts::PI * sigma.powi(3) / (6.0 * s.solid_fraction);
-    let l = volume.cbrt();
+    // couette: Lx = Ly from the interior volume over the gap; else a cube
+    let (l, lz) = if couette { ((volume / s.gap).sqrt(), s.gap) } else { (volume.cbrt(), volume.cbrt()) };
+    if couette && lz < 3.03 * sigma {
+        return Err(vec![FieldError {
+            path: "scene.gap".into(),
+            value: s.gap.into(),
+            allowed: format!("at least {} (3 diameters)", 3.03 * sigma),
+        }]);
+    }
     // the cell lists need 3 cells per side (with 1 % to spare for the packing's
     // inflated spheres)
     if l < 3.03 * sigma {
@@ -119,12 +145,20 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
         }]);
     }
     let mass = s.density * std::f64::consts::PI * sigma.powi(3) / 6.0;
-    let shear_rate = if s.kind == SceneKind::LeesEdwards { s.shear_rate } else { 0.0 };
-    let plate_speed = shear_rate * l;
+    let shear_rate = if s.kind == SceneKind::Box { 0.0 } else { s.shear_rate };
+    // couette: γ = 2U/Lz (both plates at ±U) or U/Lz (top only)
+    let plate_speed = match (s.kind, s.drive) {
+        (SceneKind::Couette, Drive::Both) => 0.5 * shear_rate * lz,
+        (SceneKind::Couette, Drive::Top) => shear_rate * lz,
+        _ => shear_rate * l,
+    };
     let temperature = mass * s.temperature;
     let number_density = n / volume;
     let restitution_v0 = match spec.material.restitution {
-        Restitution::VelocityDependent { v0, .. } => Some(v0.unwrap_or(default_v0(plate_speed, s.temperature))),
+        Restitution::VelocityDependent { v0, .. } => {
+            let scale = if couette { 2.0 * plate_speed } else { plate_speed };
+            Some(v0.unwrap_or(default_v0(scale, s.temperature)))
+        }
         Restitution::Constant { .. } => None,
     };
     Ok(Derived {
@@ -132,7 +166,7 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
         particles: s.particles,
         lx: l,
         ly: l,
-        lz: l,
+        lz,
         plate_speed,
         particle_mass: mass,
         solid_fraction: s.solid_fraction,
@@ -141,7 +175,55 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
         enskog_collision_rate: enskog_rate(number_density, sigma, s.solid_fraction, temperature, mass),
         restitution_v0,
         shear_rate,
+        wall_spheres: couette.then(|| (s.wall_spheres_per_side as usize).pow(2)),
+        nominal_solid_fraction: couette
+            .then(|| s.solid_fraction * (1.0 + (s.wall_spheres_per_side as f64).powi(2) / s.particles as f64)),
+        wall_min_distance: None,
     })
+}
+
+/// A square array of `per_side`² hemisphere centres over an `l` × `l` plate, each
+/// moved by up to ±jitter/2 of the spacing in x and y, keeping every pair at least
+/// min(σ, spacing) apart (a perturbation that would not is drawn again, 100 times at
+/// most, then the sphere stays on its lattice site).
+fn wall_lattice(per_side: usize, l: f64, sigma: f64, jitter: f64, rng: &mut ChaCha8Rng) -> Vec<[f64; 2]> {
+    use rand::Rng;
+    let spacing = l / per_side as f64;
+    let closest = sigma.min(spacing) * (1.0 - 1e-9);
+    let wrap = |d: f64| d - l * (d / l).round();
+    let mut placed: Vec<[f64; 2]> = Vec::with_capacity(per_side * per_side);
+    for i in 0..per_side {
+        for j in 0..per_side {
+            let site = [(i as f64 + 0.5) * spacing, (j as f64 + 0.5) * spacing];
+            let far_enough = |p: &[f64; 2], placed: &[[f64; 2]]| {
+                placed.iter().all(|q| wrap(p[0] - q[0]).hypot(wrap(p[1] - q[1])) >= closest)
+            };
+            let mut chosen = site;
+            for _ in 0..100 {
+                let p = [
+                    site[0] + jitter * spacing * (rng.gen::<f64>() - 0.5),
+                    site[1] + jitter * spacing * (rng.gen::<f64>() - 0.5),
+                ];
+                if far_enough(&p, &placed) {
+                    chosen = p;
+                    break;
+                }
+            }
+            placed.push([chosen[0].rem_euclid(l), chosen[1].rem_euclid(l)]);
+        }
+    }
+    placed
+}
+
+fn closest_pair(points: &[[f64; 2]], l: f64) -> f64 {
+    let wrap = |d: f64| d - l * (d / l).round();
+    let mut best = f64::INFINITY;
+    for (i, p) in points.iter().enumerate() {
+        for q in &points[i + 1..] {
+            best = best.min(wrap(p[0] - q[0]).hypot(wrap(p[1] - q[1])));
+        }
+    }
+    best
 }
 
 /// V0 of eq. 2 when the spec leaves it out: half the sliding speed of a sheared
@@ -156,22 +238,51 @@ fn default_v0(plate_speed: f64, variance: f64) -> f64 {
 
 /// Builds the initial state of a valid spec.
 pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
-    let derived = derive(spec, capacity).map_err(SceneError::Invalid)?;
+    let mut derived = derive(spec, capacity).map_err(SceneError::Invalid)?;
     let s = &spec.scene;
     let n = s.particles as usize;
     let lengths = [derived.lx, derived.ly, derived.lz];
     let mut rng = ChaCha8Rng::seed_from_u64(spec.run.seed);
-    let positions = init::random_packing(n, lengths, s.diameter, &mut rng)?;
-    let mut velocities = init::maxwellian(n, s.temperature, &mut rng);
-    let geometry = match s.kind {
-        SceneKind::LeesEdwards => {
-            for (v, r) in velocities.iter_mut().zip(&positions) {
-                v.x += derived.shear_rate * (r.z - 0.5 * derived.lz);
-            }
-            Geometry::LeesEdwards { lengths, shear_rate: derived.shear_rate }
+    let (positions, geometry) = match s.kind {
+        SceneKind::Couette => {
+            let per_side = s.wall_spheres_per_side as usize;
+            let bottom = wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, &mut rng);
+            let top = wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, &mut rng);
+            derived.wall_min_distance = Some(closest_pair(&bottom, derived.lx).min(closest_pair(&top, derived.lx)));
+            let obstacles: Vec<Vec3> = bottom
+                .iter()
+                .map(|p| Vec3::new(p[0], p[1], 0.0))
+                .chain(top.iter().map(|p| Vec3::new(p[0], p[1], derived.lz)))
+                .collect();
+            let container = init::Container::Slab { lengths, obstacles: &obstacles };
+            let positions = init::random_packing(n, container, s.diameter, &mut rng)?;
+            let u = derived.plate_speed;
+            let (u_bottom, u_top) = match s.drive {
+                Drive::Both => (-u, u),
+                Drive::Top => (0.0, u),
+            };
+            let walls = Couette::new(lengths, s.diameter, (u_bottom, bottom), (u_top, top));
+            (positions, Geometry::Couette { walls, gravity: s.gravity })
         }
-        _ => Geometry::Periodic { lengths },
+        SceneKind::LeesEdwards => (
+            init::random_packing(n, init::Container::Periodic(lengths), s.diameter, &mut rng)?,
+            Geometry::LeesEdwards { lengths, shear_rate: derived.shear_rate },
+        ),
+        SceneKind::Box => (
+            init::random_packing(n, init::Container::Periodic(lengths), s.diameter, &mut rng)?,
+            Geometry::Periodic { lengths },
+        ),
     };
+    // Maxwellian velocities on top of the streaming profile of the boundaries
+    let mut velocities = init::maxwellian(n, s.temperature, &mut rng);
+    let streaming = |z: f64| match &geometry {
+        Geometry::Periodic { .. } => Vec3::zeros(),
+        Geometry::LeesEdwards { lengths, shear_rate } => LeesEdwards::new(*lengths, *shear_rate).streaming_velocity(z),
+        Geometry::Couette { walls, .. } => walls.streaming_velocity(z),
+    };
+    for (v, r) in velocities.iter_mut().zip(&positions) {
+        *v += streaming(r.z);
+    }
     let rough = spec.material.friction > 0.0;
     // spins start in equipartition with the translations: I⟨ω²⟩/3 = m × variance
     let spins = if rough {

@@ -332,6 +332,9 @@ impl Default for Capacity {
 
 /// The largest solid fraction a random start reaches (random close packing is 0.64).
 pub const MAX_RANDOM_SOLID_FRACTION: f64 = 0.62;
+/// The same for the couette gap, counting the hemispheres' volume in it (the
+/// paper's cell: 0.568 × (1 + 400/4296) = 0.621).
+pub const MAX_RANDOM_SOLID_FRACTION_WITH_WALLS: f64 = 0.63;
 
 struct Checker {
     errors: Vec<FieldError>,
@@ -366,6 +369,24 @@ impl JobSpec {
         c.range("scene.density", s.density, 0.0, 1e5, true);
         c.range("scene.temperature", s.temperature, 0.0, 1e6, true);
         match s.initial {
+            InitialSpec::Random if s.kind == SceneKind::Couette => {
+                // the hemispheres fill part of the gap too: φ (1 + n_w²/N) of it
+                let nominal =
+                    s.solid_fraction * (1.0 + (s.wall_spheres_per_side as f64).powi(2) / s.particles.max(1) as f64);
+                if s.solid_fraction.is_nan()
+                    || s.solid_fraction <= 0.0
+                    || nominal > MAX_RANDOM_SOLID_FRACTION_WITH_WALLS
+                {
+                    c.fail(
+                        "scene.solid_fraction",
+                        s.solid_fraction,
+                        format!(
+                            "(0, {:.4}]: with the hemispheres the gap would be {nominal:.3} full (at most {MAX_RANDOM_SOLID_FRACTION_WITH_WALLS} for a random start)",
+                            MAX_RANDOM_SOLID_FRACTION_WITH_WALLS * s.solid_fraction / nominal
+                        ),
+                    );
+                }
+            }
             InitialSpec::Random => {
                 c.range("scene.solid_fraction", s.solid_fraction, 0.0, MAX_RANDOM_SOLID_FRACTION, true)
             }
@@ -382,11 +403,19 @@ impl JobSpec {
             if s.load.is_some() {
                 c.fail("scene.load", &s.load, "null (load control needs kind \"couette\")");
             }
-            if !matches!(s.initial, InitialSpec::Random) {
-                c.fail("scene.initial.kind", &s.initial, "\"random\" for box and lees_edwards");
-            }
         } else {
-            c.fail("scene.kind", "couette", "\"box\" or \"lees_edwards\" (the couette cell is not built yet)");
+            c.range("scene.gap", s.gap, 0.0, 100.0, true);
+            c.range("scene.gravity", s.gravity, 0.0, 1e3, false);
+            c.range("scene.wall_jitter", s.wall_jitter, 0.0, 1.0, false);
+            if s.wall_spheres_per_side == 0 || s.wall_spheres_per_side > 1000 {
+                c.fail("scene.wall_spheres_per_side", s.wall_spheres_per_side, "1 to 1000");
+            }
+            if s.load.is_some() {
+                c.fail("scene.load", &s.load, "null (load control is not built yet)");
+            }
+        }
+        if !matches!(s.initial, InitialSpec::Random) {
+            c.fail("scene.initial.kind", &s.initial, "\"random\" (layered and restart starts are not built yet)");
         }
         let m = &self.material;
         c.range("material.restitution.e0", m.restitution.e0(), 0.0, 1.0, false);

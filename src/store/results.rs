@@ -19,22 +19,40 @@ pub fn write_atomic(dir: &Path, name: &str, contents: &[u8]) -> io::Result<()> {
     fs::rename(&tmp, dir.join(name))
 }
 
+/// CSV text: a header line, then one line per row.
+fn csv<T>(header: &str, rows: &[T], line: impl Fn(&mut String, &T)) -> String {
+    let mut out = String::with_capacity(header.len() + 64 * rows.len());
+    out.push_str(header);
+    out.push('\n');
+    for r in rows {
+        line(&mut out, r);
+        out.push('\n');
+    }
+    out
+}
+
+/// An optional number as a CSV field (empty when absent).
+fn opt(x: Option<f64>) -> String {
+    x.map_or(String::new(), |x| format!("{x:e}"))
+}
+
 /// Writes every result file of `outcome` into `dir` (created if needed).
 pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     fs::create_dir_all(dir)?;
-    let mut energy = String::from("t,translational,rotational,dissipated,plate_work\n");
-    let mut temperature = String::from("t,t_translational,t_rotational,collisions\n");
-    for r in &outcome.series {
-        let _ = writeln!(
-            energy,
-            "{:e},{:e},{:e},{:e},{:e}",
-            r.t, r.translational, r.rotational, r.dissipated, r.plate_work
+    let energy = csv("t,translational,rotational,dissipated,plate_work,potential", &outcome.series, |o, r| {
+        let _ = write!(
+            o,
+            "{:e},{:e},{:e},{:e},{:e},{:e}",
+            r.t, r.translational, r.rotational, r.dissipated, r.plate_work, r.potential
         );
-        let _ = writeln!(temperature, "{:e},{:e},{:e},{}", r.t, r.t_translational, r.t_rotational, r.collisions);
-    }
+    });
     write_atomic(dir, "energy.csv", energy.as_bytes())?;
-    if outcome.summary.scene.kind != SceneKind::Couette {
-        write_atomic(dir, "temperature.csv", temperature.as_bytes())?;
+    let temperature = csv("t,t_translational,t_rotational,collisions", &outcome.series, |o, r| {
+        let _ = write!(o, "{:e},{:e},{:e},{}", r.t, r.t_translational, r.t_rotational, r.collisions);
+    });
+    write_atomic(dir, "temperature.csv", temperature.as_bytes())?;
+    if outcome.summary.scene.kind == SceneKind::Couette {
+        write_couette(dir, outcome)?;
     }
     write_atomic(dir, "final_state.xyz", extended_xyz(&outcome.final_state).as_bytes())?;
     // the summary last: its presence means every other file is complete
@@ -42,14 +60,59 @@ pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     write_atomic(dir, "summary.json", &summary)
 }
 
-/// Extended XYZ: positions, velocities and spins per particle; species `G` (grain).
+fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
+    let stress = csv("t,t_star,p_top,p_bottom,p_star_top,p_star_bottom", &outcome.stress, |o, r| {
+        let _ = write!(
+            o,
+            "{:e},{:e},{:e},{:e},{:e},{:e}",
+            r.t, r.t_star, r.p_top, r.p_bottom, r.p_star_top, r.p_star_bottom
+        );
+    });
+    write_atomic(dir, "stress.csv", stress.as_bytes())?;
+    let q6 = csv("t_star,q6,bonds,random_reference", &outcome.q6, |o, r| {
+        let _ = write!(o, "{:e},{},{},{}", r.t_star, opt(r.q6), r.bonds, opt(r.random_reference));
+    });
+    write_atomic(dir, "q6.csv", q6.as_bytes())?;
+    let profiles = csv("t_star,z_star,solid_fraction,vx_star", &outcome.profiles, |o, r| {
+        let _ = write!(o, "{:e},{:e},{:e},{:e}", r.t_star, r.z_star, r.solid_fraction, r.vx_star);
+    });
+    write_atomic(dir, "profiles.csv", profiles.as_bytes())?;
+    let Some(a) = &outcome.stress_analysis else { return Ok(()) };
+    let mut pdf_rows = Vec::new();
+    for (plate, rows) in ["top", "bottom"].iter().zip(&a.pdf) {
+        pdf_rows.extend(rows.iter().map(|(p, d)| (*plate, *p, *d)));
+    }
+    let pdf = csv("plate,p_star,density", &pdf_rows, |o, (plate, p, d)| {
+        let _ = write!(o, "{plate},{p:e},{d:e}");
+    });
+    write_atomic(dir, "stress_pdf.csv", pdf.as_bytes())?;
+    let spectrum = csv("f_star,power_top,power_bottom", &a.spectrum, |o, (f, top, bottom)| {
+        let _ = write!(o, "{f:e},{top:e},{bottom:e}");
+    });
+    write_atomic(dir, "spectrum.csv", spectrum.as_bytes())?;
+    // |C(a, b)| of the top plate, one row per (t*, scale)
+    let t_star: Vec<f64> =
+        outcome.stress.iter().filter(|r| r.t >= outcome.summary.averaging.from_t).map(|r| r.t_star).collect();
+    let mut cells = Vec::with_capacity(t_star.len() * a.wavelet_scales.len());
+    for (row, &scale) in a.wavelet.iter().zip(&a.wavelet_scales) {
+        cells.extend(row.iter().zip(&t_star).map(|(m, t)| (*t, scale, *m)));
+    }
+    let wavelet = csv("t_star,scale,modulus", &cells, |o, (t, a, m)| {
+        let _ = write!(o, "{t:e},{a:e},{m:e}");
+    });
+    write_atomic(dir, "wavelet.csv", wavelet.as_bytes())
+}
+
+/// Extended XYZ: positions, velocities and spins per particle; species `G` (grain)
+/// and `W` (wall hemispheres, velocities of their plate, no spin).
 pub fn extended_xyz(s: &FinalState) -> String {
     let [lx, ly, lz] = s.lengths;
     let mut out = String::new();
-    let _ = writeln!(out, "{}", s.positions.len());
+    let _ = writeln!(out, "{}", s.positions.len() + s.walls.len());
+    let pbc = if s.walls.is_empty() { "T T T" } else { "T T F" };
     let _ = writeln!(
         out,
-        "Lattice=\"{lx:e} 0 0 0 {ly:e} 0 0 0 {lz:e}\" Properties=species:S:1:pos:R:3:velo:R:3:omega:R:3 pbc=\"T T T\""
+        "Lattice=\"{lx:e} 0 0 0 {ly:e} 0 0 0 {lz:e}\" Properties=species:S:1:pos:R:3:velo:R:3:omega:R:3 pbc=\"{pbc}\""
     );
     for (i, (r, v)) in s.positions.iter().zip(&s.velocities).enumerate() {
         let w = s.spins.get(i).copied().unwrap_or_default();

@@ -1,0 +1,143 @@
+//! Wall normal stress: the z momentum delivered to each plate, binned in time and
+//! divided by the plate area and the bin width; then its PDF with fits, its power
+//! spectrum and its Morlet wavelet transform, all in the paper's units
+//! (P* = P/(ρp σ² γ²) against t* = tγ/2).
+
+use serde::Serialize;
+
+use super::distribution::{self, Fits};
+use super::{spectrum, wavelet};
+use crate::engine::walls::Plate;
+
+/// Momentum into each plate per time bin.
+#[derive(Clone, Debug)]
+pub struct WallStress {
+    bin: f64,
+    area: f64,
+    /// Σ dp_z into [bottom, top] per bin
+    bins: Vec<[f64; 2]>,
+}
+
+/// One row of `stress.csv`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct StressRow {
+    /// bin centre, s
+    pub t: f64,
+    pub t_star: f64,
+    /// compressive normal stress on each plate, Pa
+    pub p_top: f64,
+    pub p_bottom: f64,
+    pub p_star_top: f64,
+    pub p_star_bottom: f64,
+}
+
+impl WallStress {
+    /// Bins of `bin` seconds over plates of `area` m².
+    pub fn new(bin: f64, area: f64) -> Self {
+        WallStress { bin, area, bins: Vec::new() }
+    }
+
+    pub fn add(&mut self, t: f64, plate: Plate, dp_z: f64) {
+        let k = (t / self.bin).floor().max(0.0) as usize;
+        if k >= self.bins.len() {
+            self.bins.resize(k + 1, [0.0; 2]);
+        }
+        self.bins[k][plate as usize] += dp_z;
+    }
+
+    /// The bins that have ended by time `t`. `p_star_scale` = 1/(ρp σ² γ²),
+    /// `t_star_scale` = γ/2.
+    pub fn rows(&self, t: f64, p_star_scale: f64, t_star_scale: f64) -> Vec<StressRow> {
+        let complete = (t / self.bin).floor().max(0.0) as usize;
+        (0..complete)
+            .map(|k| {
+                let [bottom, top] = self.bins.get(k).copied().unwrap_or([0.0; 2]);
+                let norm = 1.0 / (self.area * self.bin);
+                // particles push the bottom plate down (negative dp_z) and the top plate up
+                let (p_bottom, p_top) = (-bottom * norm, top * norm);
+                let tc = (k as f64 + 0.5) * self.bin;
+                StressRow {
+                    t: tc,
+                    t_star: tc * t_star_scale,
+                    p_top,
+                    p_bottom,
+                    p_star_top: p_top * p_star_scale,
+                    p_star_bottom: p_bottom * p_star_scale,
+                }
+            })
+            .collect()
+    }
+}
+
+/// Statistics of one plate's P* signal.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PlateStress {
+    pub mean: f64,
+    pub std: f64,
+    pub max_over_mean: f64,
+    pub best_fit: Option<distribution::Family>,
+    pub gaussian: Option<distribution::GaussianFit>,
+    pub exponential: Option<distribution::ExponentialFit>,
+}
+
+/// Everything derived from the P* series of both plates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StressAnalysis {
+    pub top: PlateStress,
+    pub bottom: PlateStress,
+    /// (p_star, density) for each plate
+    pub pdf: [Vec<(f64, f64)>; 2],
+    /// (f*, power of top, power of bottom); f* in cycles per unit t*
+    pub spectrum: Vec<(f64, f64, f64)>,
+    /// top plate: scales (in t*), and |C(a, b)| rows by scale over the bins
+    pub wavelet_scales: Vec<f64>,
+    pub wavelet: Vec<Vec<f64>>,
+    /// top plate: dominant scale at each bin
+    pub ridge: Vec<f64>,
+}
+
+fn plate_stats(p: &[f64]) -> (PlateStress, Option<Fits>) {
+    let n = p.len().max(1) as f64;
+    let mean = p.iter().sum::<f64>() / n;
+    let std = (p.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let max = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let fits = distribution::fit(p);
+    let stats = PlateStress {
+        mean,
+        std,
+        max_over_mean: if mean != 0.0 { max / mean } else { 0.0 },
+        best_fit: fits.as_ref().map(|f| f.best_fit),
+        gaussian: fits.as_ref().map(|f| f.gaussian),
+        exponential: fits.as_ref().map(|f| f.exponential),
+    };
+    (stats, fits)
+}
+
+/// Fits, spectrum and wavelet transform of `rows` (bins of `dt_star` in t*).
+pub fn analyse(rows: &[StressRow], dt_star: f64) -> StressAnalysis {
+    let top: Vec<f64> = rows.iter().map(|r| r.p_star_top).collect();
+    let bottom: Vec<f64> = rows.iter().map(|r| r.p_star_bottom).collect();
+    let (top_stats, _) = plate_stats(&top);
+    let (bottom_stats, _) = plate_stats(&bottom);
+    let bins = ((rows.len() as f64).sqrt().ceil() as usize).clamp(5, 100);
+    let s_top = spectrum::power_spectrum(&top, dt_star);
+    let s_bottom = spectrum::power_spectrum(&bottom, dt_star);
+    let spectrum = s_top.iter().zip(&s_bottom).map(|(a, b)| (a.0, a.1, b.1)).collect();
+    // scales from two bins to a quarter of the record, 48 per run
+    let span = rows.len() as f64 * dt_star;
+    let (smallest, largest) = (2.0 * dt_star, (0.25 * span).max(4.0 * dt_star));
+    let scales = wavelet::log_scales(smallest, largest, 48);
+    let mean = top_stats.mean;
+    let centred: Vec<f64> = top.iter().map(|x| x - mean).collect();
+    let modulus = wavelet::modulus(&centred, dt_star, &scales);
+    let ridge = wavelet::ridge(&modulus, &scales);
+    StressAnalysis {
+        top: top_stats,
+        bottom: bottom_stats,
+        pdf: [distribution::density(&top, bins), distribution::density(&bottom, bins)],
+        spectrum,
+        wavelet_scales: scales,
+        wavelet: modulus,
+        ridge,
+    }
+}

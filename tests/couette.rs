@@ -1,0 +1,145 @@
+//! The paper's Couette cell: particles never leak through the rough walls, and the
+//! plates' mean normal stresses balance (equal without gravity, differing by the
+//! weight per plate area with it). Tolerances: 4 standard errors of block means.
+
+mod common;
+
+use common::run;
+use granflow::job::{Outcome, Status};
+use serde_json::{json, Value};
+
+const SIGMA: f64 = 0.004;
+
+/// A small cell: gap 6σ, `n` particles at solid fraction `phi`.
+fn cell(n: u64, phi: f64, extra: Value) -> Value {
+    let mut spec = json!({
+        "scene": {"kind": "couette", "particles": n, "diameter": SIGMA, "density": 2500.0,
+                  "solid_fraction": phi, "gap": 6.0 * SIGMA, "wall_spheres_per_side": 10,
+                  "shear_rate": 10.0, "temperature": 1e-3},
+        "material": {"restitution": {"model": "velocity_dependent", "e0": 0.9}},
+        "run": {"until": {"t_star": 20.0}, "seed": 2, "max_wall_seconds": 120}
+    });
+    merge(&mut spec, &extra);
+    spec
+}
+
+fn merge(a: &mut Value, b: &Value) {
+    if let (Value::Object(a), Value::Object(b)) = (a, b) {
+        for (k, v) in b {
+            match a.get_mut(k) {
+                Some(x) if x.is_object() && v.is_object() => merge(x, v),
+                _ => {
+                    a.insert(k.clone(), v.clone());
+                }
+            }
+        }
+    }
+}
+
+fn assert_contained(out: &Outcome) {
+    let s = &out.summary;
+    let half_gap = 0.5 * s.scene.lz;
+    assert_eq!(s.overlap.wall_escapes, 0, "a particle got past a plate");
+    assert_eq!(s.overlap.corrections, 0, "max overlap {}", s.overlap.max_relative);
+    for r in &out.final_state.positions {
+        assert!(r.z.abs() <= half_gap - 0.5 * SIGMA * (1.0 - 1e-9), "centre at z = {} beyond the plate planes", r.z);
+    }
+    assert!(s.energy.residual.abs() < 1e-9, "energy residual {}", s.energy.residual);
+}
+
+/// Mean difference of two stress series and its standard error from 10 block means.
+fn block_difference(out: &Outcome, f: impl Fn(&granflow::observe::wall_stress::StressRow) -> f64) -> (f64, f64) {
+    let rows: Vec<f64> = out.stress.iter().filter(|r| r.t >= out.summary.averaging.from_t).map(f).collect();
+    let blocks = 10;
+    let size = rows.len() / blocks;
+    let means: Vec<f64> = rows.chunks(size).take(blocks).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect();
+    common::mean_se(&means)
+}
+
+#[test]
+fn hot_dense_rough_flow_never_leaks() {
+    // large jitter opens gaps between hemispheres; hot and fast, rough spheres spin
+    for extra in [
+        json!({"scene": {"wall_jitter": 1.0, "temperature": 0.5}, "material": {"friction": 0.5}}),
+        json!({"scene": {"wall_jitter": 1.0, "temperature": 0.5, "gravity": 9.81, "drive": "top"},
+               "material": {"friction": 0.5}}),
+    ] {
+        let mut spec = cell(500, 0.5, extra);
+        spec["run"]["until"] = json!({"events": 3_000_000});
+        let out = run(spec);
+        assert_eq!(out.summary.status, Status::Succeeded, "{:?}", out.summary.error);
+        assert!(out.summary.wall_collisions > 100_000, "only {} wall collisions", out.summary.wall_collisions);
+        assert_contained(&out);
+    }
+}
+
+#[test]
+fn plate_stresses_balance_without_gravity() {
+    let out = run(cell(500, 0.45, json!({"run": {"until": {"t_star": 60.0}}})));
+    assert_eq!(out.summary.status, Status::Succeeded);
+    assert_contained(&out);
+    let (diff, se) = block_difference(&out, |r| r.p_star_top - r.p_star_bottom);
+    let stress = out.summary.stress.as_ref().unwrap();
+    eprintln!("P*top − P*bottom = {diff:.3} ± {se:.3} (mean P* {:.2})", stress.top.mean);
+    assert!(diff.abs() < 4.0 * se, "{diff} ± {se}");
+    assert_eq!(stress.weight_star, 0.0);
+}
+
+#[test]
+fn plate_stresses_differ_by_the_weight_with_gravity() {
+    // a bed kept fluid by both plates; the TC model with t_c of the order of glass's
+    // Hertz contact time keeps it from collapsing onto the bottom plate
+    let out = run(cell(
+        500,
+        0.45,
+        json!({"scene": {"gravity": 2.0, "shear_rate": 20.0}, "material": {"tc": 2e-5}, "run": {"until": {"t_star": 40.0}}}),
+    ));
+    assert_eq!(out.summary.status, Status::Succeeded, "{:?}", out.summary.error);
+    assert_contained(&out);
+    let stress = out.summary.stress.as_ref().unwrap();
+    let (diff, se) = block_difference(&out, |r| r.p_star_bottom - r.p_star_top);
+    eprintln!("P*bottom − P*top = {diff:.3} ± {se:.3}, weight {:.3}", stress.weight_star);
+    assert!(stress.weight_star > 0.0);
+    assert!((diff - stress.weight_star).abs() < 4.0 * se, "{diff} ± {se} vs {}", stress.weight_star);
+    // a real difference, not noise around zero
+    assert!(stress.weight_star > 4.0 * se);
+}
+
+/// Stiff and extreme inputs end, succeeded or failed with a typed code, never hang
+/// and never produce NaN.
+#[test]
+fn stiff_and_extreme_cases_end_with_a_result() {
+    let cases = [
+        // 0.465 × (1 + 100/300): the gap 0.62 full with the hemispheres
+        json!({"scene": {"solid_fraction": 0.465}}),
+        json!({"material": {"restitution": {"model": "constant", "e0": 0.1}}}),
+        json!({"material": {"friction": 1.0, "restitution": {"model": "constant", "e0": 0.5}}}),
+        json!({"scene": {"shear_rate": 0.25}}),
+        json!({"scene": {"shear_rate": 100.0}}),
+        // a resting bed: gravity, a slow top plate, almost no agitation
+        json!({"scene": {"gravity": 9.81, "drive": "top", "shear_rate": 0.25, "temperature": 1e-8},
+               "material": {"restitution": {"model": "constant", "e0": 0.5}}}),
+    ];
+    for extra in cases {
+        let mut spec = cell(300, 0.4, extra.clone());
+        spec["run"]["until"] = json!({"t_star": 2.0});
+        spec["run"]["max_wall_seconds"] = json!(10.0);
+        let out = run(spec);
+        let s = &out.summary;
+        match s.status {
+            Status::Succeeded => {}
+            Status::Failed => {
+                let code = &s.error.as_ref().unwrap().code;
+                assert!(
+                    ["inelastic_collapse", "max_wall_seconds", "max_events"].contains(&code.as_str()),
+                    "{extra}: {code}"
+                );
+            }
+            Status::Canceled => panic!("not canceled"),
+        }
+        assert!(s.wall_seconds < 15.0, "{extra}: {} s", s.wall_seconds);
+        assert!(s.energy.translational.is_finite() && s.energy.residual.is_finite(), "{extra}");
+        assert!(out.final_state.positions.iter().all(|r| r.iter().all(|x| x.is_finite())));
+        eprintln!("{extra}: {:?} {:?} after {} events", s.status, s.error.as_ref().map(|e| &e.code), s.events);
+    }
+}
