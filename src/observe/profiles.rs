@@ -52,13 +52,15 @@ mod tests {
     #[test]
     fn slices_add_up_to_the_sphere() {
         let a = 0.7;
-        let total: f64 = (0..10).map(|k| slice_volume(a, 0.33, -1.0 + 0.2 * k as f64, -0.8 + 0.2 * k as f64)).sum();
+        // slices of 0.2 over [−1, 1.4] cover the sphere [−0.37, 1.03]
+        let total: f64 = (0..12).map(|k| slice_volume(a, 0.33, -1.0 + 0.2 * k as f64, -0.8 + 0.2 * k as f64)).sum();
         assert!((total - 4.0 / 3.0 * std::f64::consts::PI * a.powi(3)).abs() < 1e-12);
     }
 
     #[test]
     fn profile_conserves_the_solid_volume() {
-        let pos: Vec<Vec3> = (0..50).map(|k| Vec3::new(0.0, 0.0, 0.6 + 0.08 * k as f64)).collect();
+        // every sphere inside [0, 5]
+        let pos: Vec<Vec3> = (0..50).map(|k| Vec3::new(0.0, 0.0, 0.55 + 0.08 * k as f64)).collect();
         let vel: Vec<Vec3> = pos.iter().map(|r| Vec3::new(r.z, 0.0, 0.0)).collect();
         let p = profile(&pos, &vel, 1.0, 2.0, 5.0, 25);
         let h = 5.0 / 25.0;
