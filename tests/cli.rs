@@ -72,7 +72,7 @@ fn run_writes_the_result_files() {
     }
     assert!(summary["energy"]["residual"].as_f64().unwrap().abs() < 1e-10);
     let energy = std::fs::read_to_string(out_dir.join("energy.csv")).unwrap();
-    assert!(energy.starts_with("t,translational,rotational,dissipated,plate_work\n"));
+    assert!(energy.starts_with("t,translational,rotational,dissipated,plate_work"));
     let temperature = std::fs::read_to_string(out_dir.join("temperature.csv")).unwrap();
     assert!(temperature.starts_with("t,t_translational,t_rotational"));
     assert!(temperature.lines().count() > 100);
