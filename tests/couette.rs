@@ -143,3 +143,25 @@ fn stiff_and_extreme_cases_end_with_a_result() {
         eprintln!("{extra}: {:?} {:?} after {} events", s.status, s.error.as_ref().map(|e| &e.code), s.events);
     }
 }
+
+/// The paper's figs. 2–3 start: an fcc slab in Z* ∈ [0.01, 0.19] with fluid around
+/// it. Q6 of the slab's bonds at t* = 0 is the fcc value (0.5745, REFERENCES.md) up
+/// to the bonds to the fluid at its faces; shear then melts it (fig. 7).
+#[test]
+fn layered_start_has_a_crystal_slab_that_shear_melts() {
+    let out = run(json!({
+        "scene": {"kind": "couette", "solid_fraction": 0.5, "shear_rate": 6.0,
+                  "initial": {"kind": "layered", "solid_z_star": [0.01, 0.19]}},
+        "material": {"restitution": {"model": "velocity_dependent", "e0": 0.84}},
+        "run": {"until": {"t_star": 3.0}},
+        "observe": {"q6": {"every_t_star": 0.5, "z_star": [0.01, 0.19]}}
+    }));
+    assert_eq!(out.summary.status, Status::Succeeded);
+    assert_contained(&out);
+    let q6 = out.summary.q6.unwrap();
+    let (start, end) = (q6.initial.unwrap(), q6.last.unwrap());
+    eprintln!("Q6 {start:.4} -> {end:.4}, random reference {:.4}", q6.random_reference.unwrap());
+    assert!((start - 0.5745).abs() < 0.01, "Q6 at t* = 0: {start}");
+    assert!(end < start - 0.05, "no melting: {start} -> {end}");
+    assert!(end > 10.0 * q6.random_reference.unwrap(), "melted to random bonds already");
+}

@@ -19,7 +19,7 @@ use crate::physics::Vec3;
 /// keeps gaps of about this size at the true diameter.
 const INFLATION: f64 = 1.0 + 2e-3;
 const MAX_STEPS: usize = 200_000;
-/// A relaxation whose largest overlap has not halved over this many steps is jammed.
+/// A relaxation whose largest overlap has not fallen by a tenth over this many steps is jammed.
 const STAGNATION_STEPS: usize = 20_000;
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -34,8 +34,9 @@ pub enum Container<'a> {
     /// periodic in x, y and z
     Periodic([f64; 3]),
     /// periodic in x and y, between the planes z = 0 and z = Lz that centres keep σ/2
-    /// away from, around fixed obstacle spheres (the wall hemispheres)
-    Slab { lengths: [f64; 3], obstacles: &'a [Vec3] },
+    /// away from, around fixed obstacle spheres (wall hemispheres, a crystal slab);
+    /// no sphere starts with its centre in the z range `avoid`
+    Slab { lengths: [f64; 3], obstacles: &'a [Vec3], avoid: Option<(f64, f64)> },
 }
 
 /// `n` non-overlapping spheres of diameter `sigma` in `container`.
@@ -52,11 +53,12 @@ pub fn random_packing(
             let l = lengths.map(|x| x / d);
             relax(n, &Periodic::new(l), &[], None, rng).map(|x| scaled(x, d))
         }
-        Container::Slab { lengths, obstacles } => {
+        Container::Slab { lengths, obstacles, avoid } => {
             let l = lengths.map(|x| x / d);
             let slab = Couette::new(l, 1.0, (0.0, Vec::new()), (0.0, Vec::new()));
             let fixed: Vec<Vec3> = obstacles.iter().map(|o| o / d).collect();
-            relax(n, &slab, &fixed, Some(l[2]), rng).map(|x| scaled(x, d))
+            let limits = SlabLimits { height: l[2], avoid: avoid.map(|(a, b)| (a / d, b / d)) };
+            relax(n, &slab, &fixed, Some(limits), rng).map(|x| scaled(x, d))
         }
     }
     .map_err(|(overlap, steps)| {
@@ -72,23 +74,49 @@ fn scaled(x: Vec<Vec3>, d: f64) -> Vec<Vec3> {
     x.into_iter().map(|p| p * d).collect()
 }
 
-/// FIRE relaxation of `n` unit spheres around `fixed` ones; with `slab_height`, z is
-/// bounded by planes at 0 and the height instead of periodic. Returns the largest
-/// overlap and the step count on failure.
+/// Planes bounding z, and a z range that no sphere starts in (units of the diameter).
+#[derive(Clone, Copy, Debug)]
+struct SlabLimits {
+    height: f64,
+    avoid: Option<(f64, f64)>,
+}
+
+impl SlabLimits {
+    /// A uniform start height in [0.5, height − 0.5] outside `avoid`.
+    fn start_height(&self, rng: &mut ChaCha8Rng) -> f64 {
+        let (lo, hi) = (0.5, self.height - 0.5);
+        let (a, b) = self.avoid.map_or((hi, hi), |(a, b)| (a.clamp(lo, hi), b.clamp(lo, hi)));
+        let below = a - lo;
+        let u = rng.gen::<f64>() * (below + hi - b);
+        if u < below {
+            lo + u
+        } else {
+            b + (u - below)
+        }
+    }
+}
+
+/// FIRE relaxation of `n` unit spheres around `fixed` ones; in a `slab`, z is bounded
+/// by planes at 0 and its height instead of periodic. Returns the largest overlap and
+/// the step count on failure.
 fn relax(
     n: usize,
     boundary: &impl Boundary,
     fixed: &[Vec3],
-    slab_height: Option<f64>,
+    slab: Option<SlabLimits>,
     rng: &mut ChaCha8Rng,
 ) -> Result<Vec<Vec3>, (f64, usize)> {
     let l = boundary.lengths();
-    let z_range = match slab_height {
-        Some(h) => (0.5, h - 0.5),
-        None => (0.0, l[2]),
-    };
+    let slab_height = slab.map(|s| s.height);
     let mut x: Vec<Vec3> = (0..n)
-        .map(|_| Vec3::new(rng.gen::<f64>() * l[0], rng.gen::<f64>() * l[1], rng.gen_range(z_range.0..z_range.1)))
+        .map(|_| {
+            let (x, y) = (rng.gen::<f64>() * l[0], rng.gen::<f64>() * l[1]);
+            let z = match &slab {
+                Some(s) => s.start_height(rng),
+                None => rng.gen::<f64>() * l[2],
+            };
+            Vec3::new(x, y, z)
+        })
         .collect();
     x.extend_from_slice(fixed);
     let total = x.len();
@@ -106,7 +134,7 @@ fn relax(
     for step in 0..MAX_STEPS {
         worst = overlaps(&x, &mut grid, &mut cell_of, &mut f);
         if step % STAGNATION_STEPS == 0 {
-            if step > 0 && worst > 0.5 * checkpoint {
+            if step > 0 && worst > 0.9 * checkpoint {
                 return Err((worst, step));
             }
             checkpoint = worst;

@@ -12,7 +12,9 @@ use crate::engine::walls::Couette;
 use crate::engine::{Limits, Spheres, Stop};
 use crate::physics::restitution::{ContactLaw, Restitution};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
-use crate::spec::{Capacity, Drive, FieldError, JobSpec, SceneKind, Until};
+use crate::spec::{
+    Capacity, Drive, FieldError, InitialSpec, JobSpec, SceneKind, Until, MAX_RANDOM_SOLID_FRACTION_WITH_WALLS,
+};
 use init::PackingError;
 
 /// Boundary conditions of a scene.
@@ -144,6 +146,43 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
             ),
         }]);
     }
+    if let InitialSpec::Layered { solid_z_star } = &s.initial {
+        let z = solid_z_star.map(|zs| zs * l + 0.5 * lz);
+        let (lo, hi) = (1.01 * sigma, lz - 1.01 * sigma);
+        let sites = fcc_slab(l, sigma, z[0], z[1]).len();
+        let allowed = |what: &str| FieldError {
+            path: "scene.initial.solid_z_star".into(),
+            value: serde_json::json!(solid_z_star),
+            allowed: what.to_string(),
+        };
+        if z[0] < lo || z[1] > hi {
+            return Err(vec![allowed(&format!(
+                "a range within [{:.4}, {:.4}] (a diameter clear of the plates)",
+                (lo - 0.5 * lz) / l,
+                (hi - 0.5 * lz) / l
+            ))]);
+        }
+        if sites as u64 > s.particles {
+            return Err(vec![allowed(&format!(
+                "a thinner slab: it holds {sites} sites, more than the {} particles",
+                s.particles
+            ))]);
+        }
+        // the fluid and the hemispheres must fit at random in the rest of the gap
+        let sphere = std::f64::consts::PI * sigma.powi(3) / 6.0;
+        let hemispheres = (s.wall_spheres_per_side as f64).powi(2) * sphere;
+        let rest = l * l * (lz - (z[1] - z[0]) - 2.0 * sigma).max(0.0);
+        let fluid = ((s.particles - sites as u64) as f64 * sphere + hemispheres) / rest;
+        if fluid > MAX_RANDOM_SOLID_FRACTION_WITH_WALLS {
+            return Err(vec![FieldError {
+                path: "scene.solid_fraction".into(),
+                value: s.solid_fraction.into(),
+                allowed: format!(
+                    "less: beside the crystal ({sites} sites) the fluid and hemispheres would fill {fluid:.3} of the gap (at most {MAX_RANDOM_SOLID_FRACTION_WITH_WALLS})"
+                ),
+            }]);
+        }
+    }
     let mass = s.density * std::f64::consts::PI * sigma.powi(3) / 6.0;
     let shear_rate = if s.kind == SceneKind::Box { 0.0 } else { s.shear_rate };
     // couette: γ = 2U/Lz (both plates at ±U) or U/Lz (top only)
@@ -215,6 +254,42 @@ fn wall_lattice(per_side: usize, l: f64, sigma: f64, jitter: f64, rng: &mut ChaC
     placed
 }
 
+/// The sites of an fcc crystal filling the plate area l × l between the heights z0
+/// and z1 (box coordinates): close-packed (111) layers parallel to the plates,
+/// stacked ABC. The in-plane spacing d ≥ σ is stretched to fit whole rows into the
+/// periodic plate (by a few per cent) and the layers are spaced so that neighbours in
+/// adjacent layers are d apart too: an undistorted crystal, no pair closer than σ.
+pub fn fcc_slab(l: f64, sigma: f64, z0: f64, z1: f64) -> Vec<Vec3> {
+    let spaced = sigma * (1.0 + 1e-3);
+    let per_row = ((l / spaced).floor() as usize).max(1);
+    let d = l / per_row as f64;
+    // the even number of rows (periodic alternating offsets) nearest the ideal
+    // spacing √3 d/2, as long as neighbours in adjacent rows stay at least σ apart
+    let ideal = l / (0.75f64.sqrt() * d);
+    let mut rows = (((0.5 * ideal).round() as usize) * 2).max(2);
+    while rows > 2 && 0.25 * d * d + (l / rows as f64).powi(2) < spaced * spaced {
+        rows -= 2;
+    }
+    let row = l / rows as f64;
+    // in-plane distance from a site to the nearest hollow of the layer below
+    let hollow = (0.25 * d * d + row * row / 9.0).sqrt().min(2.0 * row / 3.0);
+    let h = (d * d - hollow * hollow).max(0.0).sqrt().max(0.5 * sigma);
+    let layers = ((z1 - z0) / h).floor() as usize + 1;
+    let mut sites = Vec::with_capacity(per_row * rows * layers);
+    for m in 0..layers {
+        let (ox, oy) = [(0.0, 0.0), (0.5 * d, row / 3.0), (0.0, 2.0 * row / 3.0)][m % 3];
+        for k in 0..rows {
+            let shift = if k % 2 == 1 { 0.5 * d } else { 0.0 };
+            for i in 0..per_row {
+                let x = (i as f64 * d + shift + ox).rem_euclid(l);
+                let y = (k as f64 * row + oy).rem_euclid(l);
+                sites.push(Vec3::new(x, y, z0 + m as f64 * h));
+            }
+        }
+    }
+    sites
+}
+
 fn closest_pair(points: &[[f64; 2]], l: f64) -> f64 {
     let wrap = |d: f64| d - l * (d / l).round();
     let mut best = f64::INFINITY;
@@ -249,13 +324,25 @@ pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
             let bottom = wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, &mut rng);
             let top = wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, &mut rng);
             derived.wall_min_distance = Some(closest_pair(&bottom, derived.lx).min(closest_pair(&top, derived.lx)));
-            let obstacles: Vec<Vec3> = bottom
+            let mut obstacles: Vec<Vec3> = bottom
                 .iter()
                 .map(|p| Vec3::new(p[0], p[1], 0.0))
                 .chain(top.iter().map(|p| Vec3::new(p[0], p[1], derived.lz)))
                 .collect();
-            let container = init::Container::Slab { lengths, obstacles: &obstacles };
-            let positions = init::random_packing(n, container, s.diameter, &mut rng)?;
+            let (crystal, avoid) = match &s.initial {
+                InitialSpec::Layered { solid_z_star } => {
+                    let z = solid_z_star.map(|zs| zs * derived.lx + 0.5 * derived.lz);
+                    // the fluid starts a diameter clear of the crystal, which spans the
+                    // plate: a sphere started in too thin a gap beside it is trapped
+                    (fcc_slab(derived.lx, s.diameter, z[0], z[1]), Some((z[0] - s.diameter, z[1] + s.diameter)))
+                }
+                _ => (Vec::new(), None),
+            };
+            obstacles.extend_from_slice(&crystal);
+            let container = init::Container::Slab { lengths, obstacles: &obstacles, avoid };
+            // the crystal first, then the fluid around it
+            let mut positions = crystal;
+            positions.extend(init::random_packing(n - positions.len(), container, s.diameter, &mut rng)?);
             let u = derived.plate_speed;
             let (u_bottom, u_top) = match s.drive {
                 Drive::Both => (-u, u),
@@ -282,6 +369,15 @@ pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
     };
     for (v, r) in velocities.iter_mut().zip(&positions) {
         *v += streaming(r.z);
+    }
+    // a crystal slab starts as one block at the streaming velocity of its middle
+    if let (InitialSpec::Layered { solid_z_star }, Geometry::Couette { .. }) = (&s.initial, &geometry) {
+        let z = solid_z_star.map(|zs| zs * derived.lx + 0.5 * derived.lz);
+        let sites = fcc_slab(derived.lx, s.diameter, z[0], z[1]).len();
+        let block = streaming(0.5 * (z[0] + z[1]));
+        for (v, r) in velocities.iter_mut().zip(&positions).take(sites) {
+            *v += block - streaming(r.z);
+        }
     }
     let rough = spec.material.friction > 0.0;
     // spins start in equipartition with the translations: I⟨ω²⟩/3 = m × variance
@@ -330,5 +426,42 @@ fn resolve_stop(spec: &JobSpec, derived: &Derived) -> Stop {
         Until::CollisionsPerParticle(c) => {
             Stop { collisions: (0.5 * c * derived.particles as f64).ceil() as u64, ..never }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::walls::Couette;
+    use crate::observe::bond_order::{for_each_bond, BondOrder};
+
+    /// The slab is an fcc crystal: Q6 of its bonds near the perfect 0.5745, no pair
+    /// closer than σ, 12 neighbours inside the slab.
+    #[test]
+    fn fcc_slab_is_a_dense_fcc_crystal() {
+        let (l, sigma) = (0.0786, 0.004);
+        let sites = fcc_slab(l, sigma, 0.01, 0.03);
+        let slab = Couette::new([l, l, 0.04], sigma, (0.0, Vec::new()), (0.0, Vec::new()));
+        let mut q = BondOrder::new(6);
+        let mut closest = f64::INFINITY;
+        let mut inner_bonds = 0;
+        for_each_bond(&sites, &slab, 1.2 * sigma, |b, mid| {
+            closest = closest.min(b.norm());
+            if mid.z > 0.015 && mid.z < 0.025 {
+                q.add(b);
+                inner_bonds += 1;
+            }
+        });
+        assert!(closest >= sigma, "{closest}");
+        let q6 = q.value().unwrap();
+        assert!((q6 - 0.5745).abs() < 0.01, "Q6 = {q6}");
+        // each layer owns a slice of the layer spacing h
+        let mut heights: Vec<f64> = sites.iter().map(|s| s.z).collect();
+        heights.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+        let h = heights[1] - heights[0];
+        let phi = sites.len() as f64 * std::f64::consts::PI * sigma.powi(3) / 6.0 / (l * l * h * heights.len() as f64);
+        // a perfect fcc is 0.7405; stretched by d/σ = 19.66/19 in every direction, 0.669
+        assert!((phi - 0.669).abs() < 0.01, "crystal solid fraction {phi}");
+        assert!(inner_bonds > 0);
     }
 }

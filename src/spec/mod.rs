@@ -414,8 +414,18 @@ impl JobSpec {
                 c.fail("scene.load", &s.load, "null (load control is not built yet)");
             }
         }
-        if !matches!(s.initial, InitialSpec::Random) {
-            c.fail("scene.initial.kind", &s.initial, "\"random\" (layered and restart starts are not built yet)");
+        match &s.initial {
+            InitialSpec::Random => {}
+            InitialSpec::Layered { solid_z_star } => {
+                if s.kind != SceneKind::Couette {
+                    c.fail("scene.initial.kind", "layered", "\"random\" for box and lees_edwards");
+                } else if solid_z_star.iter().any(|z| !z.is_finite()) || solid_z_star[0] >= solid_z_star[1] {
+                    c.fail("scene.initial.solid_z_star", solid_z_star, "[low, high] with low < high");
+                }
+            }
+            InitialSpec::Restart { .. } => {
+                c.fail("scene.initial.kind", "restart", "\"random\" or \"layered\" (restart is not built yet)")
+            }
         }
         let m = &self.material;
         c.range("material.restitution.e0", m.restitution.e0(), 0.0, 1.0, false);
