@@ -11,6 +11,7 @@ use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
 use crate::engine::field::{Field, Gravity, NoGravity};
 use crate::engine::{Engine, Observer, Rough, Smooth, Start, Stop, Surface, WallRecord};
 use crate::observe::bond_order::{for_each_bond, BondOrder};
+use crate::observe::free_times::{FreeTimes, Hertz};
 use crate::observe::wall_stress::{self, PlateStress, StressAnalysis, StressRow, WallStress};
 use crate::observe::{profiles, sample, Body, CollisionStats, Sample};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
@@ -113,6 +114,16 @@ pub struct Summary {
     pub stress: Option<StressSummary>,
     /// couette: Q6 in the slab of `observe.q6`
     pub q6: Option<Q6Summary>,
+    /// free times over the window against the Hertz contact duration
+    pub free_times: Option<FreeTimeSummary>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct FreeTimeSummary {
+    /// s
+    pub mean: f64,
+    /// of free times shorter than the Hertz duration of the impact ending them
+    pub shorter_than_contact: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -163,6 +174,7 @@ impl Summary {
             rotational_ratio: None,
             stress: None,
             q6: None,
+            free_times: None,
         }
     }
 }
@@ -220,6 +232,8 @@ pub struct Outcome {
     pub stress_analysis: Option<StressAnalysis>,
     pub q6: Vec<Q6Row>,
     pub profiles: Vec<ProfileRow>,
+    /// (τ/τm, density) over the window
+    pub free_times: Vec<(f64, f64)>,
     pub final_state: FinalState,
 }
 
@@ -350,6 +364,7 @@ fn next_sample_stop(sampling: Sampling, t: f64, collisions: u64) -> Stop {
 /// the momentum into each plate.
 struct Recorder {
     stats: CollisionStats,
+    free: FreeTimes,
     stress: Option<WallStress>,
 }
 
@@ -357,11 +372,17 @@ impl Observer for Recorder {
     #[inline]
     fn collision(&mut self, record: &crate::engine::CollisionRecord) {
         self.stats.collision(record);
+        for tau in [record.free_time_i, record.free_time_j].into_iter().flatten() {
+            self.free.add(tau, record.normal_speed, false);
+        }
     }
 
     #[inline]
     fn wall(&mut self, record: &WallRecord) {
         self.stats.wall(record);
+        if let Some(tau) = record.free_time {
+            self.free.add(tau, record.normal_speed, true);
+        }
         if let Some(s) = &mut self.stress {
             s.add(record.t, record.plate, record.dp_plate.z);
         }
@@ -400,8 +421,13 @@ fn drive<B: Boundary, S: Surface, F: Field>(
     let area = derived.lx * derived.ly;
     let p_star_scale = 1.0 / (spec.scene.density * sigma * sigma * derived.shear_rate.powi(2));
     let stress_bin = spec.observe.stress_bin_t_star / t_star_scale;
-    let mut recorder =
-        Recorder { stats: CollisionStats::default(), stress: couette.then(|| WallStress::new(stress_bin, area)) };
+    let m = &spec.material;
+    let hertz = Hertz::new(scene.spheres.mass, sigma, m.youngs_modulus, m.poisson_ratio);
+    let mut recorder = Recorder {
+        stats: CollisionStats::default(),
+        free: FreeTimes::new(hertz),
+        stress: couette.then(|| WallStress::new(stress_bin, area)),
+    };
     let mut series = Vec::new();
     let mut means = SampleMeans::default();
     let mut summary = Summary::empty(spec, derived);
@@ -419,6 +445,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
                 stress_analysis: None,
                 q6: Vec::new(),
                 profiles: Vec::new(),
+                free_times: Vec::new(),
                 final_state: FinalState::default(),
             };
         }
@@ -506,6 +533,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
         if !averaging && half.reached(t, engine.counters()) {
             averaging = true;
             recorder.stats.reset(t);
+            recorder.free.reset();
             means = SampleMeans::starting_at(t);
         }
         let done = scene.stop.reached(t, engine.counters());
@@ -604,7 +632,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
         averaging: AveragingWindow { from_t: stats.since, to_t: t, samples: means.count, collisions: stats.collisions },
         pressure_reduced: (has_window && derived.kind == SceneKind::Box)
             .then(|| 1.0 + stats.virial.trace() / (3.0 * n * t_mean * window)),
-        mean_free_time: stats.mean_free_time(),
+        mean_free_time: recorder.free.mean(),
         stress_tensor: (has_window && derived.kind == SceneKind::LeesEdwards).then(|| {
             let p = (means.mean(means.kinetic) + stats.virial / window) / volume;
             [[p[(0, 0)], p[(0, 1)], p[(0, 2)]], [p[(1, 0)], p[(1, 1)], p[(1, 2)]], [p[(2, 0)], p[(2, 1)], p[(2, 2)]]]
@@ -622,6 +650,11 @@ fn drive<B: Boundary, S: Surface, F: Field>(
             bonds_final: snapshots.last_bonds,
             random_reference: snapshots.q6.last().and_then(|q| q.random_reference),
         }),
+        free_times: recorder
+            .free
+            .mean()
+            .zip(recorder.free.fraction_shorter_than_contact())
+            .map(|(mean, shorter_than_contact)| FreeTimeSummary { mean, shorter_than_contact }),
         ..summary
     };
     let p = engine.particles();
@@ -645,6 +678,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
         stress_analysis,
         q6: snapshots.q6,
         profiles: snapshots.profiles,
+        free_times: recorder.free.density(),
         final_state,
     }
 }

@@ -98,6 +98,8 @@ pub struct CollisionRecord {
     /// Time since the previous collision of i and of j (None for a first collision).
     pub free_time_i: Option<f64>,
     pub free_time_j: Option<f64>,
+    /// normal impact speed, m/s
+    pub normal_speed: f64,
 }
 
 /// One executed collision with a wall sphere or a plate plane.
@@ -110,6 +112,8 @@ pub struct WallRecord {
     pub dp_plate: Vec3,
     pub energy_loss: f64,
     pub free_time: Option<f64>,
+    /// normal impact speed, m/s
+    pub normal_speed: f64,
 }
 
 /// Receives every collision as it happens.
@@ -674,6 +678,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             dp_plate: -m * kick.dv_i,
             energy_loss: m * kick.loss_per_mass,
             free_time: (last > f64::NEG_INFINITY).then_some(self.t - last),
+            normal_speed: kick.vn,
         });
         self.predict(i);
         Ok(())
@@ -733,6 +738,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             energy_loss: self.spheres.mass * kick.loss_per_mass,
             free_time_i: free(self.last_collision[i]),
             free_time_j: free(self.last_collision[j]),
+            normal_speed: kick.vn,
         };
         self.last_collision[i] = self.t;
         self.last_collision[j] = self.t;

@@ -1,8 +1,9 @@
-//! Observables computed as the run goes: collision statistics (virial, dissipation,
-//! free times) and instantaneous samples of the particle state.
+//! Observables computed as the run goes: collision statistics (virial, dissipation)
+//! and instantaneous samples of the particle state; the modules hold the rest.
 
 pub mod bond_order;
 pub mod distribution;
+pub mod free_times;
 pub mod profiles;
 pub mod spectrum;
 pub mod wall_stress;
@@ -22,20 +23,11 @@ pub struct CollisionStats {
     pub collisions: u64,
     /// Energy dissipated since the start of the run (never reset), J.
     pub dissipated_total: f64,
-    pub free_time_sum: f64,
-    pub free_time_count: u64,
 }
 
 impl Default for CollisionStats {
     fn default() -> Self {
-        CollisionStats {
-            since: 0.0,
-            virial: Matrix3::zeros(),
-            collisions: 0,
-            dissipated_total: 0.0,
-            free_time_sum: 0.0,
-            free_time_count: 0,
-        }
+        CollisionStats { since: 0.0, virial: Matrix3::zeros(), collisions: 0, dissipated_total: 0.0 }
     }
 }
 
@@ -43,10 +35,6 @@ impl CollisionStats {
     /// Starts a new averaging window at time `t` (the dissipation total is kept).
     pub fn reset(&mut self, t: f64) {
         *self = CollisionStats { since: t, dissipated_total: self.dissipated_total, ..CollisionStats::default() };
-    }
-
-    pub fn mean_free_time(&self) -> Option<f64> {
-        (self.free_time_count > 0).then(|| self.free_time_sum / self.free_time_count as f64)
     }
 }
 
@@ -56,19 +44,11 @@ impl Observer for CollisionStats {
         self.virial += c.r_ij * c.dp_i.transpose();
         self.collisions += 1;
         self.dissipated_total += c.energy_loss;
-        for f in [c.free_time_i, c.free_time_j].into_iter().flatten() {
-            self.free_time_sum += f;
-            self.free_time_count += 1;
-        }
     }
 
     #[inline]
     fn wall(&mut self, w: &WallRecord) {
         self.dissipated_total += w.energy_loss;
-        if let Some(f) = w.free_time {
-            self.free_time_sum += f;
-            self.free_time_count += 1;
-        }
     }
 }
 

@@ -34,6 +34,8 @@ pub struct Kick {
     pub beta: f64,
     /// Kinetic energy lost, per unit particle mass (J/kg).
     pub loss_per_mass: f64,
+    /// Normal impact speed k·v (0 for a receding contact).
+    pub vn: f64,
 }
 
 impl ContactLaw {
@@ -44,7 +46,7 @@ impl ContactLaw {
     pub fn kick(&self, k: &Vec3, v: &Vec3, sigma: f64, partner: Partner, elastic: bool) -> Kick {
         let vn = k.dot(v);
         if vn <= 0.0 {
-            return Kick { dv_i: Vec3::zeros(), dw: Vec3::zeros(), e: 1.0, beta: -1.0, loss_per_mass: 0.0 };
+            return Kick { dv_i: Vec3::zeros(), dw: Vec3::zeros(), e: 1.0, beta: -1.0, loss_per_mass: 0.0, vn: 0.0 };
         }
         let f = partner.factor();
         let e = if elastic { 1.0 } else { self.restitution.coefficient(vn) };
@@ -57,6 +59,7 @@ impl ContactLaw {
                 e,
                 beta: -1.0,
                 loss_per_mass: 0.25 * f * normal_loss,
+                vn,
             };
         }
         let vt = v - vn * k;
@@ -70,6 +73,7 @@ impl ContactLaw {
             e,
             beta,
             loss_per_mass: 0.25 * f * (normal_loss + tangential_loss),
+            vn,
         }
     }
 }

@@ -115,11 +115,23 @@ pub struct MaterialSpec {
     /// s: TC model duration
     #[serde(default)]
     pub tc: Option<f64>,
+    /// Pa, for the Hertz contact duration only (glass)
+    #[serde(default = "defaults::youngs_modulus")]
+    pub youngs_modulus: f64,
+    #[serde(default = "defaults::poisson_ratio")]
+    pub poisson_ratio: f64,
 }
 
 impl Default for MaterialSpec {
     fn default() -> Self {
-        MaterialSpec { restitution: defaults::restitution(), friction: 0.0, beta0: 0.0, tc: None }
+        MaterialSpec {
+            restitution: defaults::restitution(),
+            friction: 0.0,
+            beta0: 0.0,
+            tc: None,
+            youngs_modulus: defaults::youngs_modulus(),
+            poisson_ratio: defaults::poisson_ratio(),
+        }
     }
 }
 
@@ -262,6 +274,12 @@ pub mod defaults {
     }
     pub fn seed() -> u64 {
         1
+    }
+    pub fn youngs_modulus() -> f64 {
+        63e9
+    }
+    pub fn poisson_ratio() -> f64 {
+        0.23
     }
     pub fn overlap_tolerance() -> f64 {
         1e-6
@@ -434,6 +452,8 @@ impl JobSpec {
         }
         c.range("material.friction", m.friction, 0.0, f64::MAX, false);
         c.range("material.beta0", m.beta0, -1.0, 1.0, false);
+        c.range("material.youngs_modulus", m.youngs_modulus, 0.0, 1e13, true);
+        c.range("material.poisson_ratio", m.poisson_ratio, -1.0, 0.5, false);
         if let Some(tc) = m.tc {
             c.range("material.tc", tc, 0.0, 1e6, false);
         }

@@ -51,6 +51,10 @@ pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
         let _ = write!(o, "{:e},{:e},{:e},{}", r.t, r.t_translational, r.t_rotational, r.collisions);
     });
     write_atomic(dir, "temperature.csv", temperature.as_bytes())?;
+    let free = csv("tau_over_mean,density", &outcome.free_times, |o, (x, d)| {
+        let _ = write!(o, "{x:e},{d:e}");
+    });
+    write_atomic(dir, "free_times.csv", free.as_bytes())?;
     if outcome.summary.scene.kind == SceneKind::Couette {
         write_couette(dir, outcome)?;
     }
