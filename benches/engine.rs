@@ -20,7 +20,7 @@ pub fn elastic_box(n: u64, phi: f64) -> Engine<Periodic, Smooth> {
         rho = 6.0 / std::f64::consts::PI
     ))
     .expect("bench spec");
-    let s = scene::build(&spec, Capacity::default()).expect("bench scene");
+    let s = scene::build(&spec, Capacity::default(), None).expect("bench scene");
     let Geometry::Periodic { lengths } = s.geometry else { unreachable!("box is periodic") };
     let start = Start { positions: &s.positions, velocities: &s.velocities, spins: &s.spins };
     let mut engine =

@@ -15,7 +15,7 @@ use crate::observe::free_times::{FreeTimes, Hertz};
 use crate::observe::wall_stress::{self, PlateStress, StressAnalysis, StressRow, WallStress};
 use crate::observe::{profiles, sample, Body, CollisionStats, Sample};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
-use crate::scene::{self, Derived, Geometry, Sampling, Scene, SceneError};
+use crate::scene::{self, Derived, Geometry, Sampling, Scene, SceneError, Snapshot};
 use crate::spec::{Capacity, JobSpec, SceneKind};
 
 /// Events between two progress reports (and cancellation checks): about 0.1 s.
@@ -212,18 +212,6 @@ pub struct ProfileRow {
     pub vx_star: f64,
 }
 
-/// The final particle state.
-#[derive(Clone, Debug, PartialEq, Default)]
-pub struct FinalState {
-    pub lengths: [f64; 3],
-    /// couette: z from mid-gap (the paper's axis)
-    pub positions: Vec<Vec3>,
-    pub velocities: Vec<Vec3>,
-    pub spins: Vec<Vec3>,
-    /// couette: each wall hemisphere's centre and velocity
-    pub walls: Vec<(Vec3, Vec3)>,
-}
-
 #[derive(Clone, Debug)]
 pub struct Outcome {
     pub summary: Summary,
@@ -234,7 +222,7 @@ pub struct Outcome {
     pub profiles: Vec<ProfileRow>,
     /// (τ/τm, density) over the window
     pub free_times: Vec<(f64, f64)>,
-    pub final_state: FinalState,
+    pub final_state: Snapshot,
 }
 
 /// Where a running job is.
@@ -262,13 +250,15 @@ pub enum Control {
     Cancel,
 }
 
-/// Runs `spec` to its end, calling `on_progress` about every 0.1 s of work.
+/// Runs `spec` to its end, calling `on_progress` about every 0.1 s of work;
+/// `restart` is the snapshot a `restart` start continues from.
 pub fn run(
     spec: &JobSpec,
     capacity: Capacity,
+    restart: Option<&Snapshot>,
     on_progress: &mut dyn FnMut(&Progress) -> Control,
 ) -> Result<Outcome, SceneError> {
-    let scene = scene::build(spec, capacity)?;
+    let scene = scene::build(spec, capacity, restart)?;
     let outcome = match &scene.geometry {
         Geometry::Periodic { lengths } => with_surface(spec, &scene, Periodic::new(*lengths), NoGravity, on_progress),
         Geometry::LeesEdwards { lengths, shear_rate } => {
@@ -446,7 +436,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
                 q6: Vec::new(),
                 profiles: Vec::new(),
                 free_times: Vec::new(),
-                final_state: FinalState::default(),
+                final_state: Snapshot::default(),
             };
         }
     };
@@ -659,7 +649,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
     };
     let p = engine.particles();
     let mid_gap = Vec3::new(0.0, 0.0, if couette { 0.5 * derived.lz } else { 0.0 });
-    let final_state = FinalState {
+    let final_state = Snapshot {
         lengths: [derived.lx, derived.ly, derived.lz],
         positions: p.iter().map(|p| p.r - mid_gap).collect(),
         velocities: p.iter().map(|p| p.v).collect(),

@@ -7,8 +7,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use granflow::job::{self, Control, Status};
-use granflow::scene::{self, SceneError};
-use granflow::spec::{Capacity, FieldError, JobSpec};
+use granflow::scene::{self, SceneError, Snapshot};
+use granflow::spec::{Capacity, FieldError, InitialSpec, JobSpec};
 use granflow::store::results;
 
 #[derive(Parser)]
@@ -65,6 +65,15 @@ fn print_errors(errors: &[FieldError]) {
     }
 }
 
+/// The snapshot a `restart` start names by path (relative to the spec's folder).
+fn restart_state(spec: &JobSpec, spec_path: &Path) -> Result<Option<Snapshot>, String> {
+    let InitialSpec::Restart { path: Some(file), .. } = &spec.scene.initial else { return Ok(None) };
+    let file = spec_path.parent().unwrap_or(Path::new(".")).join(file);
+    let text = std::fs::read_to_string(&file)
+        .map_err(|e| format!("scene.initial.path: cannot read {}: {e}", file.display()))?;
+    results::read_extended_xyz(&text).map(Some).map_err(|e| format!("scene.initial.path: {}: {e}", file.display()))
+}
+
 fn validate(path: &Path) -> ExitCode {
     let spec = match read_spec(path) {
         Ok(s) => s,
@@ -103,7 +112,14 @@ fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
         }
         Control::Continue
     };
-    let outcome = match job::run(&spec, Capacity::default(), &mut report) {
+    let restart = match restart_state(&spec, path) {
+        Ok(r) => r,
+        Err(message) => {
+            eprintln!("{message}");
+            return ExitCode::from(2);
+        }
+    };
+    let outcome = match job::run(&spec, Capacity::default(), restart.as_ref(), &mut report) {
         Ok(o) => o,
         Err(SceneError::Invalid(errors)) => {
             print_errors(&errors);

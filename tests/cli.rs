@@ -110,3 +110,57 @@ fn version_and_help() {
     let help = String::from_utf8_lossy(&out.stdout);
     assert!(help.contains("--out") && help.contains("--quiet"));
 }
+
+/// A run restarted from another's `final_state.xyz` starts exactly where it ended
+/// (positions, velocities, spins and the plates' hemispheres).
+#[test]
+fn restart_continues_from_the_final_state() {
+    let dir = temp_dir("restart");
+    let scene = r#""kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
+        "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3"#;
+    let first = dir.join("first.json");
+    std::fs::write(
+        &first,
+        format!(r#"{{"scene": {{{scene}}}, "material": {{"friction": 0.3}}, "run": {{"until": {{"t_star": 2.0}}}}}}"#),
+    )
+    .unwrap();
+    let out1 = dir.join("out1");
+    let status = granflow().args(["run", "--quiet"]).arg(&first).arg("--out").arg(&out1).status().unwrap();
+    assert!(status.success());
+    let second = dir.join("second.json");
+    std::fs::write(
+        &second,
+        format!(
+            r#"{{"scene": {{{scene}, "initial": {{"kind": "restart", "path": "out1/final_state.xyz"}}}},
+                "material": {{"friction": 0.3}}, "run": {{"until": {{"t_star": 1.0}}}}}}"#
+        ),
+    )
+    .unwrap();
+    let out2 = dir.join("out2");
+    let out = granflow().args(["run", "--quiet"]).arg(&second).arg("--out").arg(&out2).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let energy = |d: &std::path::Path, last: bool| -> Vec<f64> {
+        let text = std::fs::read_to_string(d.join("energy.csv")).unwrap();
+        let line = if last { text.lines().last().unwrap() } else { text.lines().nth(1).unwrap() };
+        line.split(',').map(|x| x.parse().unwrap()).collect()
+    };
+    let (end, start) = (energy(&out1, true), energy(&out2, false));
+    // translational and rotational kinetic energy carry over bit for bit
+    assert_eq!(end[1], start[1]);
+    assert_eq!(end[2], start[2]);
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out2.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["overlap"]["corrections"], 0);
+
+    // a restart that does not fit the spec is refused with the reason
+    let bad = dir.join("bad.json");
+    std::fs::write(
+        &bad,
+        r#"{"scene": {"kind": "couette", "particles": 301, "solid_fraction": 0.4, "gap": 0.024,
+            "wall_spheres_per_side": 10, "initial": {"kind": "restart", "path": "out1/final_state.xyz"}}}"#,
+    )
+    .unwrap();
+    let out = granflow().args(["run", "--quiet"]).arg(&bad).arg("--out").arg(dir.join("out3")).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("300 particles"));
+}

@@ -56,7 +56,7 @@ fn event_and_wall_time_limits_end_the_run() {
 fn dense_random_starts_have_no_overlaps() {
     for phi in [0.55, 0.6, 0.62] {
         let s = spec(box_spec(phi, 1000, 1.0, json!({"events": 1})));
-        let sc = scene::build(&s, Capacity::default()).expect("packs");
+        let sc = scene::build(&s, Capacity::default(), None).expect("packs");
         let l = sc.derived.lx;
         let mut closest = f64::INFINITY;
         for (i, a) in sc.positions.iter().enumerate() {

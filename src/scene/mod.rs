@@ -80,6 +80,18 @@ pub enum SceneError {
     Packing(#[from] PackingError),
 }
 
+/// A particle state as stored in `final_state.xyz`, and what a restart starts from.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Snapshot {
+    pub lengths: [f64; 3],
+    /// couette: z from mid-gap (the paper's axis)
+    pub positions: Vec<Vec3>,
+    pub velocities: Vec<Vec3>,
+    pub spins: Vec<Vec3>,
+    /// couette: each wall hemisphere's centre and velocity
+    pub walls: Vec<(Vec3, Vec3)>,
+}
+
 /// Everything the engine starts from.
 #[derive(Clone, Debug)]
 pub struct Scene {
@@ -311,18 +323,101 @@ fn default_v0(plate_speed: f64, variance: f64) -> f64 {
     }
 }
 
-/// Builds the initial state of a valid spec.
-pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
+/// Maxwellian velocities on top of the streaming profile of the boundaries (a
+/// crystal slab as one block), and spins for rough spheres.
+fn initial_motion(
+    spec: &JobSpec,
+    derived: &Derived,
+    geometry: &Geometry,
+    positions: &[Vec3],
+    rng: &mut ChaCha8Rng,
+) -> (Vec<Vec3>, Vec<Vec3>) {
+    let s = &spec.scene;
+    let n = positions.len();
+    let mut velocities = init::maxwellian(n, s.temperature, rng);
+    let streaming = |z: f64| match geometry {
+        Geometry::Periodic { .. } => Vec3::zeros(),
+        Geometry::LeesEdwards { lengths, shear_rate } => LeesEdwards::new(*lengths, *shear_rate).streaming_velocity(z),
+        Geometry::Couette { walls, .. } => walls.streaming_velocity(z),
+    };
+    for (v, r) in velocities.iter_mut().zip(positions) {
+        *v += streaming(r.z);
+    }
+    // a crystal slab starts as one block at the streaming velocity of its middle
+    if let (InitialSpec::Layered { solid_z_star }, Geometry::Couette { .. }) = (&s.initial, geometry) {
+        let z = solid_z_star.map(|zs| zs * derived.lx + 0.5 * derived.lz);
+        let sites = fcc_slab(derived.lx, s.diameter, z[0], z[1]).len();
+        let block = streaming(0.5 * (z[0] + z[1]));
+        for (v, r) in velocities.iter_mut().zip(positions).take(sites) {
+            *v += block - streaming(r.z);
+        }
+    }
+    // spins start in equipartition with the translations: I⟨ω²⟩/3 = m × variance
+    let spins = if spec.material.friction > 0.0 {
+        let inertia_ratio = K_SOLID_SPHERE * s.diameter * s.diameter / 4.0; // I/m
+        init::maxwellian(n, s.temperature / inertia_ratio, rng)
+    } else {
+        Vec::new()
+    };
+    (velocities, spins)
+}
+
+/// Checks that a restart snapshot fits the scene of the spec.
+fn check_restart(snapshot: Option<&Snapshot>, derived: &Derived) -> Result<(), SceneError> {
+    let fail = |allowed: String| {
+        SceneError::Invalid(vec![FieldError { path: "scene.initial".into(), value: "restart".into(), allowed }])
+    };
+    let Some(snap) = snapshot else { return Err(fail("a restart state to start from (none was given)".into())) };
+    if snap.positions.len() as u64 != derived.particles {
+        return Err(fail(format!("a spec with {} particles, as the restart state has", snap.positions.len())));
+    }
+    let own = [derived.lx, derived.ly, derived.lz];
+    if snap.lengths.iter().zip(&own).any(|(a, b)| (a - b).abs() > 1e-9 * b) {
+        return Err(fail(format!("the box of the restart state, {:?} m (this spec gives {own:?})", snap.lengths)));
+    }
+    if derived.kind == SceneKind::Couette && snap.walls.len() != 2 * derived.wall_spheres.unwrap_or(0) {
+        return Err(fail(format!("the {} wall spheres of the restart state", snap.walls.len())));
+    }
+    Ok(())
+}
+
+/// Builds the initial state of a valid spec; `restart` is the state a `restart`
+/// start continues from.
+pub fn build(spec: &JobSpec, capacity: Capacity, restart: Option<&Snapshot>) -> Result<Scene, SceneError> {
     let mut derived = derive(spec, capacity).map_err(SceneError::Invalid)?;
     let s = &spec.scene;
     let n = s.particles as usize;
     let lengths = [derived.lx, derived.ly, derived.lz];
     let mut rng = ChaCha8Rng::seed_from_u64(spec.run.seed);
+    let restart = match s.initial {
+        InitialSpec::Restart { .. } => {
+            check_restart(restart, &derived)?;
+            restart
+        }
+        _ => None,
+    };
+    // a restart keeps positions (z from mid-gap in the file), velocities and spins
+    let mid_gap = Vec3::new(0.0, 0.0, if s.kind == SceneKind::Couette { 0.5 * derived.lz } else { 0.0 });
     let (positions, geometry) = match s.kind {
         SceneKind::Couette => {
             let per_side = s.wall_spheres_per_side as usize;
-            let bottom = wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, &mut rng);
-            let top = wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, &mut rng);
+            let (bottom, top) = match restart {
+                // the hemispheres where the plates left them
+                Some(snap) => {
+                    let plate = |top: bool| {
+                        snap.walls
+                            .iter()
+                            .filter(|(r, _)| (r.z > 0.0) == top)
+                            .map(|(r, _)| [r.x, r.y])
+                            .collect::<Vec<_>>()
+                    };
+                    (plate(false), plate(true))
+                }
+                None => (
+                    wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, &mut rng),
+                    wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, &mut rng),
+                ),
+            };
             derived.wall_min_distance = Some(closest_pair(&bottom, derived.lx).min(closest_pair(&top, derived.lx)));
             let mut obstacles: Vec<Vec3> = bottom
                 .iter()
@@ -341,8 +436,14 @@ pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
             obstacles.extend_from_slice(&crystal);
             let container = init::Container::Slab { lengths, obstacles: &obstacles, avoid };
             // the crystal first, then the fluid around it
-            let mut positions = crystal;
-            positions.extend(init::random_packing(n - positions.len(), container, s.diameter, &mut rng)?);
+            let positions = match restart {
+                Some(snap) => snap.positions.iter().map(|r| r + mid_gap).collect(),
+                None => {
+                    let mut positions = crystal;
+                    positions.extend(init::random_packing(n - positions.len(), container, s.diameter, &mut rng)?);
+                    positions
+                }
+            };
             let u = derived.plate_speed;
             let (u_bottom, u_top) = match s.drive {
                 Drive::Both => (-u, u),
@@ -351,41 +452,23 @@ pub fn build(spec: &JobSpec, capacity: Capacity) -> Result<Scene, SceneError> {
             let walls = Couette::new(lengths, s.diameter, (u_bottom, bottom), (u_top, top));
             (positions, Geometry::Couette { walls, gravity: s.gravity })
         }
-        SceneKind::LeesEdwards => (
-            init::random_packing(n, init::Container::Periodic(lengths), s.diameter, &mut rng)?,
-            Geometry::LeesEdwards { lengths, shear_rate: derived.shear_rate },
-        ),
-        SceneKind::Box => (
-            init::random_packing(n, init::Container::Periodic(lengths), s.diameter, &mut rng)?,
-            Geometry::Periodic { lengths },
-        ),
-    };
-    // Maxwellian velocities on top of the streaming profile of the boundaries
-    let mut velocities = init::maxwellian(n, s.temperature, &mut rng);
-    let streaming = |z: f64| match &geometry {
-        Geometry::Periodic { .. } => Vec3::zeros(),
-        Geometry::LeesEdwards { lengths, shear_rate } => LeesEdwards::new(*lengths, *shear_rate).streaming_velocity(z),
-        Geometry::Couette { walls, .. } => walls.streaming_velocity(z),
-    };
-    for (v, r) in velocities.iter_mut().zip(&positions) {
-        *v += streaming(r.z);
-    }
-    // a crystal slab starts as one block at the streaming velocity of its middle
-    if let (InitialSpec::Layered { solid_z_star }, Geometry::Couette { .. }) = (&s.initial, &geometry) {
-        let z = solid_z_star.map(|zs| zs * derived.lx + 0.5 * derived.lz);
-        let sites = fcc_slab(derived.lx, s.diameter, z[0], z[1]).len();
-        let block = streaming(0.5 * (z[0] + z[1]));
-        for (v, r) in velocities.iter_mut().zip(&positions).take(sites) {
-            *v += block - streaming(r.z);
+        SceneKind::LeesEdwards | SceneKind::Box => {
+            let positions = match restart {
+                Some(snap) => snap.positions.clone(),
+                None => init::random_packing(n, init::Container::Periodic(lengths), s.diameter, &mut rng)?,
+            };
+            let geometry = if s.kind == SceneKind::Box {
+                Geometry::Periodic { lengths }
+            } else {
+                Geometry::LeesEdwards { lengths, shear_rate: derived.shear_rate }
+            };
+            (positions, geometry)
         }
-    }
+    };
     let rough = spec.material.friction > 0.0;
-    // spins start in equipartition with the translations: I⟨ω²⟩/3 = m × variance
-    let spins = if rough {
-        let inertia_ratio = K_SOLID_SPHERE * s.diameter * s.diameter / 4.0; // I/m
-        init::maxwellian(n, s.temperature / inertia_ratio, &mut rng)
-    } else {
-        Vec::new()
+    let (velocities, spins) = match restart {
+        Some(snap) => (snap.velocities.clone(), if rough { snap.spins.clone() } else { Vec::new() }),
+        None => initial_motion(spec, &derived, &geometry, &positions, &mut rng),
     };
     let restitution = match spec.material.restitution {
         Restitution::VelocityDependent { e0, .. } => Restitution::VelocityDependent { e0, v0: derived.restitution_v0 },

@@ -441,8 +441,10 @@ impl JobSpec {
                     c.fail("scene.initial.solid_z_star", solid_z_star, "[low, high] with low < high");
                 }
             }
-            InitialSpec::Restart { .. } => {
-                c.fail("scene.initial.kind", "restart", "\"random\" or \"layered\" (restart is not built yet)")
+            InitialSpec::Restart { job, path } => {
+                if job.is_some() == path.is_some() {
+                    c.fail("scene.initial", &s.initial, "a restart names exactly one of job (service) or path (CLI)");
+                }
             }
         }
         let m = &self.material;

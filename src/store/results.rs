@@ -6,7 +6,9 @@ use std::fs;
 use std::io;
 use std::path::Path;
 
-use crate::job::{FinalState, Outcome};
+use crate::job::Outcome;
+use crate::physics::Vec3;
+use crate::scene::Snapshot;
 use crate::spec::SceneKind;
 
 /// Writes `contents` to `dir/name` atomically (temporary file, fsync, rename).
@@ -109,7 +111,7 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
 
 /// Extended XYZ: positions, velocities and spins per particle; species `G` (grain)
 /// and `W` (wall hemispheres, velocities of their plate, no spin).
-pub fn extended_xyz(s: &FinalState) -> String {
+pub fn extended_xyz(s: &Snapshot) -> String {
     let [lx, ly, lz] = s.lengths;
     let mut out = String::new();
     let _ = writeln!(out, "{}", s.positions.len() + s.walls.len());
@@ -126,7 +128,48 @@ pub fn extended_xyz(s: &FinalState) -> String {
             r.x, r.y, r.z, v.x, v.y, v.z, w.x, w.y, w.z
         );
     }
+    for (r, v) in &s.walls {
+        let _ = writeln!(out, "W {:e} {:e} {:e} {:e} {:e} {:e} 0 0 0", r.x, r.y, r.z, v.x, v.y, v.z);
+    }
     out
+}
+
+/// Reads `final_state.xyz` as written by `extended_xyz`: grains (`G`) and wall
+/// hemispheres (`W`). The message of an error names the line.
+pub fn read_extended_xyz(text: &str) -> Result<Snapshot, String> {
+    let mut lines = text.lines();
+    let count: usize = lines.next().and_then(|l| l.trim().parse().ok()).ok_or("line 1: not a particle count")?;
+    let header = lines.next().ok_or("line 2: missing")?;
+    let lattice =
+        header.split("Lattice=\"").nth(1).and_then(|rest| rest.split('"').next()).ok_or("line 2: no Lattice=\"…\"")?;
+    let cell: Vec<f64> = lattice.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    if cell.len() != 9 {
+        return Err("line 2: Lattice needs 9 numbers".into());
+    }
+    let mut snapshot = Snapshot { lengths: [cell[0], cell[4], cell[8]], ..Snapshot::default() };
+    for (k, line) in lines.enumerate().take(count) {
+        let mut fields = line.split_whitespace();
+        let species = fields.next().unwrap_or("");
+        let numbers: Vec<f64> =
+            fields.map(|x| x.parse::<f64>()).collect::<Result<_, _>>().map_err(|e| format!("line {}: {e}", k + 3))?;
+        if numbers.len() != 9 || numbers.iter().any(|x| !x.is_finite()) {
+            return Err(format!("line {}: expected 9 finite numbers after the species", k + 3));
+        }
+        let v = |i: usize| Vec3::new(numbers[i], numbers[i + 1], numbers[i + 2]);
+        match species {
+            "G" => {
+                snapshot.positions.push(v(0));
+                snapshot.velocities.push(v(3));
+                snapshot.spins.push(v(6));
+            }
+            "W" => snapshot.walls.push((v(0), v(3))),
+            other => return Err(format!("line {}: unknown species {other:?}", k + 3)),
+        }
+    }
+    if snapshot.positions.len() + snapshot.walls.len() != count {
+        return Err(format!("{count} particles announced, {} found", snapshot.positions.len() + snapshot.walls.len()));
+    }
+    Ok(snapshot)
 }
 
 /// High-water mark of the resident memory of this process (Linux), bytes.

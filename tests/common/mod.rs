@@ -12,7 +12,7 @@ pub fn spec(json: serde_json::Value) -> JobSpec {
 }
 
 pub fn run(json: serde_json::Value) -> Outcome {
-    job::run(&spec(json), Capacity::default(), &mut |_| Control::Continue).expect("scene builds")
+    job::run(&spec(json), Capacity::default(), None, &mut |_| Control::Continue).expect("scene builds")
 }
 
 /// Mean and standard error of the mean.
