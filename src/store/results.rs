@@ -106,7 +106,49 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     let wavelet = csv("t_star,scale,modulus", &cells, |o, (t, a, m)| {
         let _ = write!(o, "{t:e},{a:e},{m:e}");
     });
-    write_atomic(dir, "wavelet.csv", wavelet.as_bytes())
+    write_atomic(dir, "wavelet.csv", wavelet.as_bytes())?;
+    write_atomic(dir, "wavelet.png", &scalogram_png(&a.wavelet).map_err(io::Error::other)?)
+}
+
+/// The wavelet modulus as a picture: time to the right, scale upward (small scales
+/// at the bottom), colour from dark blue (0) through green to yellow and red (the
+/// largest modulus). At most 1200 columns (max-pooled) and 4 pixels per scale.
+pub fn scalogram_png(modulus: &[Vec<f64>]) -> Result<Vec<u8>, png::EncodingError> {
+    let scales = modulus.len().max(1);
+    let n = modulus.first().map_or(0, |r| r.len()).max(1);
+    let columns = n.min(1200);
+    let rows_per_scale = 4;
+    let height = scales * rows_per_scale;
+    let peak = modulus.iter().flatten().cloned().fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+    let mut pixels = vec![0u8; 3 * columns * height];
+    for (si, row) in modulus.iter().enumerate() {
+        for c in 0..columns {
+            let (lo, hi) = (c * n / columns, ((c + 1) * n / columns).max(c * n / columns + 1));
+            let value = row[lo..hi.min(row.len())].iter().cloned().fold(0.0, f64::max) / peak;
+            let rgb = colour(value);
+            for k in 0..rows_per_scale {
+                let y = height - 1 - (si * rows_per_scale + k);
+                pixels[3 * (y * columns + c)..3 * (y * columns + c) + 3].copy_from_slice(&rgb);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, columns as u32, height as u32);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.write_header()?.write_image_data(&pixels)?;
+    Ok(out)
+}
+
+/// Piecewise-linear colour map over [0, 1].
+fn colour(x: f64) -> [u8; 3] {
+    const STOPS: [[f64; 3]; 5] =
+        [[0.05, 0.03, 0.25], [0.1, 0.35, 0.75], [0.15, 0.7, 0.45], [0.95, 0.85, 0.15], [0.8, 0.1, 0.1]];
+    let t = x.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;
+    let k = (t.floor() as usize).min(STOPS.len() - 2);
+    let f = t - k as f64;
+    let mix = |i: usize| ((STOPS[k][i] * (1.0 - f) + STOPS[k + 1][i] * f) * 255.0).round() as u8;
+    [mix(0), mix(1), mix(2)]
 }
 
 /// Extended XYZ: positions, velocities and spins per particle; species `G` (grain)
@@ -178,4 +220,34 @@ pub fn peak_memory_bytes() -> Option<u64> {
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observe::wavelet;
+
+    /// The scalogram of a sine decodes to the expected size, its reddest row at the
+    /// ridge scale.
+    #[test]
+    fn scalogram_shows_the_ridge_of_a_sine() {
+        let (dt, f0) = (0.01, 2.0);
+        let signal: Vec<f64> = (0..2000).map(|k| (2.0 * std::f64::consts::PI * f0 * k as f64 * dt).sin()).collect();
+        let scales = wavelet::log_scales(0.05, 2.0, 40);
+        let png_bytes = scalogram_png(&wavelet::modulus(&signal, dt, &scales)).unwrap();
+        let decoder = png::Decoder::new(std::io::Cursor::new(png_bytes));
+        let mut reader = decoder.read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        assert_eq!((info.width, info.height), (1200, 160));
+        // the column in the middle: find the row whose red channel is largest
+        let column = 600;
+        let red_row = (0..info.height as usize).max_by_key(|&y| {
+            let p = 3 * (y * info.width as usize + column);
+            (buf[p] as i32) - (buf[p + 1] as i32)
+        });
+        let scale_index = (info.height as usize - 1 - red_row.unwrap()) / 4;
+        let expect = scales.iter().position(|&a| a >= wavelet::ridge_scale(f0)).unwrap();
+        assert!((scale_index as i64 - expect as i64).abs() <= 1, "{scale_index} vs {expect}");
+    }
 }
