@@ -123,7 +123,7 @@ pub(crate) fn layer_cells(
 
 /// The 3 x cells around `cx`.
 #[inline]
-fn local_x_cells(cx: usize) -> (isize, usize) {
+pub(crate) fn local_x_cells(cx: usize) -> (isize, usize) {
     (cx as isize - 1, 3)
 }
 
