@@ -220,6 +220,8 @@ pub struct Outcome {
     pub stress_analysis: Option<StressAnalysis>,
     pub q6: Vec<Q6Row>,
     pub profiles: Vec<ProfileRow>,
+    /// the profiles averaged over the snapshots of the window (t_star: its middle)
+    pub profile_mean: Vec<ProfileRow>,
     /// (τ/τm, density) over the window
     pub free_times: Vec<(f64, f64)>,
     pub final_state: Snapshot,
@@ -379,6 +381,23 @@ impl Observer for Recorder {
     }
 }
 
+/// The mean over the snapshots from `from_t_star` on of profiles of `bins` layers.
+fn window_mean(profiles: &[ProfileRow], from_t_star: f64, bins: usize) -> Vec<ProfileRow> {
+    let snapshots: Vec<&[ProfileRow]> =
+        profiles.chunks(bins.max(1)).filter(|s| s.first().is_some_and(|r| r.t_star >= from_t_star)).collect();
+    let Some(first) = snapshots.first() else { return Vec::new() };
+    let n = snapshots.len() as f64;
+    let mid = 0.5 * (first[0].t_star + snapshots[snapshots.len() - 1][0].t_star);
+    (0..first.len())
+        .map(|k| ProfileRow {
+            t_star: mid,
+            z_star: first[k].z_star,
+            solid_fraction: snapshots.iter().map(|s| s[k].solid_fraction).sum::<f64>() / n,
+            vx_star: snapshots.iter().map(|s| s[k].vx_star).sum::<f64>() / n,
+        })
+        .collect()
+}
+
 /// Couette observables taken from snapshots: Q6 in a slab and profiles.
 struct Snapshots {
     q6_every: f64,
@@ -435,6 +454,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
                 stress_analysis: None,
                 q6: Vec::new(),
                 profiles: Vec::new(),
+                profile_mean: Vec::new(),
                 free_times: Vec::new(),
                 final_state: Snapshot::default(),
             };
@@ -667,6 +687,11 @@ fn drive<B: Boundary, S: Surface, F: Field>(
         stress: stress_rows,
         stress_analysis,
         q6: snapshots.q6,
+        profile_mean: window_mean(
+            &snapshots.profiles,
+            derived.t_star(stats.since),
+            spec.observe.profiles.bins as usize,
+        ),
         profiles: snapshots.profiles,
         free_times: recorder.free.density(),
         final_state,

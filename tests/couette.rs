@@ -154,7 +154,7 @@ fn layered_start_has_a_crystal_slab_that_shear_melts() {
                   "initial": {"kind": "layered", "solid_z_star": [0.01, 0.19]}},
         "material": {"restitution": {"model": "velocity_dependent", "e0": 0.84}},
         "run": {"until": {"t_star": 3.0}},
-        "observe": {"q6": {"every_t_star": 0.5, "z_star": [0.01, 0.19]}}
+        "observe": {"q6": {"every_t_star": 0.5, "z_star": [0.01, 0.19]}, "profiles": {"every_t_star": 0.5, "bins": 41}}
     }));
     assert_eq!(out.summary.status, Status::Succeeded);
     assert_contained(&out);
@@ -164,4 +164,12 @@ fn layered_start_has_a_crystal_slab_that_shear_melts() {
     assert!((start - 0.5745).abs() < 0.01, "Q6 at t* = 0: {start}");
     assert!(end < start - 0.05, "no melting: {start} -> {end}");
     assert!(end > 10.0 * q6.random_reference.unwrap(), "melted to random bonds already");
+    // the mean profile holds every sphere's volume: Σ φ_k h = N (π σ³/6) / (Lx Ly)
+    let d = &out.summary.scene;
+    let h = d.lz / 41.0;
+    let solid: f64 = out.profile_mean.iter().map(|r| r.solid_fraction * h).sum();
+    let expect = d.particles as f64 * std::f64::consts::PI * SIGMA.powi(3) / 6.0 / (d.lx * d.ly);
+    assert!((solid / expect - 1.0).abs() < 1e-9, "{solid} vs {expect}");
+    // and the plates move at V* = ±1: the streamwise velocity stays within them
+    assert!(out.profile_mean.iter().all(|r| r.vx_star.abs() <= 1.0 + 1e-9));
 }

@@ -83,6 +83,10 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
         let _ = write!(o, "{:e},{:e},{:e},{:e}", r.t_star, r.z_star, r.solid_fraction, r.vx_star);
     });
     write_atomic(dir, "profiles.csv", profiles.as_bytes())?;
+    let mean = csv("z_star,solid_fraction,vx_star", &outcome.profile_mean, |o, r| {
+        let _ = write!(o, "{:e},{:e},{:e}", r.z_star, r.solid_fraction, r.vx_star);
+    });
+    write_atomic(dir, "profiles_mean.csv", mean.as_bytes())?;
     let Some(a) = &outcome.stress_analysis else { return Ok(()) };
     let mut pdf_rows = Vec::new();
     for (plate, rows) in ["top", "bottom"].iter().zip(&a.pdf) {
@@ -106,6 +110,11 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     let wavelet = csv("t_star,scale,modulus", &cells, |o, (t, a, m)| {
         let _ = write!(o, "{t:e},{a:e},{m:e}");
     });
+    let ridge: Vec<(f64, f64)> = t_star.iter().copied().zip(a.ridge.iter().copied()).collect();
+    let ridge = csv("t_star,scale", &ridge, |o, (t, a)| {
+        let _ = write!(o, "{t:e},{a:e}");
+    });
+    write_atomic(dir, "wavelet_ridge.csv", ridge.as_bytes())?;
     write_atomic(dir, "wavelet.csv", wavelet.as_bytes())?;
     write_atomic(dir, "wavelet.png", &scalogram_png(&a.wavelet).map_err(io::Error::other)?)
 }
