@@ -37,10 +37,6 @@ impl CellGrid {
         }
     }
 
-    pub fn cells(&self) -> usize {
-        self.head.len()
-    }
-
     #[inline]
     pub fn index(&self, c: [usize; 3]) -> usize {
         c[0] + self.n[0] * (c[1] + self.n[1] * c[2])

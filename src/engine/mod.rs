@@ -36,14 +36,6 @@ pub struct Particle {
     pub cell: u32,
 }
 
-impl Particle {
-    /// Position at time `t` in free flight without a body force.
-    #[inline]
-    pub fn position_at(&self, t: f64) -> Vec3 {
-        self.r + self.v * (t - self.t)
-    }
-}
-
 /// Whether the spheres are rough: with `Smooth`, spins are never read or written.
 pub trait Surface {
     const ROUGH: bool;
@@ -356,23 +348,11 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         &self.boundary
     }
 
-    pub fn spheres(&self) -> &Spheres {
-        &self.spheres
-    }
-
-    pub fn grid(&self) -> &CellGrid {
-        &self.grid
-    }
-
     /// Brings every particle to the current time (its stored state changes, not its motion).
     pub fn sync(&mut self) {
         for i in 0..self.particles.len() {
             self.move_to_now(i);
         }
-    }
-
-    pub fn field(&self) -> &F {
-        &self.field
     }
 
     /// Particles, each at its own time (call `sync` first for a snapshot).

@@ -81,10 +81,6 @@ impl Couette {
         Couette { l: Vec3::from(lengths), sigma, plates: [build(bottom), build(top)], nx, ny }
     }
 
-    pub fn plate(&self, plate: Plate) -> &PlateSpheres {
-        &self.plates[plate as usize]
-    }
-
     fn plate_z(&self, plate: Plate) -> f64 {
         match plate {
             Plate::Bottom => 0.0,

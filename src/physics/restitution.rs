@@ -34,11 +34,6 @@ impl Restitution {
             }
         }
     }
-
-    /// True when every collision conserves normal kinetic energy.
-    pub fn is_elastic(&self) -> bool {
-        self.e0() == 1.0
-    }
 }
 
 /// Everything that decides the outcome of one contact.
