@@ -118,6 +118,25 @@ pub struct Summary {
     pub q6: Option<Q6Summary>,
     /// free times over the window against the Hertz contact duration
     pub free_times: Option<FreeTimeSummary>,
+    /// couette with load control: the plate's motion and the cost of its updates
+    pub load: Option<LoadSummary>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LoadSummary {
+    /// W/A, the stress the load imposes, Pa; and in P*
+    pub imposed_stress: f64,
+    pub imposed_p_star: f64,
+    /// time-averaged plate-to-plate distance, m, and its range
+    pub mean_gap: f64,
+    pub gap_min: f64,
+    pub gap_max: f64,
+    pub updates: u64,
+    /// spring impulse missed by holding the force over each update interval,
+    /// relative to the spring impulse
+    pub spring_impulse_error: f64,
+    /// displacement the delayed particle impulses would have made, summed, in σ
+    pub delayed_displacement: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -178,6 +197,7 @@ impl Summary {
             stress: None,
             q6: None,
             free_times: None,
+            load: None,
         }
     }
 }
@@ -663,6 +683,16 @@ fn drive<B: Boundary, S: Surface, F: Field>(
             last: snapshots.q6.last().and_then(|q| q.q6),
             bonds_final: snapshots.last_bonds,
             random_reference: snapshots.q6.last().and_then(|q| q.random_reference),
+        }),
+        load: engine.boundary().load_report().zip(spec.scene.load.as_ref()).map(|(r, spec_load)| LoadSummary {
+            imposed_stress: spec_load.force / area,
+            imposed_p_star: spec_load.force / area * p_star_scale,
+            mean_gap: r.gap_time / r.time.max(f64::MIN_POSITIVE),
+            gap_min: r.z_min,
+            gap_max: r.z_max,
+            updates: r.updates,
+            spring_impulse_error: r.spring_impulse_error / r.spring_impulse.max(f64::MIN_POSITIVE),
+            delayed_displacement: r.delayed_displacement / sigma,
         }),
         free_times: recorder
             .free

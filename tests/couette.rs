@@ -173,3 +173,39 @@ fn layered_start_has_a_crystal_slab_that_shear_melts() {
     // and the plates move at V* = ±1: the streamwise velocity stays within them
     assert!(out.profile_mean.iter().all(|r| r.vx_star.abs() <= 1.0 + 1e-9));
 }
+
+/// Load control (paper fig. 12): the top plate floats on the particles under a
+/// constant load W, so in steady state both plates carry W/A. Holding the spring
+/// force over an update interval misses k (U − u) Δt²/2 per interval: halving the
+/// interval halves the relative error.
+#[test]
+fn constant_load_sets_the_normal_stress() {
+    let loaded = |update: f64| {
+        run(cell(
+            500,
+            0.45,
+            json!({"scene": {"drive": "top", "load": {"force": 0.06, "update_t_star": update}},
+                   "run": {"until": {"t_star": 40.0}}}),
+        ))
+    };
+    let out = loaded(0.002);
+    assert_eq!(out.summary.status, Status::Succeeded, "{:?}", out.summary.error);
+    assert_contained(&out);
+    let load = out.summary.load.unwrap();
+    let (top, top_se) = block_difference(&out, |r| r.p_star_top - load.imposed_p_star);
+    let (bottom, bottom_se) = block_difference(&out, |r| r.p_star_bottom - load.imposed_p_star);
+    eprintln!(
+        "P*top − W/A = {top:.3} ± {top_se:.3}, P*bottom − W/A = {bottom:.3} ± {bottom_se:.3} (W/A = {:.3}); gap {:.5} m in [{:.5}, {:.5}]",
+        load.imposed_p_star, load.mean_gap, load.gap_min, load.gap_max
+    );
+    assert!(top.abs() < 4.0 * top_se + 1e-3 * load.imposed_p_star, "{top} ± {top_se}");
+    assert!(bottom.abs() < 4.0 * bottom_se + 1e-3 * load.imposed_p_star, "{bottom} ± {bottom_se}");
+    assert!(load.gap_max > load.gap_min, "the plate never moved");
+    let finer = loaded(0.001).summary.load.unwrap();
+    let ratio = finer.spring_impulse_error / load.spring_impulse_error;
+    eprintln!(
+        "spring impulse error {:.2e} -> {:.2e} at half the interval",
+        load.spring_impulse_error, finer.spring_impulse_error
+    );
+    assert!((ratio - 0.5).abs() < 0.15, "error ratio {ratio}");
+}

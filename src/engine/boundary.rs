@@ -14,9 +14,10 @@ pub const MAX_NEIGHBOUR_CELLS: usize = 36;
 pub struct WallQuery {
     pub r: Vec3,
     pub v: Vec3,
-    /// its cell coordinates, and the number of cell layers in z
+    /// its cell coordinates, the number of cell layers in z and their height
     pub cell: [usize; 3],
     pub n_z: usize,
+    pub cell_height: f64,
     pub t: f64,
     pub epoch: u64,
     /// acceleration along −z
@@ -54,6 +55,25 @@ pub trait Boundary {
     /// Time from now and obstacle of the particle's next wall contact within the horizon.
     fn predict_wall(&self, _query: &WallQuery) -> Option<(f64, WallHit)> {
         None
+    }
+
+    /// A new epoch begins at `t` (moving plates update); false when the boundary can
+    /// no longer hold the particles.
+    fn start_epoch(&mut self, _t: f64) -> bool {
+        true
+    }
+
+    /// Momentum `dp` given to a wall at time `t`.
+    fn absorb(&mut self, _hit: WallHit, _dp: Vec3, _t: f64) {}
+
+    /// What a load-controlled plate measured (none without one).
+    fn load_report(&self) -> Option<super::walls::LoadReport> {
+        None
+    }
+
+    /// The lowest cell layer whose particles the top wall can reach this epoch.
+    fn lowest_top_layer(&self, grid: &CellGrid) -> usize {
+        grid.n[2] - 1
     }
 
     /// For a wall contact of a particle at `r` at time `t`: the unit normal from the

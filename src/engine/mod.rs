@@ -136,6 +136,10 @@ pub enum Failure {
     NonFinite { i: usize, t: f64 },
     #[error("box of {lengths:?} m holds fewer than 3 cells of {sigma} m along an axis")]
     BoxTooSmall { lengths: [f64; 3], sigma: f64 },
+    #[error(
+        "the load-controlled plate left its range at t = {t} s (crushed onto the particles or lifted off the grid)"
+    )]
+    PlateOutOfRange { t: f64 },
 }
 
 impl Failure {
@@ -147,6 +151,7 @@ impl Failure {
             Failure::MaxWallSeconds { .. } => "max_wall_seconds",
             Failure::NonFinite { .. } => "non_finite",
             Failure::BoxTooSmall { .. } => "box_too_small",
+            Failure::PlateOutOfRange { .. } => "plate_out_of_range",
         }
     }
 }
@@ -392,7 +397,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             }
             self.t = t_next;
             if t_rescan < t_event {
-                self.rescan_sliding_faces();
+                self.rescan_sliding_faces()?;
                 continue;
             }
             match self.next[i] {
@@ -480,6 +485,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
                 v: p.v,
                 cell: self.grid.coords(p.cell as usize),
                 n_z: self.grid.n[2],
+                cell_height: self.grid.width[2],
                 t: self.t,
                 epoch: self.epoch,
                 g: self.field.g(),
@@ -591,12 +597,16 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
     }
 
     /// The sliding faces moved by one cell: particles next to them see new cells.
-    fn rescan_sliding_faces(&mut self) {
+    fn rescan_sliding_faces(&mut self) -> Result<(), Failure> {
         self.epoch += 1;
         self.counters.rescans += 1;
+        if !self.boundary.start_epoch(self.t) {
+            return Err(Failure::PlateOutOfRange { t: self.t });
+        }
         let [nx, ny, nz] = self.grid.n;
         let mut members = Vec::new();
-        for z in [0, nz - 1] {
+        let top = self.boundary.lowest_top_layer(&self.grid).max(1);
+        for z in std::iter::once(0).chain(top..nz) {
             for y in 0..ny {
                 for x in 0..nx {
                     let mut j = self.grid.first_member(self.grid.index([x, y, z]));
@@ -610,6 +620,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         for i in members {
             self.predict(i);
         }
+        Ok(())
     }
 
     fn collide_with_wall<O: Observer>(&mut self, i: usize, hit: WallHit, observer: &mut O) -> Result<(), Failure> {
@@ -647,6 +658,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         }
         // in the lab frame the plate does work U·Δp on the particle
         self.counters.boundary_work += m * wall_velocity.dot(&kick.dv_i);
+        self.boundary.absorb(hit, -m * kick.dv_i, self.t);
         self.counters.wall_collisions += 1;
         self.particles[i].collisions += 1;
         let last = self.last_collision[i];

@@ -40,11 +40,115 @@ pub struct PlateSpheres {
     members: Vec<u32>,
 }
 
+/// A top plate under a constant normal load (paper fig. 12): it moves in z under the
+/// load, its weight and the impulses of the particles, and in x on a Hookean spring
+/// pulled by a motor at constant speed. Its velocity is held over each update
+/// interval (symplectic Euler): the impulses of an interval and the spring force at
+/// its start act at its end. What that costs is measured: the spring impulse missed
+/// by holding the force, and the plate displacement the delayed impulses would have
+/// made.
+#[derive(Clone, Debug)]
+pub struct LoadedPlate {
+    /// N, pushing the plate toward the particles
+    pub force: f64,
+    pub mass: f64,
+    /// N/m
+    pub spring: f64,
+    pub motor_speed: f64,
+    /// acceleration of gravity on the plate, along −z
+    pub gravity: f64,
+    /// s between updates
+    pub interval: f64,
+    /// the plate at `t_ref`: plane height, x shift, velocities
+    t_ref: f64,
+    z: f64,
+    x: f64,
+    w: f64,
+    u: f64,
+    impulse: Vec3,
+    pub report: LoadReport,
+}
+
+/// What a load-controlled run measured about its plate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct LoadReport {
+    pub updates: u64,
+    /// time integrals of the gap and of the spring force, for their means
+    pub gap_time: f64,
+    pub time: f64,
+    /// Σ |∫ (F_spring(t) − F_held) dt| over intervals and Σ |∫ F_spring dt|, N s
+    pub spring_impulse_error: f64,
+    pub spring_impulse: f64,
+    /// Σ |J|/M × (delay until applied), m
+    pub delayed_displacement: f64,
+    /// lowest and highest plate plane heights (box coordinates), m
+    pub z_min: f64,
+    pub z_max: f64,
+}
+
+impl LoadedPlate {
+    pub fn new(force: f64, mass: f64, spring: f64, motor_speed: f64, gravity: f64, interval: f64, z: f64) -> Self {
+        LoadedPlate {
+            force,
+            mass,
+            spring,
+            motor_speed,
+            gravity,
+            interval,
+            t_ref: 0.0,
+            z,
+            x: 0.0,
+            w: 0.0,
+            u: motor_speed,
+            impulse: Vec3::zeros(),
+            report: LoadReport { z_min: z, z_max: z, ..LoadReport::default() },
+        }
+    }
+
+    fn z_at(&self, t: f64) -> f64 {
+        self.z + self.w * (t - self.t_ref)
+    }
+
+    fn x_at(&self, t: f64) -> f64 {
+        self.x + self.u * (t - self.t_ref)
+    }
+
+    /// Ends the interval at `t`: moves the plate there and sets its velocity for the
+    /// next one.
+    fn update(&mut self, t: f64) {
+        let dt = t - self.t_ref;
+        let z = self.z_at(t);
+        let x = self.x_at(t);
+        let r = &mut self.report;
+        r.updates += 1;
+        r.time += dt;
+        r.gap_time += 0.5 * (self.z + z) * dt;
+        // the spring force k(U t − x) grows by k(U − u) dt over an interval held at
+        // its start value: the missed impulse is k (U − u) dt²/2
+        let held = self.spring * (self.motor_speed * self.t_ref - self.x);
+        r.spring_impulse += (held * dt).abs();
+        r.spring_impulse_error += (0.5 * self.spring * (self.motor_speed - self.u) * dt * dt).abs();
+        r.z_min = r.z_min.min(z);
+        r.z_max = r.z_max.max(z);
+        let force_next =
+            Vec3::new(self.spring * (self.motor_speed * t - x), 0.0, -self.force - self.mass * self.gravity);
+        let dv = (self.impulse + force_next * self.interval) / self.mass;
+        self.u += dv.x;
+        self.w += dv.z;
+        self.impulse = Vec3::zeros();
+        self.t_ref = t;
+        self.z = z;
+        self.x = x;
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Couette {
+    /// the grid's box: with a loaded plate, taller than the gap to let it rise
     l: Vec3,
     sigma: f64,
     plates: [PlateSpheres; 2],
+    load: Option<LoadedPlate>,
     /// x–y cell grid shared with the particles' grid
     nx: usize,
     ny: usize,
@@ -78,21 +182,45 @@ impl Couette {
             }
             PlateSpheres { velocity, spheres, start: counts, members }
         };
-        Couette { l: Vec3::from(lengths), sigma, plates: [build(bottom), build(top)], nx, ny }
+        Couette { l: Vec3::from(lengths), sigma, plates: [build(bottom), build(top)], load: None, nx, ny }
     }
 
-    fn plate_z(&self, plate: Plate) -> f64 {
-        match plate {
-            Plate::Bottom => 0.0,
-            Plate::Top => self.l.z,
+    /// The top plate under load control instead of at constant speed.
+    pub fn with_load(mut self, load: LoadedPlate) -> Self {
+        self.load = Some(load);
+        self
+    }
+
+    pub fn load(&self) -> Option<&LoadedPlate> {
+        self.load.as_ref()
+    }
+
+    fn plate_z(&self, plate: Plate, t: f64) -> f64 {
+        match (plate, &self.load) {
+            (Plate::Bottom, _) => 0.0,
+            (Plate::Top, Some(load)) => load.z_at(t),
+            (Plate::Top, None) => self.l.z,
+        }
+    }
+
+    fn plate_shift(&self, plate: Plate, t: f64) -> f64 {
+        match (plate, &self.load) {
+            (Plate::Top, Some(load)) => load.x_at(t),
+            _ => self.plates[plate as usize].velocity * t,
+        }
+    }
+
+    fn plate_velocity(&self, plate: Plate) -> Vec3 {
+        match (plate, &self.load) {
+            (Plate::Top, Some(load)) => Vec3::new(load.u, 0.0, load.w),
+            _ => Vec3::new(self.plates[plate as usize].velocity, 0.0, 0.0),
         }
     }
 
     /// Lab position of wall sphere `k` of `plate` at time `t`.
     pub fn sphere_position(&self, plate: Plate, k: usize, t: f64) -> Vec3 {
-        let p = &self.plates[plate as usize];
-        let [x, y] = p.spheres[k];
-        Vec3::new((x + p.velocity * t).rem_euclid(self.l.x), y, self.plate_z(plate))
+        let [x, y] = self.plates[plate as usize].spheres[k];
+        Vec3::new((x + self.plate_shift(plate, t)).rem_euclid(self.l.x), y, self.plate_z(plate, t))
     }
 
     /// Every hemisphere's lab position and velocity at time `t`.
@@ -100,7 +228,7 @@ impl Couette {
         [Plate::Bottom, Plate::Top]
             .into_iter()
             .flat_map(|plate| {
-                let u = Vec3::new(self.plates[plate as usize].velocity, 0.0, 0.0);
+                let u = self.plate_velocity(plate);
                 (0..self.plates[plate as usize].spheres.len()).map(move |k| (self.sphere_position(plate, k, t), u))
             })
             .collect()
@@ -110,6 +238,16 @@ impl Couette {
     fn plate_x_cells(&self, plate: Plate, cx: usize, epoch: u64) -> (isize, usize) {
         let u = self.plates[plate as usize].velocity;
         let nx = self.nx as isize;
+        if let (Plate::Top, Some(load)) = (plate, &self.load) {
+            // the shift spans [lo, hi] over this interval: plate-frame x within σ
+            let w = self.l.x / self.nx as f64;
+            let (a, b) = (load.x, load.x + load.u * load.interval);
+            let (lo, hi) = (a.min(b), a.max(b));
+            let first = ((cx as f64 * w - hi - self.sigma) / w).floor() as isize;
+            let last = (((cx + 1) as f64 * w - lo + self.sigma) / w).floor() as isize;
+            let count = ((last - first + 1) as usize).min(self.nx);
+            return (first.rem_euclid(nx), count);
+        }
         if u == 0.0 {
             return (cx as isize - 1, 3);
         }
@@ -169,20 +307,65 @@ impl Boundary for Couette {
     }
 
     fn epoch_duration(&self, grid: &CellGrid) -> f64 {
+        if let Some(load) = &self.load {
+            return load.interval;
+        }
         let fastest = self.plates.iter().map(|p| p.velocity.abs()).fold(0.0, f64::max);
         grid.width[0] / fastest
     }
 
+    fn start_epoch(&mut self, t: f64) -> bool {
+        let (sigma, top) = (self.sigma, self.l.z);
+        match &mut self.load {
+            Some(load) => {
+                load.update(t);
+                // the plate must stay inside the grid and above a layer of spheres
+                load.z > sigma && load.z + load.w.max(0.0) * load.interval < top
+            }
+            None => true,
+        }
+    }
+
+    fn absorb(&mut self, hit: WallHit, dp: Vec3, t: f64) {
+        if let (Plate::Top, Some(load)) = (hit.plate, &mut self.load) {
+            load.impulse += dp;
+            load.report.delayed_displacement += dp.norm() / load.mass * (load.t_ref + load.interval - t);
+        }
+    }
+
+    fn load_report(&self) -> Option<LoadReport> {
+        self.load.as_ref().map(|l| l.report)
+    }
+
+    fn lowest_top_layer(&self, grid: &CellGrid) -> usize {
+        match &self.load {
+            Some(load) => {
+                let lowest = load.z.min(load.z + load.w * load.interval) - self.sigma;
+                ((lowest / grid.width[2]).floor().max(0.0) as usize).min(grid.n[2] - 1)
+            }
+            None => grid.n[2] - 1,
+        }
+    }
+
     fn streaming_velocity(&self, z: f64) -> Vec3 {
         let (lo, hi) = (self.plates[0].velocity, self.plates[1].velocity);
-        Vec3::new(lo + (hi - lo) * z / self.l.z, 0.0, 0.0)
+        let gap = self.load.as_ref().map_or(self.l.z, |load| load.z);
+        Vec3::new(lo + (hi - lo) * z / gap, 0.0, 0.0)
     }
 
     fn predict_wall(&self, q: &WallQuery) -> Option<(f64, WallHit)> {
-        let WallQuery { r, v, cell, n_z, t, epoch, g, horizon } = *q;
+        let WallQuery { r, v, cell, n_z, cell_height, t, epoch, g, horizon } = *q;
+        let near_top = match &self.load {
+            // any layer the plate can come within σ of during this interval
+            Some(load) => {
+                let lowest = load.z.min(load.z + load.w * load.interval);
+                (cell[2] + 1) as f64 * cell_height >= lowest - self.sigma
+            }
+            None => cell[2] + 1 == n_z,
+        };
         let plate = if cell[2] == 0 {
             Plate::Bottom
-        } else if cell[2] + 1 == n_z {
+        } else if near_top {
             Plate::Top
         } else {
             return None;
@@ -193,11 +376,12 @@ impl Boundary for Couette {
         // the plane: the centre stops σ/2 from it
         let (level, up) = match plate {
             Plate::Bottom => (half, false),
-            Plate::Top => (self.l.z - half, true),
+            Plate::Top => (self.plate_z(Plate::Top, t) - half, true),
         };
         let (r, v) = (&r, &v);
+        let plate_velocity = self.plate_velocity(plate);
         let gap = if up { level - r.z } else { r.z - level };
-        let toward = if up { v.z } else { -v.z };
+        let toward = if up { v.z - plate_velocity.z } else { -v.z };
         let t_plane = if gap <= 0.0 {
             // at or beyond the plane by roundoff: only an approach collides
             if toward > 0.0 || (toward == 0.0 && !up && g > 0.0) {
@@ -234,8 +418,9 @@ impl Boundary for Couette {
         // the hemispheres of this plate, in its frame
         let p = &self.plates[plate as usize];
         let sigma2 = self.sigma * self.sigma;
-        let shift = p.velocity * t;
-        let dv = Vec3::new(p.velocity, 0.0, 0.0) - v;
+        let shift = self.plate_shift(plate, t);
+        let plate_z = self.plate_z(plate, t);
+        let dv = plate_velocity - v;
         let accel = Vec3::new(0.0, 0.0, g);
         let (x_first, x_count) = self.plate_x_cells(plate, cell[0], epoch);
         for dy in 0..3 {
@@ -245,7 +430,7 @@ impl Boundary for Couette {
                 let c = cx + self.nx * cy;
                 for &k in &p.members[p.start[c] as usize..p.start[c + 1] as usize] {
                     let [x, y] = p.spheres[k as usize];
-                    let mut dr = Vec3::new(x + shift, y, self.plate_z(plate)) - r;
+                    let mut dr = Vec3::new(x + shift, y, plate_z) - r;
                     dr.x -= self.l.x * (dr.x / self.l.x).round();
                     dr.y -= self.l.y * (dr.y / self.l.y).round();
                     let hit = if g == 0.0 {
@@ -266,7 +451,7 @@ impl Boundary for Couette {
     }
 
     fn wall_contact(&self, hit: WallHit, r: &Vec3, t: f64) -> Option<(Vec3, Vec3)> {
-        let u = Vec3::new(self.plates[hit.plate as usize].velocity, 0.0, 0.0);
+        let u = self.plate_velocity(hit.plate);
         let k = if hit.sphere == PLANE {
             match hit.plate {
                 Plate::Bottom => -Vec3::z(),

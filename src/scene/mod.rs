@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::engine::boundary::{Boundary, LeesEdwards};
-use crate::engine::walls::Couette;
+use crate::engine::walls::{Couette, LoadedPlate};
 use crate::engine::{Limits, Spheres, Stop};
 use crate::physics::restitution::{ContactLaw, Restitution};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
@@ -449,7 +449,18 @@ pub fn build(spec: &JobSpec, capacity: Capacity, restart: Option<&Snapshot>) -> 
                 Drive::Both => (-u, u),
                 Drive::Top => (0.0, u),
             };
-            let walls = Couette::new(lengths, s.diameter, (u_bottom, bottom), (u_top, top));
+            let walls = match &s.load {
+                None => Couette::new(lengths, s.diameter, (u_bottom, bottom), (u_top, top)),
+                Some(load) => {
+                    // the grid reaches half a gap above the plate, room for it to rise
+                    let room = [lengths[0], lengths[1], 1.5 * lengths[2]];
+                    let mass = load.plate_mass.unwrap_or(n as f64 * derived.particle_mass);
+                    let spring = load.spring.unwrap_or(mass * (std::f64::consts::PI * derived.shear_rate).powi(2));
+                    let interval = 2.0 * load.update_t_star / derived.shear_rate;
+                    let plate = LoadedPlate::new(load.force, mass, spring, u_top, s.gravity, interval, lengths[2]);
+                    Couette::new(room, s.diameter, (u_bottom, bottom), (u_top, top)).with_load(plate)
+                }
+            };
             (positions, Geometry::Couette { walls, gravity: s.gravity })
         }
         SceneKind::LeesEdwards | SceneKind::Box => {
@@ -515,7 +526,7 @@ fn resolve_stop(spec: &JobSpec, derived: &Derived) -> Stop {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::walls::Couette;
+    use crate::engine::walls::{Couette, LoadedPlate};
     use crate::observe::bond_order::{for_each_bond, BondOrder};
 
     /// The slab is an fcc crystal: Q6 of its bonds near the perfect 0.5745, no pair

@@ -77,14 +77,17 @@ pub struct SceneSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
-    /// N
+    /// N, pressing the top plate onto the particles
     pub force: f64,
-    /// kg
+    /// kg; default: the mass of the particles
     #[serde(default)]
     pub plate_mass: Option<f64>,
-    /// N/m
+    /// N/m; default: M (πγ)², a spring period of one unit of t*
     #[serde(default)]
     pub spring: Option<f64>,
+    /// t* between plate updates
+    #[serde(default = "defaults::load_update_t_star")]
+    pub update_t_star: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
@@ -275,6 +278,9 @@ pub mod defaults {
     pub fn seed() -> u64 {
         1
     }
+    pub fn load_update_t_star() -> f64 {
+        0.002
+    }
     pub fn youngs_modulus() -> f64 {
         63e9
     }
@@ -428,8 +434,18 @@ impl JobSpec {
             if s.wall_spheres_per_side == 0 || s.wall_spheres_per_side > 1000 {
                 c.fail("scene.wall_spheres_per_side", s.wall_spheres_per_side, "1 to 1000");
             }
-            if s.load.is_some() {
-                c.fail("scene.load", &s.load, "null (load control is not built yet)");
+            if let Some(load) = &s.load {
+                c.range("scene.load.force", load.force, 0.0, 1e9, true);
+                if let Some(m) = load.plate_mass {
+                    c.range("scene.load.plate_mass", m, 0.0, 1e9, true);
+                }
+                if let Some(k) = load.spring {
+                    c.range("scene.load.spring", k, 0.0, 1e15, false);
+                }
+                c.range("scene.load.update_t_star", load.update_t_star, 0.0, 1.0, true);
+                if s.drive != Drive::Top {
+                    c.fail("scene.drive", "both", "\"top\" with load control (the loaded top plate is the driven one)");
+                }
             }
         }
         match &s.initial {
