@@ -290,9 +290,9 @@ pub fn run(
             with_surface(spec, &scene, LeesEdwards::new(*lengths, *shear_rate), NoGravity, on_progress)
         }
         Geometry::Couette { walls, gravity } if *gravity > 0.0 => {
-            with_surface(spec, &scene, walls.clone(), Gravity(*gravity), on_progress)
+            with_surface(spec, &scene, (**walls).clone(), Gravity(*gravity), on_progress)
         }
-        Geometry::Couette { walls, .. } => with_surface(spec, &scene, walls.clone(), NoGravity, on_progress),
+        Geometry::Couette { walls, .. } => with_surface(spec, &scene, (**walls).clone(), NoGravity, on_progress),
     };
     Ok(outcome)
 }

@@ -29,7 +29,7 @@ pub enum Geometry {
     },
     /// box coordinates z ∈ [0, Lz]; gravity in m/s² along −z
     Couette {
-        walls: Couette,
+        walls: Box<Couette>,
         gravity: f64,
     },
 }
@@ -461,7 +461,7 @@ pub fn build(spec: &JobSpec, capacity: Capacity, restart: Option<&Snapshot>) -> 
                     Couette::new(room, s.diameter, (u_bottom, bottom), (u_top, top)).with_load(plate)
                 }
             };
-            (positions, Geometry::Couette { walls, gravity: s.gravity })
+            (positions, Geometry::Couette { walls: Box::new(walls), gravity: s.gravity })
         }
         SceneKind::LeesEdwards | SceneKind::Box => {
             let positions = match restart {
@@ -526,7 +526,7 @@ fn resolve_stop(spec: &JobSpec, derived: &Derived) -> Stop {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::walls::{Couette, LoadedPlate};
+    use crate::engine::walls::Couette;
     use crate::observe::bond_order::{for_each_bond, BondOrder};
 
     /// The slab is an fcc crystal: Q6 of its bonds near the perfect 0.5745, no pair
