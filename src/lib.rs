@@ -7,5 +7,6 @@ pub mod job;
 pub mod observe;
 pub mod physics;
 pub mod scene;
+pub mod service;
 pub mod spec;
 pub mod store;

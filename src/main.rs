@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 
 use granflow::job::{self, Control, Status};
 use granflow::scene::{self, SceneError, Snapshot};
+use granflow::service;
 use granflow::spec::{Capacity, FieldError, InitialSpec, JobSpec};
 use granflow::store::results;
 
@@ -36,6 +37,18 @@ enum Command {
         /// Job spec (JSON).
         spec: PathBuf,
     },
+    /// Serve the HTTP API with the embedded job store (ctrl-c stops it).
+    Serve {
+        /// Address to listen on (loopback only until authentication is built).
+        #[arg(long, default_value = "127.0.0.1:8080")]
+        http: std::net::SocketAddr,
+        /// Data directory of the job store.
+        #[arg(long, default_value = "./granflow-data")]
+        data: PathBuf,
+        /// Worker threads running jobs (default: available cores).
+        #[arg(long)]
+        workers: Option<usize>,
+    },
 }
 
 /// Exit codes: 0 success, 1 the run failed or was stopped, 2 bad input.
@@ -44,7 +57,53 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Validate { spec } => validate(&spec),
         Command::Run { spec, out, quiet } => run(&spec, &out, quiet),
+        Command::Serve { http, data, workers } => serve(http, &data, workers),
     }
+}
+
+fn serve(addr: std::net::SocketAddr, data: &Path, workers: Option<usize>) -> ExitCode {
+    if !addr.ip().is_loopback() {
+        eprintln!("--http {addr}: only loopback addresses until authentication is built");
+        return ExitCode::from(2);
+    }
+    let mut config = service::Config::default();
+    if let Some(w) = workers {
+        config.workers = w.max(1);
+    }
+    let service = match service::Service::start(data, config) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("cannot open the store in {}: {e}", data.display());
+            return ExitCode::from(1);
+        }
+    };
+    let runtime = match tokio::runtime::Runtime::new() {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("cannot start the runtime: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    runtime.block_on(async move {
+        let listener = match tokio::net::TcpListener::bind(addr).await {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!("cannot listen on {addr}: {e}");
+                return ExitCode::from(1);
+            }
+        };
+        eprintln!("granflow serving on http://{addr} (data in {})", data.display());
+        let shutdown = async {
+            let _ = tokio::signal::ctrl_c().await;
+        };
+        match axum::serve(listener, service::http::router(service)).with_graceful_shutdown(shutdown).await {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("server error: {e}");
+                ExitCode::from(1)
+            }
+        }
+    })
 }
 
 fn read_spec(path: &Path) -> Result<JobSpec, ExitCode> {

@@ -1,0 +1,129 @@
+//! HTTP API (axum): thin handlers over `Service`.
+
+use std::sync::Arc;
+
+use axum::body::Bytes;
+use axum::extract::{DefaultBodyLimit, Path, Query, State};
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use serde::Deserialize;
+use serde_json::json;
+
+use super::{Service, ServiceError};
+use crate::store::jobs::JobStatus;
+
+impl IntoResponse for ServiceError {
+    fn into_response(self) -> Response {
+        let message = self.to_string();
+        let (status, body) = match self {
+            ServiceError::Malformed(e) => {
+                (StatusCode::BAD_REQUEST, json!({"error": "malformed", "path": e.path, "message": e.message}))
+            }
+            ServiceError::Invalid(errors) => {
+                (StatusCode::UNPROCESSABLE_ENTITY, json!({"error": "invalid", "message": message, "errors": errors}))
+            }
+            ServiceError::NotFound(_) => (StatusCode::NOT_FOUND, json!({"error": "not_found", "message": message})),
+            ServiceError::QueueFull(_) => {
+                let mut r = (StatusCode::TOO_MANY_REQUESTS, Json(json!({"error": "queue_full", "message": message})))
+                    .into_response();
+                r.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from_static("5"));
+                return r;
+            }
+            ServiceError::Conflict(..) => (StatusCode::CONFLICT, json!({"error": "conflict", "message": message})),
+            ServiceError::Store(_) => {
+                (StatusCode::INTERNAL_SERVER_ERROR, json!({"error": "store", "message": message}))
+            }
+        };
+        (status, Json(body)).into_response()
+    }
+}
+
+type Shared = State<Arc<Service>>;
+
+/// The routes of DESIGN.md section 7 built so far.
+pub fn router(service: Arc<Service>) -> Router {
+    Router::new()
+        .route("/healthz", get(|| async { "ok" }))
+        .route("/v1/jobs", post(submit).get(list))
+        .route("/v1/jobs:validate", post(validate))
+        .route("/v1/jobs/{id}", get(status).delete(remove))
+        .route("/v1/jobs/{id}/cancel", post(cancel))
+        .route("/v1/jobs/{id}/results", get(summary))
+        .route("/v1/jobs/{id}/results/{file}", get(result_file))
+        .layer(DefaultBodyLimit::max(1 << 20))
+        .with_state(service)
+}
+
+/// Blocking store calls leave the async runtime's threads free.
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, ServiceError> + Send + 'static,
+) -> Result<T, ServiceError> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .unwrap_or_else(|e| Err(ServiceError::Store(std::io::Error::other(e.to_string()).into())))
+}
+
+async fn submit(State(s): Shared, body: Bytes) -> Result<Response, ServiceError> {
+    let text = String::from_utf8_lossy(&body).into_owned();
+    let record = blocking(move || s.submit(&text)).await?;
+    let location = format!("/v1/jobs/{}", record.id);
+    let mut r = (StatusCode::ACCEPTED, Json(record)).into_response();
+    if let Ok(v) = HeaderValue::from_str(&location) {
+        r.headers_mut().insert(header::LOCATION, v);
+    }
+    Ok(r)
+}
+
+async fn validate(State(s): Shared, body: Bytes) -> Result<Response, ServiceError> {
+    let text = String::from_utf8_lossy(&body).into_owned();
+    Ok(Json(blocking(move || s.validate(&text)).await?).into_response())
+}
+
+#[derive(Deserialize)]
+struct ListQuery {
+    status: Option<String>,
+    limit: Option<usize>,
+    from: Option<String>,
+}
+
+async fn list(State(s): Shared, Query(q): Query<ListQuery>) -> Result<Response, ServiceError> {
+    let statuses: Vec<JobStatus> = q.status.as_deref().unwrap_or("").split(',').filter_map(JobStatus::parse).collect();
+    let limit = q.limit.unwrap_or(50).clamp(1, 1000);
+    let from = q.from.clone();
+    let results = blocking(move || s.list(&statuses, limit, from.as_deref())).await?;
+    let next = (results.len() == limit).then(|| results.last().map(|r| r.id.clone())).flatten();
+    Ok(Json(json!({"results": results, "limit": limit, "next": next})).into_response())
+}
+
+async fn status(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
+    Ok(Json(blocking(move || s.get(&id)).await?).into_response())
+}
+
+async fn cancel(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
+    Ok((StatusCode::ACCEPTED, Json(blocking(move || s.cancel(&id)).await?)).into_response())
+}
+
+async fn remove(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
+    blocking(move || s.delete(&id)).await?;
+    Ok(StatusCode::NO_CONTENT.into_response())
+}
+
+async fn summary(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
+    let bytes = blocking(move || s.result_file(&id, None)).await?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], bytes).into_response())
+}
+
+async fn result_file(State(s): Shared, Path((id, file)): Path<(String, String)>) -> Result<Response, ServiceError> {
+    let kind = match file.rsplit('.').next() {
+        Some("json") => "application/json",
+        Some("csv") => "text/csv",
+        Some("png") => "image/png",
+        _ => "text/plain",
+    };
+    let bytes = blocking(move || s.result_file(&id, Some(&file))).await?;
+    let mut headers = HeaderMap::new();
+    headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(kind));
+    Ok((headers, bytes).into_response())
+}

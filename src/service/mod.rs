@@ -1,0 +1,220 @@
+//! The simulation service: jobs on a bounded queue, run by a pool of blocking worker
+//! threads, recorded in the store; HTTP in `http`.
+
+pub mod http;
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use crate::job::{self, Control};
+use crate::spec::{Capacity, FieldError, JobSpec, ParseError};
+use crate::store::jobs::{JobRecord, JobStatus, JobStore, StoreError};
+use crate::store::results;
+
+/// Every way a request can fail; `http` maps each to one status code.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    #[error("malformed spec: {0}")]
+    Malformed(#[from] ParseError),
+    #[error("invalid spec ({} errors)", .0.len())]
+    Invalid(Vec<FieldError>),
+    #[error("no job {0}")]
+    NotFound(String),
+    #[error("the queue is full ({0} jobs waiting)")]
+    QueueFull(usize),
+    #[error("job {0} is {1}: {2}")]
+    Conflict(String, &'static str, &'static str),
+    #[error(transparent)]
+    Store(#[from] StoreError),
+}
+
+/// Sizes of the service.
+#[derive(Clone, Copy, Debug)]
+pub struct Config {
+    pub workers: usize,
+    pub queue: usize,
+    pub capacity: Capacity,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+        Config { workers, queue: 256, capacity: Capacity::default() }
+    }
+}
+
+pub struct Service {
+    store: Arc<JobStore>,
+    queue: SyncSender<String>,
+    queue_size: usize,
+    capacity: Capacity,
+    cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
+}
+
+impl Service {
+    /// Opens the store in `data`, queues what it holds queued, starts the workers.
+    pub fn start(data: &Path, config: Config) -> Result<Arc<Self>, StoreError> {
+        let store = Arc::new(JobStore::open(data)?);
+        let pending = store.queued()?;
+        let (queue, jobs) = sync_channel(config.queue.max(pending.len()));
+        let cancels = Arc::new(Mutex::new(HashMap::new()));
+        let service = Arc::new(Service { store, queue, queue_size: config.queue, capacity: config.capacity, cancels });
+        for id in pending {
+            let _ = service.queue.try_send(id);
+        }
+        let jobs = Arc::new(Mutex::new(jobs));
+        for _ in 0..config.workers.max(1) {
+            let (jobs, store, cancels) = (jobs.clone(), service.store.clone(), service.cancels.clone());
+            std::thread::spawn(move || worker(&jobs, &store, &cancels, config.capacity));
+        }
+        Ok(service)
+    }
+
+    /// Validates and queues a spec given as JSON text.
+    pub fn submit(&self, body: &str) -> Result<JobRecord, ServiceError> {
+        let spec = JobSpec::from_json(body)?;
+        spec.validate(self.capacity).map_err(ServiceError::Invalid)?;
+        let value = serde_json::to_value(&spec).unwrap_or(serde_json::Value::Null);
+        let record = self.store.insert(&value)?;
+        self.cancels
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(record.id.clone(), Arc::new(AtomicBool::new(false)));
+        match self.queue.try_send(record.id.clone()) {
+            Ok(()) => Ok(record),
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                self.store.delete(&record.id)?;
+                Err(ServiceError::QueueFull(self.queue_size))
+            }
+        }
+    }
+
+    /// The derived scene of a spec, or every error.
+    pub fn validate(&self, body: &str) -> Result<crate::scene::Derived, ServiceError> {
+        let spec = JobSpec::from_json(body)?;
+        crate::scene::derive(&spec, self.capacity).map_err(ServiceError::Invalid)
+    }
+
+    pub fn get(&self, id: &str) -> Result<JobRecord, ServiceError> {
+        self.store.get(id)?.ok_or_else(|| ServiceError::NotFound(id.into()))
+    }
+
+    pub fn list(
+        &self,
+        statuses: &[JobStatus],
+        limit: usize,
+        from: Option<&str>,
+    ) -> Result<Vec<JobRecord>, ServiceError> {
+        Ok(self.store.list(statuses, limit, from)?)
+    }
+
+    /// Asks a job to stop (idempotent); a queued job is canceled at once.
+    pub fn cancel(&self, id: &str) -> Result<JobRecord, ServiceError> {
+        let record = self.get(id)?;
+        if let Some(flag) = self.cancels.lock().unwrap_or_else(|e| e.into_inner()).get(id) {
+            flag.store(true, Ordering::Relaxed);
+        }
+        if record.status == JobStatus::Queued {
+            self.store.set_status(id, JobStatus::Canceled, None)?;
+        }
+        self.get(id)
+    }
+
+    /// Removes a finished job and its files.
+    pub fn delete(&self, id: &str) -> Result<(), ServiceError> {
+        let record = self.get(id)?;
+        if !record.status.finished() {
+            return Err(ServiceError::Conflict(id.into(), record.status.as_str(), "cancel it first"));
+        }
+        Ok(self.store.delete(id)?)
+    }
+
+    /// A result file of a finished job (`summary.json` when `name` is None).
+    pub fn result_file(&self, id: &str, name: Option<&str>) -> Result<Vec<u8>, ServiceError> {
+        let record = self.get(id)?;
+        let name = name.unwrap_or("summary.json");
+        let known = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.') && !name.starts_with('.');
+        let path = self.store.results_dir(id).join(name);
+        if !known || !path.is_file() {
+            let reason = if record.status.finished() { "no such result file" } else { "results come when it finishes" };
+            return Err(ServiceError::Conflict(id.into(), record.status.as_str(), reason));
+        }
+        std::fs::read(path).map_err(|e| ServiceError::Store(e.into()))
+    }
+
+    /// Jobs per status.
+    pub fn counts(&self) -> Result<HashMap<&'static str, usize>, ServiceError> {
+        let mut counts = HashMap::new();
+        for r in self.store.list(&[], usize::MAX, None)? {
+            *counts.entry(r.status.as_str()).or_insert(0) += 1;
+        }
+        Ok(counts)
+    }
+}
+
+/// Takes job ids from the queue and runs them to the end.
+fn worker(
+    jobs: &Mutex<Receiver<String>>,
+    store: &JobStore,
+    cancels: &Mutex<HashMap<String, Arc<AtomicBool>>>,
+    capacity: Capacity,
+) {
+    loop {
+        let id = match jobs.lock().unwrap_or_else(|e| e.into_inner()).recv() {
+            Ok(id) => id,
+            Err(_) => return,
+        };
+        let Ok(Some(record)) = store.get(&id) else { continue };
+        if record.status != JobStatus::Queued {
+            continue;
+        }
+        let flag = cancels.lock().unwrap_or_else(|e| e.into_inner()).entry(id.clone()).or_default().clone();
+        run_one(store, &record, &flag, capacity);
+    }
+}
+
+fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, capacity: Capacity) {
+    let id = &record.id;
+    let fail = |code: &str, message: String| {
+        let error = serde_json::json!({"code": code, "message": message});
+        let _ = store.set_status(id, JobStatus::Failed, Some(&error));
+    };
+    let spec: JobSpec = match serde_json::from_value(record.spec.clone()) {
+        Ok(s) => s,
+        Err(e) => return fail("invalid_spec", e.to_string()),
+    };
+    let _ = store.set_status(id, JobStatus::Running, None);
+    let mut last = Instant::now();
+    let mut on_progress = |p: &job::Progress| {
+        if last.elapsed().as_secs_f64() >= 0.25 {
+            last = Instant::now();
+            let mut value = serde_json::to_value(p).unwrap_or_default();
+            value["eta_seconds"] = serde_json::json!(p.eta_seconds());
+            let _ = store.set_progress(id, &value);
+        }
+        if cancel.load(Ordering::Relaxed) {
+            Control::Cancel
+        } else {
+            Control::Continue
+        }
+    };
+    let mut outcome = match job::run(&spec, capacity, None, &mut on_progress) {
+        Ok(o) => o,
+        Err(e) => return fail("scene", e.to_string()),
+    };
+    outcome.summary.peak_memory_bytes = results::peak_memory_bytes();
+    if let Err(e) = results::write(&store.results_dir(id), &outcome) {
+        return fail("store", e.to_string());
+    }
+    let status = match outcome.summary.status {
+        job::Status::Succeeded => JobStatus::Succeeded,
+        job::Status::Failed => JobStatus::Failed,
+        job::Status::Canceled => JobStatus::Canceled,
+    };
+    let error = outcome.summary.error.as_ref().map(|e| serde_json::json!({"code": e.code, "message": e.message}));
+    let _ = store.set_status(id, status, error.as_ref());
+}

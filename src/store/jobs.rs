@@ -1,0 +1,198 @@
+//! Job records in an embedded SQLite database (WAL) in the data directory; result
+//! files under `jobs/<id>/`. A job that was running when the server stopped is
+//! queued again when the store opens.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use rusqlite::{params, Connection, OptionalExtension};
+use serde::Serialize;
+
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("store database: {0}")]
+    Database(#[from] rusqlite::Error),
+    #[error("store files: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobStatus {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Canceled,
+}
+
+impl JobStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobStatus::Queued => "queued",
+            JobStatus::Running => "running",
+            JobStatus::Succeeded => "succeeded",
+            JobStatus::Failed => "failed",
+            JobStatus::Canceled => "canceled",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        [JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded, JobStatus::Failed, JobStatus::Canceled]
+            .into_iter()
+            .find(|x| x.as_str() == s)
+    }
+
+    pub fn finished(self) -> bool {
+        matches!(self, JobStatus::Succeeded | JobStatus::Failed | JobStatus::Canceled)
+    }
+}
+
+/// What `GET /v1/jobs/{id}` shows.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JobRecord {
+    pub id: String,
+    pub status: JobStatus,
+    pub spec: serde_json::Value,
+    pub progress: Option<serde_json::Value>,
+    pub error: Option<serde_json::Value>,
+}
+
+pub struct JobStore {
+    conn: Mutex<Connection>,
+    dir: PathBuf,
+}
+
+impl JobStore {
+    /// Opens (or creates) the store in `dir`; running jobs go back to the queue.
+    pub fn open(dir: &Path) -> Result<Self, StoreError> {
+        std::fs::create_dir_all(dir.join("jobs"))?;
+        let conn = Connection::open(dir.join("granflow.sqlite"))?;
+        conn.pragma_update(None, "journal_mode", "WAL")?;
+        conn.pragma_update(None, "synchronous", "FULL")?;
+        conn.execute_batch(
+            "CREATE TABLE IF NOT EXISTS jobs (
+                seq INTEGER PRIMARY KEY AUTOINCREMENT,
+                id TEXT UNIQUE NOT NULL,
+                status TEXT NOT NULL,
+                spec TEXT NOT NULL,
+                progress TEXT,
+                error TEXT
+            );
+            UPDATE jobs SET status = 'queued', progress = NULL WHERE status = 'running';",
+        )?;
+        Ok(JobStore { conn: Mutex::new(conn), dir: dir.to_path_buf() })
+    }
+
+    fn conn(&self) -> std::sync::MutexGuard<'_, Connection> {
+        self.conn.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Adds a queued job and returns its record.
+    pub fn insert(&self, spec: &serde_json::Value) -> Result<JobRecord, StoreError> {
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
+        let next: i64 = tx.query_row("SELECT COALESCE(MAX(seq), 0) + 1 FROM jobs", [], |r| r.get(0))?;
+        let id = format!("job-{next:08}");
+        tx.execute("INSERT INTO jobs (id, status, spec) VALUES (?1, 'queued', ?2)", params![id, spec.to_string()])?;
+        tx.commit()?;
+        Ok(JobRecord { id, status: JobStatus::Queued, spec: spec.clone(), progress: None, error: None })
+    }
+
+    pub fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
+        let conn = self.conn();
+        let row = conn
+            .query_row("SELECT id, status, spec, progress, error FROM jobs WHERE id = ?1", [id], record)
+            .optional()?;
+        Ok(row)
+    }
+
+    /// Jobs in id order after `from` (exclusive), with one of `statuses` (all if empty).
+    pub fn list(&self, statuses: &[JobStatus], limit: usize, from: Option<&str>) -> Result<Vec<JobRecord>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare("SELECT id, status, spec, progress, error FROM jobs WHERE id > ?1 ORDER BY id")?;
+        let rows = stmt.query_map([from.unwrap_or("")], record)?;
+        let mut out = Vec::new();
+        for r in rows {
+            let r = r?;
+            if statuses.is_empty() || statuses.contains(&r.status) {
+                out.push(r);
+                if out.len() == limit {
+                    break;
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Ids of the queued jobs, oldest first.
+    pub fn queued(&self) -> Result<Vec<String>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq")?;
+        let ids = stmt.query_map([], |r| r.get(0))?.collect::<Result<Vec<String>, _>>()?;
+        Ok(ids)
+    }
+
+    pub fn set_status(&self, id: &str, status: JobStatus, error: Option<&serde_json::Value>) -> Result<(), StoreError> {
+        self.conn().execute(
+            "UPDATE jobs SET status = ?2, error = ?3 WHERE id = ?1",
+            params![id, status.as_str(), error.map(|e| e.to_string())],
+        )?;
+        Ok(())
+    }
+
+    pub fn set_progress(&self, id: &str, progress: &serde_json::Value) -> Result<(), StoreError> {
+        self.conn().execute("UPDATE jobs SET progress = ?2 WHERE id = ?1", params![id, progress.to_string()])?;
+        Ok(())
+    }
+
+    pub fn delete(&self, id: &str) -> Result<(), StoreError> {
+        self.conn().execute("DELETE FROM jobs WHERE id = ?1", [id])?;
+        let dir = self.results_dir(id);
+        if dir.exists() {
+            std::fs::remove_dir_all(dir)?;
+        }
+        Ok(())
+    }
+
+    /// Where the result files of a job live.
+    pub fn results_dir(&self, id: &str) -> PathBuf {
+        self.dir.join("jobs").join(id)
+    }
+}
+
+fn record(r: &rusqlite::Row) -> rusqlite::Result<JobRecord> {
+    let json = |s: Option<String>| s.and_then(|s| serde_json::from_str(&s).ok());
+    let status: String = r.get(1)?;
+    Ok(JobRecord {
+        id: r.get(0)?,
+        status: JobStatus::parse(&status).unwrap_or(JobStatus::Failed),
+        spec: json(Some(r.get(2)?)).unwrap_or(serde_json::Value::Null),
+        progress: json(r.get(3)?),
+        error: json(r.get(4)?),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn running_jobs_are_queued_again_on_reopen() {
+        let dir = std::env::temp_dir().join(format!("granflow-store-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store = JobStore::open(&dir).unwrap();
+        let a = store.insert(&serde_json::json!({"scene": {"kind": "box"}})).unwrap();
+        let b = store.insert(&serde_json::json!({"scene": {"kind": "box"}})).unwrap();
+        assert!(b.id > a.id);
+        store.set_status(&a.id, JobStatus::Running, None).unwrap();
+        store.set_status(&b.id, JobStatus::Succeeded, None).unwrap();
+        drop(store);
+        let store = JobStore::open(&dir).unwrap();
+        assert_eq!(store.get(&a.id).unwrap().unwrap().status, JobStatus::Queued);
+        assert_eq!(store.get(&b.id).unwrap().unwrap().status, JobStatus::Succeeded);
+        assert_eq!(store.queued().unwrap(), vec![a.id.clone()]);
+        assert_eq!(store.list(&[JobStatus::Succeeded], 10, None).unwrap().len(), 1);
+        assert!(store.get("job-missing").unwrap().is_none());
+    }
+}
