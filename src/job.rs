@@ -269,19 +269,29 @@ impl Progress {
     }
 }
 
+/// What a running job reports: where it is, and the observables completed since
+/// the last update (for live streams).
+#[derive(Clone, Copy, Debug)]
+pub struct Update<'a> {
+    pub progress: Progress,
+    pub stress: &'a [StressRow],
+    pub q6: &'a [Q6Row],
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Control {
     Continue,
     Cancel,
 }
 
-/// Runs `spec` to its end, calling `on_progress` about every 0.1 s of work;
+/// Runs `spec` to its end, calling `on_progress` about every 0.1 s of work with the
+/// progress and the stress bins and Q6 values completed since the last call;
 /// `restart` is the snapshot a `restart` start continues from.
 pub fn run(
     spec: &JobSpec,
     capacity: Capacity,
     restart: Option<&Snapshot>,
-    on_progress: &mut dyn FnMut(&Progress) -> Control,
+    on_progress: &mut dyn FnMut(&Update) -> Control,
 ) -> Result<Outcome, SceneError> {
     let scene = scene::build(spec, capacity, restart)?;
     let outcome = match &scene.geometry {
@@ -303,7 +313,7 @@ fn with_surface<B: Boundary, F: Field>(
     scene: &Scene,
     boundary: B,
     field: F,
-    on_progress: &mut dyn FnMut(&Progress) -> Control,
+    on_progress: &mut dyn FnMut(&Update) -> Control,
 ) -> Outcome {
     if scene.law.friction > 0.0 {
         drive::<B, Rough, F>(spec, scene, boundary, field, on_progress)
@@ -437,7 +447,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
     scene: &Scene,
     boundary: B,
     field: F,
-    on_progress: &mut dyn FnMut(&Progress) -> Control,
+    on_progress: &mut dyn FnMut(&Update) -> Control,
 ) -> Outcome {
     let started = Instant::now();
     let derived = &scene.derived;
@@ -549,6 +559,8 @@ fn drive<B: Boundary, S: Surface, F: Field>(
     series.push(row(&first, &recorder.stats, &engine));
     let half = halfway(scene.stop);
     let mut averaging = false;
+    // stress bins and Q6 rows already handed to `on_progress`
+    let mut streamed = (0usize, 0usize);
     let mut next_sample = next_sample_stop(scene.sampling, 0.0, 0);
     loop {
         let counters = *engine.counters();
@@ -604,7 +616,14 @@ fn drive<B: Boundary, S: Surface, F: Field>(
             fraction: fraction_done(&scene.stop, t, c.collisions, c.events()),
             wall_seconds: wall,
         };
-        if on_progress(&progress) == Control::Cancel {
+        let stress_now = recorder
+            .stress
+            .as_ref()
+            .map(|s| s.rows_from(streamed.0, t, p_star_scale, t_star_scale))
+            .unwrap_or_default();
+        let update = Update { progress, stress: &stress_now, q6: &snapshots.q6[streamed.1..] };
+        streamed = (streamed.0 + stress_now.len(), snapshots.q6.len());
+        if on_progress(&update) == Control::Cancel {
             summary.status = Status::Canceled;
             break;
         }

@@ -156,7 +156,8 @@ fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
         Err(code) => return code,
     };
     let mut last_print = f64::NEG_INFINITY;
-    let mut report = |p: &job::Progress| {
+    let mut report = |u: &job::Update| {
+        let p = &u.progress;
         if !quiet && p.wall_seconds - last_print >= 0.5 {
             last_print = p.wall_seconds;
             let eta = p.eta_seconds().map_or("?".into(), |s| format!("{s:.0} s"));

@@ -157,3 +157,74 @@ async fn cancel_reaches_a_running_solver_and_queued_work_survives_a_restart() {
     let queued = store.queued().unwrap();
     assert_eq!(queued.len(), 1, "the running job is queued again");
 }
+
+/// One server-sent event.
+#[derive(Debug, Clone, PartialEq)]
+struct Sse {
+    id: u64,
+    event: String,
+    data: Value,
+}
+
+/// Reads a whole SSE response (until the server ends it, after `done`).
+async fn read_events(client: &reqwest::Client, url: &str, last_event_id: Option<u64>) -> Vec<Sse> {
+    let mut request = client.get(url);
+    if let Some(id) = last_event_id {
+        request = request.header("Last-Event-ID", id.to_string());
+    }
+    let mut response = request.send().await.unwrap();
+    assert_eq!(response.headers()["content-type"], "text/event-stream");
+    let mut text = String::new();
+    while let Some(chunk) =
+        tokio::time::timeout(Duration::from_secs(60), response.chunk()).await.expect("stream stalled").unwrap()
+    {
+        text.push_str(&String::from_utf8_lossy(&chunk));
+    }
+    text.split("\n\n")
+        .filter_map(|block| {
+            let (mut id, mut event, mut data) = (None, String::new(), String::new());
+            for line in block.lines() {
+                if let Some(v) = line.strip_prefix("id:") {
+                    id = v.trim().parse().ok();
+                } else if let Some(v) = line.strip_prefix("event:") {
+                    event = v.trim().to_string();
+                } else if let Some(v) = line.strip_prefix("data:") {
+                    data.push_str(v.trim_start());
+                }
+            }
+            Some(Sse { id: id?, event, data: serde_json::from_str(&data).ok()? })
+        })
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn event_stream_replays_and_resumes_without_gaps() {
+    let server = start(&data_dir("sse"), 1).await;
+    let client = reqwest::Client::new();
+    let spec = json!({
+        "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
+                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+        "run": {"until": {"t_star": 4.0}},
+        "observe": {"q6": {"every_t_star": 0.5}}
+    });
+    let job: Value =
+        client.post(format!("{}/v1/jobs", server.base)).json(&spec).send().await.unwrap().json().await.unwrap();
+    let events_url = format!("{}/v1/jobs/{}/events", server.base, job["id"].as_str().unwrap());
+    // live, from the start
+    let live = read_events(&client, &events_url, None).await;
+    let ids: Vec<u64> = live.iter().map(|e| e.id).collect();
+    assert!(ids.windows(2).all(|w| w[1] == w[0] + 1), "ids not consecutive: {ids:?}");
+    assert_eq!(live.last().unwrap().event, "done");
+    let stress_rows: usize =
+        live.iter().filter(|e| e.event == "stress").map(|e| e.data["rows"].as_array().unwrap().len()).sum();
+    // t* = 4 in bins of 0.05
+    assert_eq!(stress_rows, 80, "every stress bin streamed once");
+    assert!(live.iter().filter(|e| e.event == "q6").count() >= 8);
+    assert!(live.iter().any(|e| e.event == "status" && e.data["status"] == "succeeded"));
+    // a client that reconnects after event k gets exactly the rest, replayed
+    let k = live[live.len() / 2].id;
+    let resumed = read_events(&client, &events_url, Some(k)).await;
+    assert_eq!(resumed, live.iter().filter(|e| e.id > k).cloned().collect::<Vec<_>>());
+    let by_query = read_events(&client, &format!("{events_url}?after={k}"), None).await;
+    assert_eq!(by_query, resumed);
+}

@@ -48,8 +48,13 @@ impl WallStress {
     /// The bins that have ended by time `t`. `p_star_scale` = 1/(ρp σ² γ²),
     /// `t_star_scale` = γ/2.
     pub fn rows(&self, t: f64, p_star_scale: f64, t_star_scale: f64) -> Vec<StressRow> {
+        self.rows_from(0, t, p_star_scale, t_star_scale)
+    }
+
+    /// Bins from index `first` on that have ended by time `t`.
+    pub fn rows_from(&self, first: usize, t: f64, p_star_scale: f64, t_star_scale: f64) -> Vec<StressRow> {
         let complete = (t / self.bin).floor().max(0.0) as usize;
-        (0..complete)
+        (first.min(complete)..complete)
             .map(|k| {
                 let [bottom, top] = self.bins.get(k).copied().unwrap_or([0.0; 2]);
                 let norm = 1.0 / (self.area * self.bin);

@@ -5,11 +5,13 @@ use std::sync::Arc;
 use axum::body::Bytes;
 use axum::extract::{DefaultBodyLimit, Path, Query, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde::Deserialize;
 use serde_json::json;
+use tokio_stream::wrappers::ReceiverStream;
 
 use super::{Service, ServiceError};
 use crate::store::jobs::JobStatus;
@@ -50,6 +52,7 @@ pub fn router(service: Arc<Service>) -> Router {
         .route("/v1/jobs:validate", post(validate))
         .route("/v1/jobs/{id}", get(status).delete(remove))
         .route("/v1/jobs/{id}/cancel", post(cancel))
+        .route("/v1/jobs/{id}/events", get(events))
         .route("/v1/jobs/{id}/results", get(summary))
         .route("/v1/jobs/{id}/results/{file}", get(result_file))
         .layer(DefaultBodyLimit::max(1 << 20))
@@ -108,6 +111,53 @@ async fn cancel(State(s): Shared, Path(id): Path<String>) -> Result<Response, Se
 async fn remove(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
     blocking(move || s.delete(&id)).await?;
     Ok(StatusCode::NO_CONTENT.into_response())
+}
+
+#[derive(Deserialize)]
+struct EventsQuery {
+    after: Option<u64>,
+}
+
+/// Server-sent events: everything after `Last-Event-ID` (or `?after=`) replayed from
+/// the store, then new events as the job stores them, until `done`. Each subscriber
+/// reads the store on its own: a slow one slows nobody.
+async fn events(
+    State(s): Shared,
+    Path(id): Path<String>,
+    Query(q): Query<EventsQuery>,
+    headers: HeaderMap,
+) -> Result<Response, ServiceError> {
+    let resume = headers.get("last-event-id").and_then(|v| v.to_str().ok()).and_then(|v| v.parse().ok());
+    let mut after: u64 = resume.or(q.after).unwrap_or(0);
+    {
+        let (s, id) = (s.clone(), id.clone());
+        blocking(move || s.get(&id)).await?;
+    }
+    let (tx, rx) = tokio::sync::mpsc::channel::<Result<Event, std::convert::Infallible>>(64);
+    tokio::spawn(async move {
+        loop {
+            let (s2, id2) = (s.clone(), id.clone());
+            let batch = match blocking(move || s2.events(&id2, after, 500)).await {
+                Ok(b) => b,
+                Err(_) => return,
+            };
+            let mut finished = false;
+            for (seq, kind, data) in batch.iter() {
+                after = *seq;
+                finished |= kind == "done";
+                if tx.send(Ok(Event::default().id(seq.to_string()).event(kind).data(data))).await.is_err() {
+                    return;
+                }
+            }
+            if finished {
+                return;
+            }
+            if batch.is_empty() {
+                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+            }
+        }
+    });
+    Ok(Sse::new(ReceiverStream::new(rx)).keep_alive(KeepAlive::default()).into_response())
 }
 
 async fn summary(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {

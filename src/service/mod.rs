@@ -120,6 +120,10 @@ impl Service {
         }
         if record.status == JobStatus::Queued {
             self.store.set_status(id, JobStatus::Canceled, None)?;
+            self.store.append_events(
+                id,
+                &[("status", serde_json::json!({"status": "canceled"})), ("done", serde_json::json!({}))],
+            )?;
         }
         self.get(id)
     }
@@ -144,6 +148,12 @@ impl Service {
             return Err(ServiceError::Conflict(id.into(), record.status.as_str(), reason));
         }
         std::fs::read(path).map_err(|e| ServiceError::Store(e.into()))
+    }
+
+    /// Stream events after `after` (at most `limit`).
+    pub fn events(&self, id: &str, after: u64, limit: usize) -> Result<Vec<(u64, String, String)>, ServiceError> {
+        self.get(id)?;
+        Ok(self.store.events_after(id, after, limit)?)
     }
 
     /// Jobs per status.
@@ -188,14 +198,27 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, capacity: 
         Err(e) => return fail("invalid_spec", e.to_string()),
     };
     let _ = store.set_status(id, JobStatus::Running, None);
+    let _ = store.append_events(id, &[("status", serde_json::json!({"status": "running"}))]);
     let mut last = Instant::now();
-    let mut on_progress = |p: &job::Progress| {
+    let mut streamed_stress = 0;
+    let mut on_progress = |u: &job::Update| {
+        let p = &u.progress;
+        let mut events = Vec::new();
+        if !u.stress.is_empty() {
+            events.push(("stress", stress_batch(u.stress)));
+            streamed_stress += u.stress.len();
+        }
+        for q in u.q6 {
+            events.push(("q6", serde_json::to_value(q).unwrap_or_default()));
+        }
         if last.elapsed().as_secs_f64() >= 0.25 {
             last = Instant::now();
             let mut value = serde_json::to_value(p).unwrap_or_default();
             value["eta_seconds"] = serde_json::json!(p.eta_seconds());
             let _ = store.set_progress(id, &value);
+            events.push(("progress", value));
         }
+        let _ = store.append_events(id, &events);
         if cancel.load(Ordering::Relaxed) {
             Control::Cancel
         } else {
@@ -217,4 +240,18 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, capacity: 
     };
     let error = outcome.summary.error.as_ref().map(|e| serde_json::json!({"code": e.code, "message": e.message}));
     let _ = store.set_status(id, status, error.as_ref());
+    let rest = &outcome.stress[streamed_stress.min(outcome.stress.len())..];
+    let mut events = Vec::new();
+    if !rest.is_empty() {
+        events.push(("stress", stress_batch(rest)));
+    }
+    events.push(("status", serde_json::json!({"status": status.as_str(), "error": error})));
+    events.push(("done", serde_json::json!({})));
+    let _ = store.append_events(id, &events);
+}
+
+/// A `stress` event: rows of [t*, P*top, P*bottom].
+fn stress_batch(rows: &[crate::observe::wall_stress::StressRow]) -> serde_json::Value {
+    let rows: Vec<[f64; 3]> = rows.iter().map(|r| [r.t_star, r.p_star_top, r.p_star_bottom]).collect();
+    serde_json::json!({"columns": ["t_star", "p_star_top", "p_star_bottom"], "rows": rows})
 }

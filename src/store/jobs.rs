@@ -79,6 +79,13 @@ impl JobStore {
                 progress TEXT,
                 error TEXT
             );
+            CREATE TABLE IF NOT EXISTS events (
+                job TEXT NOT NULL,
+                seq INTEGER NOT NULL,
+                kind TEXT NOT NULL,
+                data TEXT NOT NULL,
+                PRIMARY KEY (job, seq)
+            );
             UPDATE jobs SET status = 'queued', progress = NULL WHERE status = 'running';",
         )?;
         Ok(JobStore { conn: Mutex::new(conn), dir: dir.to_path_buf() })
@@ -146,7 +153,39 @@ impl JobStore {
         Ok(())
     }
 
+    /// Appends stream events of a job, numbered on from its last one.
+    pub fn append_events(&self, id: &str, events: &[(&str, serde_json::Value)]) -> Result<(), StoreError> {
+        if events.is_empty() {
+            return Ok(());
+        }
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
+        let mut seq: i64 =
+            tx.query_row("SELECT COALESCE(MAX(seq), 0) FROM events WHERE job = ?1", [id], |r| r.get(0))?;
+        for (kind, data) in events {
+            seq += 1;
+            tx.execute(
+                "INSERT INTO events (job, seq, kind, data) VALUES (?1, ?2, ?3, ?4)",
+                params![id, seq, kind, data.to_string()],
+            )?;
+        }
+        tx.commit()?;
+        Ok(())
+    }
+
+    /// Stream events of a job after sequence number `after`, oldest first.
+    pub fn events_after(&self, id: &str, after: u64, limit: usize) -> Result<Vec<(u64, String, String)>, StoreError> {
+        let conn = self.conn();
+        let mut stmt =
+            conn.prepare("SELECT seq, kind, data FROM events WHERE job = ?1 AND seq > ?2 ORDER BY seq LIMIT ?3")?;
+        let rows = stmt.query_map(params![id, after as i64, limit as i64], |r| {
+            Ok((r.get::<_, i64>(0)? as u64, r.get(1)?, r.get(2)?))
+        })?;
+        Ok(rows.collect::<Result<Vec<_>, _>>()?)
+    }
+
     pub fn delete(&self, id: &str) -> Result<(), StoreError> {
+        self.conn().execute("DELETE FROM events WHERE job = ?1", [id])?;
         self.conn().execute("DELETE FROM jobs WHERE id = ?1", [id])?;
         let dir = self.results_dir(id);
         if dir.exists() {
