@@ -84,6 +84,9 @@ async fn submit_run_and_fetch_results() {
         .await
         .unwrap();
     assert_eq!(list["results"].as_array().unwrap().len(), 1);
+    let metrics = client.get(format!("{}/metrics", server.base)).send().await.unwrap().text().await.unwrap();
+    assert!(metrics.contains("granflow_jobs{status=\"succeeded\"} 1"), "{metrics}");
+    assert!(metrics.contains("granflow_queue_length 0") && metrics.contains("granflow_stream_subscribers 0"));
     assert_eq!(client.delete(&url).send().await.unwrap().status(), 204);
     assert_eq!(client.get(&url).send().await.unwrap().status(), 404);
 }

@@ -48,6 +48,7 @@ type Shared = State<Arc<Service>>;
 pub fn router(service: Arc<Service>) -> Router {
     Router::new()
         .route("/healthz", get(|| async { "ok" }))
+        .route("/metrics", get(metrics))
         .route("/v1/jobs", post(submit).get(list))
         .route("/v1/jobs:validate", post(validate))
         .route("/v1/jobs/{id}", get(status).delete(remove))
@@ -134,7 +135,16 @@ async fn events(
         blocking(move || s.get(&id)).await?;
     }
     let (tx, rx) = tokio::sync::mpsc::channel::<Result<Event, std::convert::Infallible>>(64);
+    s.subscribers.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     tokio::spawn(async move {
+        // counted while the stream is open, however it ends
+        struct Open(Arc<Service>);
+        impl Drop for Open {
+            fn drop(&mut self) {
+                self.0.subscribers.fetch_sub(1, std::sync::atomic::Ordering::Relaxed);
+            }
+        }
+        let _open = Open(s.clone());
         loop {
             let (s2, id2) = (s.clone(), id.clone());
             let batch = match blocking(move || s2.events(&id2, after, 500)).await {
@@ -158,6 +168,11 @@ async fn events(
         }
     });
     Ok(Sse::new(ReceiverStream::new(rx)).keep_alive(KeepAlive::default()).into_response())
+}
+
+async fn metrics(State(s): Shared) -> Result<Response, ServiceError> {
+    let text = blocking(move || s.metrics()).await?;
+    Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text).into_response())
 }
 
 async fn summary(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {

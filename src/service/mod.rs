@@ -48,6 +48,8 @@ impl Default for Config {
 }
 
 pub struct Service {
+    /// open event streams
+    pub subscribers: std::sync::atomic::AtomicUsize,
     store: Arc<JobStore>,
     queue: SyncSender<String>,
     queue_size: usize,
@@ -62,7 +64,14 @@ impl Service {
         let pending = store.queued()?;
         let (queue, jobs) = sync_channel(config.queue.max(pending.len()));
         let cancels = Arc::new(Mutex::new(HashMap::new()));
-        let service = Arc::new(Service { store, queue, queue_size: config.queue, capacity: config.capacity, cancels });
+        let service = Arc::new(Service {
+            subscribers: 0.into(),
+            store,
+            queue,
+            queue_size: config.queue,
+            capacity: config.capacity,
+            cancels,
+        });
         for id in pending {
             let _ = service.queue.try_send(id);
         }
@@ -156,13 +165,28 @@ impl Service {
         Ok(self.store.events_after(id, after, limit)?)
     }
 
-    /// Jobs per status.
-    pub fn counts(&self) -> Result<HashMap<&'static str, usize>, ServiceError> {
-        let mut counts = HashMap::new();
-        for r in self.store.list(&[], usize::MAX, None)? {
-            *counts.entry(r.status.as_str()).or_insert(0) += 1;
+    /// Prometheus text: jobs by status, events/s of the running jobs, open streams.
+    pub fn metrics(&self) -> Result<String, ServiceError> {
+        use std::fmt::Write;
+        let jobs = self.store.list(&[], usize::MAX, None)?;
+        let mut out = String::from("# HELP granflow_jobs Jobs by status.\n# TYPE granflow_jobs gauge\n");
+        for status in
+            [JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded, JobStatus::Failed, JobStatus::Canceled]
+        {
+            let n = jobs.iter().filter(|j| j.status == status).count();
+            let _ = writeln!(out, "granflow_jobs{{status=\"{}\"}} {n}", status.as_str());
         }
-        Ok(counts)
+        let rate: f64 = jobs
+            .iter()
+            .filter(|j| j.status == JobStatus::Running)
+            .filter_map(|j| j.progress.as_ref()?.get("events_per_second")?.as_f64())
+            .sum();
+        let _ = writeln!(out, "# HELP granflow_events_per_second Events per second of the running jobs.\n# TYPE granflow_events_per_second gauge\ngranflow_events_per_second {rate}");
+        let queued = jobs.iter().filter(|j| j.status == JobStatus::Queued).count();
+        let _ = writeln!(out, "# HELP granflow_queue_length Jobs waiting for a worker.\n# TYPE granflow_queue_length gauge\ngranflow_queue_length {queued}");
+        let subscribers = self.subscribers.load(Ordering::Relaxed);
+        let _ = writeln!(out, "# HELP granflow_stream_subscribers Open event streams.\n# TYPE granflow_stream_subscribers gauge\ngranflow_stream_subscribers {subscribers}");
+        Ok(out)
     }
 }
 
