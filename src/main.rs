@@ -93,8 +93,21 @@ fn serve(addr: std::net::SocketAddr, data: &Path, workers: Option<usize>) -> Exi
             }
         };
         eprintln!("granflow serving on http://{addr} (data in {})", data.display());
+        // ctrl-c or SIGTERM: stop taking requests; jobs still running are queued again
+        // when the store next opens
         let shutdown = async {
-            let _ = tokio::signal::ctrl_c().await;
+            let terminate = async {
+                match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                    Ok(mut s) => {
+                        s.recv().await;
+                    }
+                    Err(_) => std::future::pending::<()>().await,
+                }
+            };
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => {}
+                _ = terminate => {}
+            }
         };
         match axum::serve(listener, service::http::router(service)).with_graceful_shutdown(shutdown).await {
             Ok(()) => ExitCode::SUCCESS,

@@ -128,6 +128,13 @@ async fn bad_input_is_named_and_never_queued() {
     assert!(r.json::<Value>().await.unwrap()["lx"].as_f64().unwrap() > 0.0);
     let list: Value = client.get(&jobs).send().await.unwrap().json().await.unwrap();
     assert!(list["results"].as_array().unwrap().is_empty(), "nothing was queued");
+    // an idempotency key: the same spec gives the same job, another spec a conflict
+    let post = |spec: Value| client.post(&jobs).header("Idempotency-Key", "k-1").json(&spec).send();
+    let first: Value = post(small_box(1.0)).await.unwrap().json().await.unwrap();
+    let again = post(small_box(1.0)).await.unwrap();
+    assert_eq!(again.status(), 202);
+    assert_eq!(again.json::<Value>().await.unwrap()["id"], first["id"]);
+    assert_eq!(post(small_box(2.0)).await.unwrap().status(), 409);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

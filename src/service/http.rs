@@ -69,9 +69,10 @@ async fn blocking<T: Send + 'static>(
         .unwrap_or_else(|e| Err(ServiceError::Store(std::io::Error::other(e.to_string()).into())))
 }
 
-async fn submit(State(s): Shared, body: Bytes) -> Result<Response, ServiceError> {
+async fn submit(State(s): Shared, headers: HeaderMap, body: Bytes) -> Result<Response, ServiceError> {
     let text = String::from_utf8_lossy(&body).into_owned();
-    let record = blocking(move || s.submit(&text)).await?;
+    let key = headers.get("idempotency-key").and_then(|v| v.to_str().ok()).map(str::to_owned);
+    let record = blocking(move || s.submit(&text, key.as_deref())).await?;
     let location = format!("/v1/jobs/{}", record.id);
     let mut r = (StatusCode::ACCEPTED, Json(record)).into_response();
     if let Ok(v) = HeaderValue::from_str(&location) {

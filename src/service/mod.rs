@@ -83,12 +83,26 @@ impl Service {
         Ok(service)
     }
 
-    /// Validates and queues a spec given as JSON text.
-    pub fn submit(&self, body: &str) -> Result<JobRecord, ServiceError> {
+    /// Validates and queues a spec given as JSON text. With an idempotency key, the
+    /// same key and spec give back the job already made; the same key with another
+    /// spec is a conflict.
+    pub fn submit(&self, body: &str, idempotency_key: Option<&str>) -> Result<JobRecord, ServiceError> {
         let spec = JobSpec::from_json(body)?;
         spec.validate(self.capacity).map_err(ServiceError::Invalid)?;
         let value = serde_json::to_value(&spec).unwrap_or(serde_json::Value::Null);
-        let record = self.store.insert(&value)?;
+        if let Some(key) = idempotency_key {
+            if let Some(existing) = self.store.by_idempotency_key(key)? {
+                if existing.spec == value {
+                    return Ok(existing);
+                }
+                return Err(ServiceError::Conflict(
+                    existing.id,
+                    existing.status.as_str(),
+                    "that Idempotency-Key came with another spec",
+                ));
+            }
+        }
+        let record = self.store.insert(&value, idempotency_key)?;
         self.cancels
             .lock()
             .unwrap_or_else(|e| e.into_inner())

@@ -77,7 +77,8 @@ impl JobStore {
                 status TEXT NOT NULL,
                 spec TEXT NOT NULL,
                 progress TEXT,
-                error TEXT
+                error TEXT,
+                idempotency_key TEXT UNIQUE
             );
             CREATE TABLE IF NOT EXISTS events (
                 job TEXT NOT NULL,
@@ -96,14 +97,26 @@ impl JobStore {
     }
 
     /// Adds a queued job and returns its record.
-    pub fn insert(&self, spec: &serde_json::Value) -> Result<JobRecord, StoreError> {
+    pub fn insert(&self, spec: &serde_json::Value, idempotency_key: Option<&str>) -> Result<JobRecord, StoreError> {
         let conn = self.conn();
         let tx = conn.unchecked_transaction()?;
         let next: i64 = tx.query_row("SELECT COALESCE(MAX(seq), 0) + 1 FROM jobs", [], |r| r.get(0))?;
         let id = format!("job-{next:08}");
-        tx.execute("INSERT INTO jobs (id, status, spec) VALUES (?1, 'queued', ?2)", params![id, spec.to_string()])?;
+        tx.execute(
+            "INSERT INTO jobs (id, status, spec, idempotency_key) VALUES (?1, 'queued', ?2, ?3)",
+            params![id, spec.to_string(), idempotency_key],
+        )?;
         tx.commit()?;
         Ok(JobRecord { id, status: JobStatus::Queued, spec: spec.clone(), progress: None, error: None })
+    }
+
+    /// The job submitted with an idempotency key, if any.
+    pub fn by_idempotency_key(&self, key: &str) -> Result<Option<JobRecord>, StoreError> {
+        let conn = self.conn();
+        let row = conn
+            .query_row("SELECT id, status, spec, progress, error FROM jobs WHERE idempotency_key = ?1", [key], record)
+            .optional()?;
+        Ok(row)
     }
 
     pub fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
@@ -221,8 +234,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("granflow-store-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let store = JobStore::open(&dir).unwrap();
-        let a = store.insert(&serde_json::json!({"scene": {"kind": "box"}})).unwrap();
-        let b = store.insert(&serde_json::json!({"scene": {"kind": "box"}})).unwrap();
+        let a = store.insert(&serde_json::json!({"scene": {"kind": "box"}}), None).unwrap();
+        let b = store.insert(&serde_json::json!({"scene": {"kind": "box"}}), None).unwrap();
         assert!(b.id > a.id);
         store.set_status(&a.id, JobStatus::Running, None).unwrap();
         store.set_status(&b.id, JobStatus::Succeeded, None).unwrap();
