@@ -237,4 +237,19 @@ async fn event_stream_replays_and_resumes_without_gaps() {
     assert_eq!(resumed, live.iter().filter(|e| e.id > k).cloned().collect::<Vec<_>>());
     let by_query = read_events(&client, &format!("{events_url}?after={k}"), None).await;
     assert_eq!(by_query, resumed);
+
+    // a restart names the finished job; a file path is refused
+    let mut restart = spec.clone();
+    restart["scene"]["initial"] = json!({"kind": "restart", "job": job["id"]});
+    restart["run"]["until"] = json!({"t_star": 1.0});
+    let r = client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap();
+    assert_eq!(r.status(), 202);
+    let next: Value = r.json().await.unwrap();
+    let url = format!("{}/v1/jobs/{}", server.base, next["id"].as_str().unwrap());
+    let done = wait_for(&client, &url, |s| s == "succeeded" || s == "failed").await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    restart["scene"]["initial"] = json!({"kind": "restart", "path": "/etc/passwd"});
+    assert_eq!(client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap().status(), 422);
+    restart["scene"]["initial"] = json!({"kind": "restart", "job": "job-99999999"});
+    assert_eq!(client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap().status(), 422);
 }

@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use crate::job::{self, Control};
-use crate::spec::{Capacity, FieldError, JobSpec, ParseError};
+use crate::spec::{Capacity, FieldError, InitialSpec, JobSpec, ParseError};
 use crate::store::jobs::{JobRecord, JobStatus, JobStore, StoreError};
 use crate::store::results;
 
@@ -89,6 +89,7 @@ impl Service {
     pub fn submit(&self, body: &str, idempotency_key: Option<&str>) -> Result<JobRecord, ServiceError> {
         let spec = JobSpec::from_json(body)?;
         spec.validate(self.capacity).map_err(ServiceError::Invalid)?;
+        self.check_restart(&spec)?;
         let value = serde_json::to_value(&spec).unwrap_or(serde_json::Value::Null);
         if let Some(key) = idempotency_key {
             if let Some(existing) = self.store.by_idempotency_key(key)? {
@@ -114,6 +115,23 @@ impl Service {
                 Err(ServiceError::QueueFull(self.queue_size))
             }
         }
+    }
+
+    /// A restart names a finished job of this store, never a file.
+    fn check_restart(&self, spec: &JobSpec) -> Result<(), ServiceError> {
+        let InitialSpec::Restart { job, path } = &spec.scene.initial else { return Ok(()) };
+        let invalid = |value: serde_json::Value, allowed: &str| {
+            ServiceError::Invalid(vec![FieldError { path: "scene.initial".into(), value, allowed: allowed.into() }])
+        };
+        if path.is_some() {
+            return Err(invalid(serde_json::json!(path), "a job id (\"job\"): the service reads no file paths"));
+        }
+        let id = job.as_deref().unwrap_or("");
+        let ready = self.store.results_dir(id).join("final_state.xyz").is_file();
+        if !ready || id.contains('/') || id.starts_with('.') {
+            return Err(invalid(serde_json::json!(id), "the id of a finished job of this server"));
+        }
+        Ok(())
     }
 
     /// The derived scene of a spec, or every error.
@@ -263,7 +281,19 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, capacity: 
             Control::Continue
         }
     };
-    let mut outcome = match job::run(&spec, capacity, None, &mut on_progress) {
+    // a restart continues from another job's final state
+    let restart = match &spec.scene.initial {
+        InitialSpec::Restart { job: Some(from), .. } => {
+            let file = store.results_dir(from).join("final_state.xyz");
+            match std::fs::read_to_string(&file).map_err(|e| e.to_string()).and_then(|t| results::read_extended_xyz(&t))
+            {
+                Ok(snapshot) => Some(snapshot),
+                Err(e) => return fail("restart", format!("job {from}: {e}")),
+            }
+        }
+        _ => None,
+    };
+    let mut outcome = match job::run(&spec, capacity, restart.as_ref(), &mut on_progress) {
         Ok(o) => o,
         Err(e) => return fail("scene", e.to_string()),
     };
