@@ -253,3 +253,29 @@ async fn event_stream_replays_and_resumes_without_gaps() {
     restart["scene"]["initial"] = json!({"kind": "restart", "job": "job-99999999"});
     assert_eq!(client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap().status(), 422);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_hundred_concurrent_submissions() {
+    let server = start(&data_dir("many"), 2).await;
+    let client = reqwest::Client::new();
+    let jobs = format!("{}/v1/jobs", server.base);
+    let posts = (0..100).map(|_| {
+        let (client, jobs) = (client.clone(), jobs.clone());
+        tokio::spawn(async move {
+            let r = client.post(&jobs).json(&small_box(2.0)).send().await.unwrap();
+            assert_eq!(r.status(), 202);
+            r.json::<Value>().await.unwrap()["id"].as_str().unwrap().to_string()
+        })
+    });
+    let mut ids = Vec::new();
+    for p in posts {
+        ids.push(p.await.unwrap());
+    }
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), 100, "every submission got its own job");
+    for id in &ids {
+        let done = wait_for(&client, &format!("{jobs}/{id}"), |s| s == "succeeded" || s == "failed").await;
+        assert_eq!(done["status"], "succeeded");
+    }
+}
