@@ -39,9 +39,12 @@ enum Command {
     },
     /// Serve the HTTP API with the embedded job store (ctrl-c stops it).
     Serve {
-        /// Address to listen on (loopback only until authentication is built).
+        /// Address to listen on; any address but loopback needs a token.
         #[arg(long, default_value = "127.0.0.1:8080")]
         http: std::net::SocketAddr,
+        /// File holding the bearer token (else the GRANFLOW_TOKEN environment variable).
+        #[arg(long)]
+        token_file: Option<PathBuf>,
         /// Data directory of the job store.
         #[arg(long, default_value = "./granflow-data")]
         data: PathBuf,
@@ -57,13 +60,24 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Validate { spec } => validate(&spec),
         Command::Run { spec, out, quiet } => run(&spec, &out, quiet),
-        Command::Serve { http, data, workers } => serve(http, &data, workers),
+        Command::Serve { http, data, workers, token_file } => serve(http, &data, workers, token_file.as_deref()),
     }
 }
 
-fn serve(addr: std::net::SocketAddr, data: &Path, workers: Option<usize>) -> ExitCode {
-    if !addr.ip().is_loopback() {
-        eprintln!("--http {addr}: only loopback addresses until authentication is built");
+fn serve(addr: std::net::SocketAddr, data: &Path, workers: Option<usize>, token_file: Option<&Path>) -> ExitCode {
+    let token = match token_file {
+        Some(f) => match std::fs::read_to_string(f) {
+            Ok(t) => Some(t.trim().to_string()),
+            Err(e) => {
+                eprintln!("--token-file {}: {e}", f.display());
+                return ExitCode::from(2);
+            }
+        },
+        None => std::env::var("GRANFLOW_TOKEN").ok().map(|t| t.trim().to_string()),
+    }
+    .filter(|t| !t.is_empty());
+    if !addr.ip().is_loopback() && token.is_none() {
+        eprintln!("--http {addr}: a non-loopback address needs a token (GRANFLOW_TOKEN or --token-file)");
         return ExitCode::from(2);
     }
     let mut config = service::Config::default();
@@ -109,7 +123,7 @@ fn serve(addr: std::net::SocketAddr, data: &Path, workers: Option<usize>) -> Exi
                 _ = terminate => {}
             }
         };
-        match axum::serve(listener, service::http::router(service)).with_graceful_shutdown(shutdown).await {
+        match axum::serve(listener, service::http::router(service, token)).with_graceful_shutdown(shutdown).await {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("server error: {e}");

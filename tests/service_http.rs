@@ -14,11 +14,17 @@ struct Server {
 }
 
 async fn start(data: &std::path::Path, workers: usize) -> Server {
+    start_with(data, workers, None).await
+}
+
+async fn start_with(data: &std::path::Path, workers: usize, token: Option<&str>) -> Server {
     let service: Arc<Service> = Service::start(data, Config { workers, ..Config::default() }).expect("store opens");
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let base = format!("http://{}", listener.local_addr().unwrap());
+    let token = token.map(str::to_owned);
     let handle = tokio::spawn(async move {
-        axum::serve(listener, http::router(service)).await.unwrap();
+        let token = token.as_deref();
+        axum::serve(listener, http::router(service, token.map(str::to_owned))).await.unwrap();
     });
     Server { base, _runtime_guard: handle }
 }
@@ -118,7 +124,8 @@ async fn bad_input_is_named_and_never_queued() {
     }
     // over 1 MiB
     let big = format!(r#"{{"name": "{}", "scene": {{"kind": "box"}}}}"#, "x".repeat(1 << 21));
-    assert_eq!(client.post(&jobs).body(big).send().await.unwrap().status(), 413);
+    // (its own connection: the server answers before reading the body, then closes it)
+    assert_eq!(reqwest::Client::new().post(&jobs).body(big).send().await.unwrap().status(), 413);
     // unknown ids
     assert_eq!(client.get(format!("{jobs}/job-99999999")).send().await.unwrap().status(), 404);
     assert_eq!(client.post(format!("{jobs}/job-99999999/cancel")).send().await.unwrap().status(), 404);
@@ -278,4 +285,16 @@ async fn a_hundred_concurrent_submissions() {
         let done = wait_for(&client, &format!("{jobs}/{id}"), |s| s == "succeeded" || s == "failed").await;
         assert_eq!(done["status"], "succeeded");
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_token_guards_everything_but_health() {
+    let server = start_with(&data_dir("auth"), 1, Some("s3cret")).await;
+    let client = reqwest::Client::new();
+    assert_eq!(client.get(format!("{}/healthz", server.base)).send().await.unwrap().status(), 200);
+    let jobs = format!("{}/v1/jobs", server.base);
+    assert_eq!(client.get(&jobs).send().await.unwrap().status(), 401);
+    assert_eq!(client.get(&jobs).bearer_auth("wrong").send().await.unwrap().status(), 401);
+    assert_eq!(client.get(&jobs).bearer_auth("s3cret").send().await.unwrap().status(), 200);
+    assert_eq!(client.post(&jobs).json(&small_box(1.0)).send().await.unwrap().status(), 401);
 }

@@ -44,10 +44,11 @@ impl IntoResponse for ServiceError {
 
 type Shared = State<Arc<Service>>;
 
-/// The routes of DESIGN.md section 7 built so far.
-pub fn router(service: Arc<Service>) -> Router {
-    Router::new()
-        .route("/healthz", get(|| async { "ok" }))
+/// The routes of DESIGN.md section 7 built so far; with a `token`, every route but
+/// `/healthz` wants `Authorization: Bearer <token>`.
+pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
+    let token: Arc<Option<String>> = Arc::new(token);
+    let api = Router::new()
         .route("/metrics", get(metrics))
         .route("/v1/jobs", post(submit).get(list))
         .route("/v1/jobs:validate", post(validate))
@@ -57,7 +58,31 @@ pub fn router(service: Arc<Service>) -> Router {
         .route("/v1/jobs/{id}/results", get(summary))
         .route("/v1/jobs/{id}/results/{file}", get(result_file))
         .layer(DefaultBodyLimit::max(1 << 20))
-        .with_state(service)
+        .layer(axum::middleware::from_fn(move |request: axum::extract::Request, next: axum::middleware::Next| {
+            let token = token.clone();
+            async move {
+                if let Some(expected) = token.as_deref() {
+                    let given =
+                        request.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok()).unwrap_or("");
+                    let given = given.strip_prefix("Bearer ").unwrap_or("");
+                    if !constant_time_eq(given.as_bytes(), expected.as_bytes()) {
+                        let body = Json(json!({"error": "unauthorized", "message": "a bearer token is required"}));
+                        return (StatusCode::UNAUTHORIZED, body).into_response();
+                    }
+                }
+                next.run(request).await
+            }
+        }))
+        .with_state(service);
+    Router::new().route("/healthz", get(|| async { "ok" })).merge(api)
+}
+
+/// Equality whose time does not depend on where the inputs first differ.
+fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
 /// Blocking store calls leave the async runtime's threads free.
