@@ -212,7 +212,7 @@ impl Service {
             .iter()
             .filter(|j| j.status == JobStatus::Running)
             .filter_map(|j| j.progress.as_ref()?.get("events_per_second")?.as_f64())
-            .sum();
+            .fold(0.0, |a, b| a + b);
         let _ = writeln!(out, "# HELP granflow_events_per_second Events per second of the running jobs.\n# TYPE granflow_events_per_second gauge\ngranflow_events_per_second {rate}");
         let queued = jobs.iter().filter(|j| j.status == JobStatus::Queued).count();
         let _ = writeln!(out, "# HELP granflow_queue_length Jobs waiting for a worker.\n# TYPE granflow_queue_length gauge\ngranflow_queue_length {queued}");
