@@ -141,6 +141,23 @@ pub(crate) fn layer_cells(
     }
 }
 
+/// The 3×3 x–y cells around `cell` in each of the layers `z_layers`; returns how
+/// many were written.
+#[inline]
+pub(crate) fn column_neighbourhood(
+    grid: &CellGrid,
+    cell: usize,
+    z_layers: impl IntoIterator<Item = usize>,
+    out: &mut [u32; MAX_NEIGHBOUR_CELLS],
+) -> usize {
+    let c = grid.coords(cell);
+    let mut n = 0;
+    for z in z_layers {
+        layer_cells(grid, c, z, local_x_cells(c[0]), out, &mut n);
+    }
+    n
+}
+
 /// The 3 x cells around `cx`.
 #[inline]
 pub(crate) fn local_x_cells(cx: usize) -> (isize, usize) {
@@ -178,12 +195,8 @@ impl Boundary for Periodic {
         _epoch: u64,
         out: &mut [u32; MAX_NEIGHBOUR_CELLS],
     ) -> usize {
-        let c = grid.coords(cell);
-        let mut n = 0;
-        for (z, _) in layers(grid.n[2], c[2]) {
-            layer_cells(grid, c, z, local_x_cells(c[0]), out, &mut n);
-        }
-        n
+        let cz = grid.coords(cell)[2];
+        column_neighbourhood(grid, cell, layers(grid.n[2], cz).map(|(z, _)| z), out)
     }
 
     fn epoch_duration(&self, _grid: &CellGrid) -> f64 {

@@ -8,7 +8,7 @@
 //! one cell, the neighbourhoods of the particles next to it change: the engine
 //! rescans them every `epoch_duration` (the same mechanism as Lees–Edwards).
 
-use super::boundary::{layer_cells, local_x_cells, wrap_index, Boundary, WallQuery, MAX_NEIGHBOUR_CELLS};
+use super::boundary::{column_neighbourhood, wrap_index, Boundary, WallQuery, MAX_NEIGHBOUR_CELLS};
 use super::cells::CellGrid;
 use crate::physics::contact::{quadratic_contact, quartic_contact};
 use crate::physics::Vec3;
@@ -298,12 +298,9 @@ impl Boundary for Couette {
         _epoch: u64,
         out: &mut [u32; MAX_NEIGHBOUR_CELLS],
     ) -> usize {
-        let c = grid.coords(cell);
-        let mut n = 0;
-        for z in c[2].saturating_sub(1)..=(c[2] + 1).min(grid.n[2] - 1) {
-            layer_cells(grid, c, z, local_x_cells(c[0]), out, &mut n);
-        }
-        n
+        // the plates bound z: no wrapping
+        let cz = grid.coords(cell)[2];
+        column_neighbourhood(grid, cell, cz.saturating_sub(1)..=(cz + 1).min(grid.n[2] - 1), out)
     }
 
     fn epoch_duration(&self, grid: &CellGrid) -> f64 {
