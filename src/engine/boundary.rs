@@ -121,7 +121,7 @@ pub(crate) fn wrap_index(first: isize, k: usize, n: usize) -> usize {
 /// Writes the cells of layer `z` at y offsets −1..=1 around `c` and at the x cells
 /// `x_cells` (first, count), all wrapped.
 #[inline]
-pub(crate) fn layer_cells(
+fn layer_cells(
     grid: &CellGrid,
     c: [usize; 3],
     z: usize,
@@ -160,7 +160,7 @@ pub(crate) fn column_neighbourhood(
 
 /// The 3 x cells around `cx`.
 #[inline]
-pub(crate) fn local_x_cells(cx: usize) -> (isize, usize) {
+fn local_x_cells(cx: usize) -> (isize, usize) {
     (cx as isize - 1, 3)
 }
 
