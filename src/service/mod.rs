@@ -240,6 +240,8 @@ fn worker(
         }
         let flag = cancels.lock().unwrap_or_else(|e| e.into_inner()).entry(id.clone()).or_default().clone();
         run_one(store, &record, &flag, capacity);
+        // a finished job needs no cancel flag: keep the map to the live jobs
+        cancels.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
     }
 }
 
