@@ -100,12 +100,15 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
         let _ = write!(o, "{f:e},{top:e},{bottom:e}");
     });
     write_atomic(dir, "spectrum.csv", spectrum.as_bytes())?;
-    // |C(a, b)| of the top plate, one row per (t*, scale)
+    // |C(a, b)| of the top plate, one row per (t*, scale), on at most
+    // WAVELET_CSV_TIMES times (max-pooled as in the PNG: a long run would otherwise
+    // write hundreds of MB)
     let t_star: Vec<f64> =
         outcome.stress.iter().filter(|r| r.t >= outcome.summary.averaging.from_t).map(|r| r.t_star).collect();
-    let mut cells = Vec::with_capacity(t_star.len() * a.wavelet_scales.len());
+    let blocks = pooling_blocks(t_star.len(), WAVELET_CSV_TIMES);
+    let mut cells = Vec::with_capacity(blocks.len() * a.wavelet_scales.len());
     for (row, &scale) in a.wavelet.iter().zip(&a.wavelet_scales) {
-        cells.extend(row.iter().zip(&t_star).map(|(m, t)| (*t, scale, *m)));
+        cells.extend(blocks.iter().map(|b| (t_star[b.start], scale, pooled_max(row, b.clone()))));
     }
     let wavelet = csv("t_star,scale,modulus", &cells, |o, (t, a, m)| {
         let _ = write!(o, "{t:e},{a:e},{m:e}");
@@ -119,22 +122,33 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     write_atomic(dir, "wavelet.png", &scalogram_png(&a.wavelet).map_err(io::Error::other)?)
 }
 
+/// Times of `wavelet.csv` at most.
+const WAVELET_CSV_TIMES: usize = 2000;
+
+/// `n` samples cut into at most `columns` consecutive, non-empty blocks.
+fn pooling_blocks(n: usize, columns: usize) -> Vec<std::ops::Range<usize>> {
+    let columns = n.min(columns);
+    (0..columns).map(|c| c * n / columns..(c + 1) * n / columns).collect()
+}
+
+fn pooled_max(row: &[f64], block: std::ops::Range<usize>) -> f64 {
+    row.get(block).unwrap_or_default().iter().cloned().fold(0.0, f64::max)
+}
+
 /// The wavelet modulus as a picture: time to the right, scale upward (small scales
 /// at the bottom), colour from dark blue (0) through green to yellow and red (the
 /// largest modulus). At most 1200 columns (max-pooled) and 4 pixels per scale.
 pub fn scalogram_png(modulus: &[Vec<f64>]) -> Result<Vec<u8>, png::EncodingError> {
     let scales = modulus.len().max(1);
-    let n = modulus.first().map_or(0, |r| r.len()).max(1);
-    let columns = n.min(1200);
+    let blocks = pooling_blocks(modulus.first().map_or(0, |r| r.len()).max(1), 1200);
+    let columns = blocks.len();
     let rows_per_scale = 4;
     let height = scales * rows_per_scale;
     let peak = modulus.iter().flatten().cloned().fold(0.0, f64::max).max(f64::MIN_POSITIVE);
     let mut pixels = vec![0u8; 3 * columns * height];
     for (si, row) in modulus.iter().enumerate() {
-        for c in 0..columns {
-            let (lo, hi) = (c * n / columns, ((c + 1) * n / columns).max(c * n / columns + 1));
-            let value = row[lo..hi.min(row.len())].iter().cloned().fold(0.0, f64::max) / peak;
-            let rgb = colour(value);
+        for (c, block) in blocks.iter().enumerate() {
+            let rgb = colour(pooled_max(row, block.clone()) / peak);
             for k in 0..rows_per_scale {
                 let y = height - 1 - (si * rows_per_scale + k);
                 pixels[3 * (y * columns + c)..3 * (y * columns + c) + 3].copy_from_slice(&rgb);
@@ -235,6 +249,19 @@ pub fn peak_memory_bytes() -> Option<u64> {
 mod tests {
     use super::*;
     use crate::observe::wavelet;
+
+    /// Pooling blocks cover every sample once, in order, none empty.
+    #[test]
+    fn pooling_blocks_partition_the_samples() {
+        for (n, columns) in [(0, 10), (1, 10), (7, 10), (10, 10), (2001, 2000), (150_000, 2000), (150_001, 1200)] {
+            let blocks = pooling_blocks(n, columns);
+            assert_eq!(blocks.len(), n.min(columns));
+            assert!(blocks.iter().all(|b| !b.is_empty()));
+            assert!(blocks.windows(2).all(|w| w[0].end == w[1].start));
+            assert_eq!((blocks.first().map_or(0, |b| b.start), blocks.last().map_or(0, |b| b.end)), (0, n));
+        }
+        assert_eq!(pooled_max(&[0.5, 3.0, 1.0, 2.0], 2..4), 2.0);
+    }
 
     /// The scalogram of a sine decodes to the expected size, its reddest row at the
     /// ridge scale.
