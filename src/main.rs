@@ -1,6 +1,8 @@
 //! `granflow run SPEC --out DIR` and `granflow validate SPEC`.
 
+use std::future::IntoFuture;
 use std::io::Write;
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -37,11 +39,15 @@ enum Command {
         /// Job spec (JSON).
         spec: PathBuf,
     },
-    /// Serve the HTTP API with the embedded job store (ctrl-c stops it).
+    /// Serve the HTTP and gRPC APIs with the embedded job store (ctrl-c or SIGTERM
+    /// stops it; running jobs go back on the queue).
     Serve {
-        /// Address to listen on; any address but loopback needs a token.
+        /// HTTP address to listen on; any address but loopback needs a token.
         #[arg(long, default_value = "127.0.0.1:8080")]
-        http: std::net::SocketAddr,
+        http: SocketAddr,
+        /// gRPC address to listen on; any address but loopback needs a token.
+        #[arg(long, default_value = "127.0.0.1:50051")]
+        grpc: SocketAddr,
         /// File holding the bearer token (else the GRANFLOW_TOKEN environment variable).
         #[arg(long)]
         token_file: Option<PathBuf>,
@@ -60,11 +66,13 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Validate { spec } => validate(&spec),
         Command::Run { spec, out, quiet } => run(&spec, &out, quiet),
-        Command::Serve { http, data, workers, token_file } => serve(http, &data, workers, token_file.as_deref()),
+        Command::Serve { http, grpc, data, workers, token_file } => {
+            serve([http, grpc], &data, workers, token_file.as_deref())
+        }
     }
 }
 
-fn serve(addr: std::net::SocketAddr, data: &Path, workers: Option<usize>, token_file: Option<&Path>) -> ExitCode {
+fn serve(addrs: [SocketAddr; 2], data: &Path, workers: Option<usize>, token_file: Option<&Path>) -> ExitCode {
     let token = match token_file {
         Some(f) => match std::fs::read_to_string(f) {
             Ok(t) => Some(t.trim().to_string()),
@@ -76,21 +84,14 @@ fn serve(addr: std::net::SocketAddr, data: &Path, workers: Option<usize>, token_
         None => std::env::var("GRANFLOW_TOKEN").ok().map(|t| t.trim().to_string()),
     }
     .filter(|t| !t.is_empty());
-    if !addr.ip().is_loopback() && token.is_none() {
-        eprintln!("--http {addr}: a non-loopback address needs a token (GRANFLOW_TOKEN or --token-file)");
+    if let Some(addr) = addrs.iter().find(|a| !a.ip().is_loopback()).filter(|_| token.is_none()) {
+        eprintln!("{addr}: a non-loopback address needs a token (GRANFLOW_TOKEN or --token-file)");
         return ExitCode::from(2);
     }
     let mut config = service::Config::default();
     if let Some(w) = workers {
         config.workers = w.max(1);
     }
-    let service = match service::Service::start(data, config) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("cannot open the store in {}: {e}", data.display());
-            return ExitCode::from(1);
-        }
-    };
     let runtime = match tokio::runtime::Runtime::new() {
         Ok(r) => r,
         Err(e) => {
@@ -99,38 +100,71 @@ fn serve(addr: std::net::SocketAddr, data: &Path, workers: Option<usize>, token_
         }
     };
     runtime.block_on(async move {
-        let listener = match tokio::net::TcpListener::bind(addr).await {
-            Ok(l) => l,
+        let [http, grpc] = addrs;
+        let (http_listener, grpc_listener) =
+            match tokio::try_join!(tokio::net::TcpListener::bind(http), tokio::net::TcpListener::bind(grpc)) {
+                Ok(pair) => pair,
+                Err(e) => {
+                    eprintln!("cannot listen on {http} and {grpc}: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+        let service = match service::Service::start(data, config) {
+            Ok(s) => s,
             Err(e) => {
-                eprintln!("cannot listen on {addr}: {e}");
+                eprintln!("cannot open the store in {}: {e}", data.display());
                 return ExitCode::from(1);
             }
         };
-        eprintln!("granflow serving on http://{addr} (data in {})", data.display());
-        // ctrl-c or SIGTERM: stop taking requests; jobs still running are queued again
-        // when the store next opens
-        let shutdown = async {
-            let terminate = async {
-                match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                    Ok(mut s) => {
-                        s.recv().await;
-                    }
-                    Err(_) => std::future::pending::<()>().await,
-                }
-            };
-            tokio::select! {
-                _ = tokio::signal::ctrl_c() => {}
-                _ = terminate => {}
+        let routes = match service::grpc::routes(service.clone(), token.clone()).await {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("cannot build the gRPC services: {e}");
+                return ExitCode::from(1);
             }
         };
-        match axum::serve(listener, service::http::router(service, token)).with_graceful_shutdown(shutdown).await {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("server error: {e}");
-                ExitCode::from(1)
-            }
+        eprintln!("granflow serving HTTP on http://{http}, gRPC on {grpc} (data in {})", data.display());
+        let (stop, stopped) = tokio::sync::watch::channel(false);
+        let until_stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
+            let _ = rx.wait_for(|s| *s).await;
+        };
+        let http_server = axum::serve(http_listener, service::http::router(service.clone(), token))
+            .with_graceful_shutdown(until_stopped(stopped.clone()));
+        let grpc_server = service::grpc::serve(routes, grpc_listener, until_stopped(stopped));
+        // ctrl-c or SIGTERM: the service stops its solvers and streams (interrupted
+        // jobs are queued again), then both servers finish their requests and return
+        let on_signal = async move {
+            shutdown_signal().await;
+            eprintln!("stopping: interrupted jobs go back on the queue");
+            let _ = tokio::task::spawn_blocking(move || service.shutdown()).await;
+            let _ = stop.send(true);
+        };
+        let (http_result, grpc_result, ()) = tokio::join!(http_server.into_future(), grpc_server, on_signal);
+        if let Err(e) = http_result {
+            eprintln!("HTTP server error: {e}");
+            return ExitCode::from(1);
         }
+        if let Err(e) = grpc_result {
+            eprintln!("gRPC server error: {e}");
+            return ExitCode::from(1);
+        }
+        ExitCode::SUCCESS
     })
+}
+
+async fn shutdown_signal() {
+    let terminate = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = terminate => {}
+    }
 }
 
 fn read_spec(path: &Path) -> Result<JobSpec, ExitCode> {

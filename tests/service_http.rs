@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use granflow::service::{http, Config, Service};
 use serde_json::{json, Value};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 struct Server {
     base: String,
@@ -189,7 +190,10 @@ async fn read_events(client: &reqwest::Client, url: &str, last_event_id: Option<
     if let Some(id) = last_event_id {
         request = request.header("Last-Event-ID", id.to_string());
     }
-    let mut response = request.send().await.unwrap();
+    parse_events(&read_body(request.send().await.unwrap()).await)
+}
+
+async fn read_body(mut response: reqwest::Response) -> String {
     assert_eq!(response.headers()["content-type"], "text/event-stream");
     let mut text = String::new();
     while let Some(chunk) =
@@ -197,6 +201,10 @@ async fn read_events(client: &reqwest::Client, url: &str, last_event_id: Option<
     {
         text.push_str(&String::from_utf8_lossy(&chunk));
     }
+    text
+}
+
+fn parse_events(text: &str) -> Vec<Sse> {
     text.split("\n\n")
         .filter_map(|block| {
             let (mut id, mut event, mut data) = (None, String::new(), String::new());
@@ -259,6 +267,69 @@ async fn event_stream_replays_and_resumes_without_gaps() {
     assert_eq!(client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap().status(), 422);
     restart["scene"]["initial"] = json!({"kind": "restart", "job": "job-99999999"});
     assert_eq!(client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap().status(), 422);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stalled_subscriber_slows_neither_the_solver_nor_other_subscribers() {
+    let server = start(&data_dir("stall"), 1).await;
+    let client = reqwest::Client::new();
+    // 300 000 stress rows, 8 MB of events: more than the socket buffers of a
+    // reader that does not read hold, so a server that pushed events to subscribers
+    // from the solver would stop here
+    let spec = json!({
+        "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
+                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+        "run": {"until": {"t_star": 150.0}},
+        "observe": {"stress_bin_t_star": 0.0005}
+    });
+    let job: Value =
+        client.post(format!("{}/v1/jobs", server.base)).json(&spec).send().await.unwrap().json().await.unwrap();
+    let url = format!("{}/v1/jobs/{}", server.base, job["id"].as_str().unwrap());
+    // a raw connection with a small receive buffer (no autotuning), so what it does
+    // not read stays on the server
+    let socket = tokio::net::TcpSocket::new_v4().unwrap();
+    socket.set_recv_buffer_size(4096).unwrap();
+    let mut stalled = socket.connect(server.base.trim_start_matches("http://").parse().unwrap()).await.unwrap();
+    let path = url.trim_start_matches(&server.base);
+    let request = format!("GET {path}/events HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n");
+    stalled.write_all(request.as_bytes()).await.unwrap();
+
+    let live = read_events(&client, &format!("{url}/events"), None).await;
+    let rows = |events: &[Sse]| -> usize {
+        events.iter().filter(|e| e.event == "stress").map(|e| e.data["rows"].as_array().unwrap().len()).sum()
+    };
+    assert_eq!(rows(&live), 300_000);
+    let done = wait_for(&client, &url, |s| s != "queued" && s != "running").await;
+    assert_eq!(done["status"], "succeeded", "the job finished while one subscriber read nothing");
+    // and that subscriber's stream is really held back (not all in socket buffers):
+    // it is still open, waiting for its reader
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let metrics = client.get(format!("{}/metrics", server.base)).send().await.unwrap().text().await.unwrap();
+    assert!(metrics.contains("granflow_stream_subscribers 1"), "{metrics}");
+
+    // the stalled one, read at last, catches up from the store: the same events
+    let mut raw = Vec::new();
+    tokio::time::timeout(Duration::from_secs(60), stalled.read_to_end(&mut raw)).await.unwrap().unwrap();
+    let text = dechunk(&raw);
+    assert!(text.len() > 2 << 20, "the stream was {} bytes", text.len());
+    assert_eq!(parse_events(&text), live);
+}
+
+/// The body of a raw HTTP/1.1 response in chunked transfer encoding.
+fn dechunk(raw: &[u8]) -> String {
+    let text = String::from_utf8_lossy(raw);
+    let (head, mut rest) = text.split_once("\r\n\r\n").expect("a response");
+    assert!(head.starts_with("HTTP/1.1 200") && head.to_ascii_lowercase().contains("transfer-encoding: chunked"));
+    let mut body = String::new();
+    while let Some((size, after)) = rest.split_once("\r\n") {
+        let size = usize::from_str_radix(size.trim(), 16).expect("chunk size");
+        body.push_str(&after[..size]);
+        rest = &after[size + 2..];
+        if size == 0 {
+            break;
+        }
+    }
+    body
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -1,5 +1,6 @@
-//! The `granflow serve` binary killed with SIGKILL mid-run and started again on the
-//! same data directory: finished results are intact, the interrupted job runs again.
+//! The `granflow serve` binary stopped mid-run, by SIGKILL or SIGTERM, and started
+//! again on the same data directory: finished results are intact, the interrupted job
+//! runs again.
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -11,8 +12,9 @@ fn free_port() -> u16 {
 }
 
 fn serve(data: &std::path::Path, port: u16) -> Child {
+    let grpc = format!("127.0.0.1:{}", free_port());
     Command::new(env!("CARGO_BIN_EXE_granflow"))
-        .args(["serve", "--workers", "1", "--http", &format!("127.0.0.1:{port}"), "--data"])
+        .args(["serve", "--workers", "1", "--http", &format!("127.0.0.1:{port}"), "--grpc", &grpc, "--data"])
         .arg(data)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -20,12 +22,29 @@ fn serve(data: &std::path::Path, port: u16) -> Child {
         .expect("server starts")
 }
 
-async fn wait_up(client: &reqwest::Client, base: &str) {
+/// The server on a fresh port over `data`, once it answers; with its base URL.
+async fn serve_up(client: &reqwest::Client, data: &std::path::Path) -> (Child, String) {
+    let port = free_port();
+    let base = format!("http://127.0.0.1:{port}");
+    let server = serve(data, port);
     let start = Instant::now();
     while client.get(format!("{base}/healthz")).send().await.is_err() {
         assert!(start.elapsed() < Duration::from_secs(20), "server did not come up");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
+    (server, base)
+}
+
+fn fresh_data(name: &str) -> std::path::PathBuf {
+    let data = std::env::temp_dir().join(format!("granflow-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    data
+}
+
+/// Submits a spec; returns the job's URL.
+async fn submit(client: &reqwest::Client, base: &str, spec: &Value) -> String {
+    let job: Value = client.post(format!("{base}/v1/jobs")).json(spec).send().await.unwrap().json().await.unwrap();
+    format!("{base}/v1/jobs/{}", job["id"].as_str().unwrap())
 }
 
 async fn status(client: &reqwest::Client, url: &str) -> String {
@@ -54,32 +73,19 @@ fn box_spec(cpp: f64) -> Value {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sigkill_mid_run_loses_nothing() {
-    let data = std::env::temp_dir().join(format!("granflow-kill-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
+    let data = fresh_data("kill");
     let client = reqwest::Client::new();
-    let port = free_port();
-    let base = format!("http://127.0.0.1:{port}");
-    let mut server = serve(&data, port);
-    wait_up(&client, &base).await;
-    let short: Value =
-        client.post(format!("{base}/v1/jobs")).json(&box_spec(10.0)).send().await.unwrap().json().await.unwrap();
-    let short_url = format!("{base}/v1/jobs/{}", short["id"].as_str().unwrap());
+    let (mut server, base) = serve_up(&client, &data).await;
+    let short_url = submit(&client, &base, &box_spec(10.0)).await;
     assert_eq!(wait_status(&client, &short_url, &["succeeded", "failed"]).await, "succeeded");
     let summary_before = client.get(format!("{short_url}/results")).send().await.unwrap().bytes().await.unwrap();
-    let long: Value =
-        client.post(format!("{base}/v1/jobs")).json(&box_spec(1e6)).send().await.unwrap().json().await.unwrap();
-    let long_url = format!("{base}/v1/jobs/{}", long["id"].as_str().unwrap());
-    let queued: Value =
-        client.post(format!("{base}/v1/jobs")).json(&box_spec(5.0)).send().await.unwrap().json().await.unwrap();
-    let queued_url = format!("{base}/v1/jobs/{}", queued["id"].as_str().unwrap());
+    let long_url = submit(&client, &base, &box_spec(1e6)).await;
+    let queued_url = submit(&client, &base, &box_spec(5.0)).await;
     wait_status(&client, &long_url, &["running"]).await;
     server.kill().unwrap(); // SIGKILL
     server.wait().unwrap();
 
-    let port = free_port();
-    let base2 = format!("http://127.0.0.1:{port}");
-    let mut server = serve(&data, port);
-    wait_up(&client, &base2).await;
+    let (mut server, base2) = serve_up(&client, &data).await;
     let moved = |url: &str| url.replacen(&base, &base2, 1);
     // finished results are intact, byte for byte
     assert_eq!(status(&client, &moved(&short_url)).await, "succeeded");
@@ -91,6 +97,51 @@ async fn sigkill_mid_run_loses_nothing() {
     assert!(s == "queued" || s == "running");
     client.post(format!("{}/cancel", moved(&long_url))).send().await.unwrap();
     assert_eq!(wait_status(&client, &moved(&queued_url), &["succeeded", "failed"]).await, "succeeded");
+    server.kill().unwrap();
+    server.wait().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_ends_streams_and_requeues_the_running_job() {
+    let data = fresh_data("term");
+    let client = reqwest::Client::new();
+    let (mut server, base) = serve_up(&client, &data).await;
+    let long_url = submit(&client, &base, &box_spec(1e6)).await;
+    wait_status(&client, &long_url, &["running"]).await;
+    let mut stream = client.get(format!("{long_url}/events")).send().await.unwrap();
+    assert!(stream.chunk().await.unwrap().is_some(), "the stream is open");
+
+    let stopped_at = Instant::now();
+    let killed = Command::new("kill").args(["-TERM", &server.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    // the open stream ends, and the server exits cleanly, well within a second or two
+    while let Some(_chunk) = tokio::time::timeout(Duration::from_secs(10), stream.chunk())
+        .await
+        .expect("the stream ends on shutdown")
+        .unwrap_or(None)
+    {}
+    let exit = loop {
+        if let Some(status) = server.try_wait().unwrap() {
+            break status;
+        }
+        assert!(stopped_at.elapsed() < Duration::from_secs(10), "server still running after SIGTERM");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    assert!(exit.success(), "{exit:?}");
+
+    let (mut server, base2) = serve_up(&client, &data).await;
+    let url = long_url.replacen(&base, &base2, 1);
+    // its stream tells why it stopped
+    let mut replay = client.get(format!("{url}/events")).send().await.unwrap();
+    let mut text = String::new();
+    while !text.contains("server stopped") {
+        let chunk = tokio::time::timeout(Duration::from_secs(10), replay.chunk()).await.expect("replay stalled");
+        text.push_str(&String::from_utf8_lossy(&chunk.unwrap().expect("stream open")));
+    }
+    let s = wait_status(&client, &url, &["queued", "running"]).await;
+    assert!(s == "queued" || s == "running", "the interrupted job is queued again, not {s}");
+    client.post(format!("{url}/cancel")).send().await.unwrap();
+    assert_eq!(wait_status(&client, &url, &["canceled"]).await, "canceled");
     server.kill().unwrap();
     server.wait().unwrap();
 }

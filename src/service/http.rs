@@ -11,9 +11,10 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde::Deserialize;
 use serde_json::json;
-use tokio_stream::wrappers::ReceiverStream;
+use std::convert::Infallible;
+use tokio_stream::StreamExt;
 
-use super::{Service, ServiceError};
+use super::{bearer_matches, blocking, content_type, Service, ServiceError};
 use crate::store::jobs::JobStatus;
 
 impl IntoResponse for ServiceError {
@@ -62,10 +63,8 @@ pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
             let token = token.clone();
             async move {
                 if let Some(expected) = token.as_deref() {
-                    let given =
-                        request.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok()).unwrap_or("");
-                    let given = given.strip_prefix("Bearer ").unwrap_or("");
-                    if !constant_time_eq(given.as_bytes(), expected.as_bytes()) {
+                    let given = request.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok());
+                    if !bearer_matches(given, expected) {
                         let body = Json(json!({"error": "unauthorized", "message": "a bearer token is required"}));
                         return (StatusCode::UNAUTHORIZED, body).into_response();
                     }
@@ -75,23 +74,6 @@ pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
         }))
         .with_state(service);
     Router::new().route("/healthz", get(|| async { "ok" })).merge(api)
-}
-
-/// Equality whose time does not depend on where the inputs first differ.
-fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
-    if a.len() != b.len() {
-        return false;
-    }
-    a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
-}
-
-/// Blocking store calls leave the async runtime's threads free.
-async fn blocking<T: Send + 'static>(
-    f: impl FnOnce() -> Result<T, ServiceError> + Send + 'static,
-) -> Result<T, ServiceError> {
-    tokio::task::spawn_blocking(f)
-        .await
-        .unwrap_or_else(|e| Err(ServiceError::Store(std::io::Error::other(e.to_string()).into())))
 }
 
 async fn submit(State(s): Shared, headers: HeaderMap, body: Bytes) -> Result<Response, ServiceError> {
@@ -146,8 +128,7 @@ struct EventsQuery {
 }
 
 /// Server-sent events: everything after `Last-Event-ID` (or `?after=`) replayed from
-/// the store, then new events as the job stores them, until `done`. Each subscriber
-/// reads the store on its own: a slow one slows nobody.
+/// the store, then new events as the job stores them, until `done`.
 async fn events(
     State(s): Shared,
     Path(id): Path<String>,
@@ -155,45 +136,9 @@ async fn events(
     headers: HeaderMap,
 ) -> Result<Response, ServiceError> {
     let resume = headers.get("last-event-id").and_then(|v| v.to_str().ok()).and_then(|v| v.parse().ok());
-    let mut after: u64 = resume.or(q.after).unwrap_or(0);
-    {
-        let (s, id) = (s.clone(), id.clone());
-        blocking(move || s.get(&id)).await?;
-    }
-    let (tx, rx) = tokio::sync::mpsc::channel::<Result<Event, std::convert::Infallible>>(64);
-    s.subscribers.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    tokio::spawn(async move {
-        // counted while the stream is open, however it ends
-        struct Open(Arc<Service>);
-        impl Drop for Open {
-            fn drop(&mut self) {
-                self.0.subscribers.fetch_sub(1, std::sync::atomic::Ordering::Relaxed);
-            }
-        }
-        let _open = Open(s.clone());
-        loop {
-            let (s2, id2) = (s.clone(), id.clone());
-            let batch = match blocking(move || s2.events(&id2, after, 500)).await {
-                Ok(b) => b,
-                Err(_) => return,
-            };
-            let mut finished = false;
-            for (seq, kind, data) in batch.iter() {
-                after = *seq;
-                finished |= kind == "done";
-                if tx.send(Ok(Event::default().id(seq.to_string()).event(kind).data(data))).await.is_err() {
-                    return;
-                }
-            }
-            if finished {
-                return;
-            }
-            if batch.is_empty() {
-                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
-            }
-        }
-    });
-    Ok(Sse::new(ReceiverStream::new(rx)).keep_alive(KeepAlive::default()).into_response())
+    let stream = s.watch(&id, resume.or(q.after).unwrap_or(0)).await?;
+    let events = stream.map(|e| Ok::<_, Infallible>(Event::default().id(e.seq.to_string()).event(e.kind).data(e.data)));
+    Ok(Sse::new(events).keep_alive(KeepAlive::default()).into_response())
 }
 
 async fn metrics(State(s): Shared) -> Result<Response, ServiceError> {
@@ -207,12 +152,7 @@ async fn summary(State(s): Shared, Path(id): Path<String>) -> Result<Response, S
 }
 
 async fn result_file(State(s): Shared, Path((id, file)): Path<(String, String)>) -> Result<Response, ServiceError> {
-    let kind = match file.rsplit('.').next() {
-        Some("json") => "application/json",
-        Some("csv") => "text/csv",
-        Some("png") => "image/png",
-        _ => "text/plain",
-    };
+    let kind = content_type(&file);
     let bytes = blocking(move || s.result_file(&id, Some(&file))).await?;
     let mut headers = HeaderMap::new();
     headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(kind));

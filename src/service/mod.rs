@@ -1,18 +1,20 @@
 //! The simulation service: jobs on a bounded queue, run by a pool of blocking worker
-//! threads, recorded in the store; HTTP in `http`.
+//! threads, recorded in the store; HTTP in `http`, gRPC in `grpc`.
 
+pub mod grpc;
 pub mod http;
 
 use std::collections::HashMap;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use crate::job::{self, Control};
 use crate::spec::{Capacity, FieldError, InitialSpec, JobSpec, ParseError};
-use crate::store::jobs::{JobRecord, JobStatus, JobStore, StoreError};
+use crate::store::jobs::{JobRecord, JobStatus, JobStore, StoreError, StoredEvent};
 use crate::store::results;
 
 /// Every way a request can fail; `http` maps each to one status code.
@@ -49,13 +51,19 @@ impl Default for Config {
 
 pub struct Service {
     /// open event streams
-    pub subscribers: std::sync::atomic::AtomicUsize,
+    subscribers: AtomicUsize,
     store: Arc<JobStore>,
     queue: SyncSender<String>,
     queue_size: usize,
     capacity: Capacity,
     cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
+    /// set by `shutdown`: workers put their jobs back on the queue, streams end
+    stopping: Arc<AtomicBool>,
+    workers: Mutex<Vec<JoinHandle<()>>>,
 }
+
+/// How often an idle stream looks for new events, and a worker for shutdown.
+const POLL: Duration = Duration::from_millis(100);
 
 impl Service {
     /// Opens the store in `data`, queues what it holds queued, starts the workers.
@@ -63,24 +71,48 @@ impl Service {
         let store = Arc::new(JobStore::open(data)?);
         let pending = store.queued()?;
         let (queue, jobs) = sync_channel(config.queue.max(pending.len()));
-        let cancels = Arc::new(Mutex::new(HashMap::new()));
         let service = Arc::new(Service {
             subscribers: 0.into(),
             store,
             queue,
             queue_size: config.queue,
             capacity: config.capacity,
-            cancels,
+            cancels: Arc::default(),
+            stopping: Arc::default(),
+            workers: Mutex::default(),
         });
         for id in pending {
             let _ = service.queue.try_send(id);
         }
         let jobs = Arc::new(Mutex::new(jobs));
-        for _ in 0..config.workers.max(1) {
-            let (jobs, store, cancels) = (jobs.clone(), service.store.clone(), service.cancels.clone());
-            std::thread::spawn(move || worker(&jobs, &store, &cancels, config.capacity));
-        }
+        let handles = (0..config.workers.max(1))
+            .map(|_| {
+                let pool = Pool {
+                    jobs: jobs.clone(),
+                    store: service.store.clone(),
+                    cancels: service.cancels.clone(),
+                    stopping: service.stopping.clone(),
+                    capacity: config.capacity,
+                };
+                std::thread::spawn(move || pool.work())
+            })
+            .collect();
+        *service.workers.lock().unwrap_or_else(|e| e.into_inner()) = handles;
         Ok(service)
+    }
+
+    /// Stops taking jobs, ends the event streams and stops the solvers; their jobs go
+    /// back on the queue for the next start. Returns when every worker has stopped.
+    pub fn shutdown(&self) {
+        self.stopping.store(true, Ordering::Relaxed);
+        let handles = std::mem::take(&mut *self.workers.lock().unwrap_or_else(|e| e.into_inner()));
+        for handle in handles {
+            let _ = handle.join();
+        }
+    }
+
+    pub fn stopping(&self) -> bool {
+        self.stopping.load(Ordering::Relaxed)
     }
 
     /// Validates and queues a spec given as JSON text. With an idempotency key, the
@@ -191,10 +223,36 @@ impl Service {
         std::fs::read(path).map_err(|e| ServiceError::Store(e.into()))
     }
 
-    /// Stream events after `after` (at most `limit`).
-    pub fn events(&self, id: &str, after: u64, limit: usize) -> Result<Vec<(u64, String, String)>, ServiceError> {
-        self.get(id)?;
-        Ok(self.store.events_after(id, after, limit)?)
+    /// The events of a job after `after`: those stored, then new ones as the job stores
+    /// them, until `done` or shutdown. Each subscriber reads the store on its own task
+    /// at its own pace: a slow or stalled one slows neither the solver nor the others,
+    /// and one that falls behind simply reads older rows.
+    pub async fn watch(self: &Arc<Self>, id: &str, mut after: u64) -> Result<WatchStream, ServiceError> {
+        let (s, id) = (self.clone(), id.to_owned());
+        {
+            let (s, id) = (s.clone(), id.clone());
+            blocking(move || s.get(&id)).await?;
+        }
+        let (tx, rx) = tokio::sync::mpsc::channel(64);
+        let open = Subscriber::new(s.clone());
+        tokio::spawn(async move {
+            let _open = open;
+            while !s.stopping() {
+                let (s2, id2) = (s.clone(), id.clone());
+                let Ok(batch) = blocking(move || Ok(s2.store.events_after(&id2, after, 500)?)).await else { return };
+                for event in batch.iter() {
+                    after = event.seq;
+                    let done = event.kind == "done";
+                    if tx.send(event.clone()).await.is_err() || done {
+                        return;
+                    }
+                }
+                if batch.is_empty() {
+                    tokio::time::sleep(POLL).await;
+                }
+            }
+        });
+        Ok(tokio_stream::wrappers::ReceiverStream::new(rx))
     }
 
     /// Prometheus text: jobs by status, events/s of the running jobs, open streams.
@@ -216,36 +274,93 @@ impl Service {
         let _ = writeln!(out, "# HELP granflow_events_per_second Events per second of the running jobs.\n# TYPE granflow_events_per_second gauge\ngranflow_events_per_second {rate}");
         let queued = jobs.iter().filter(|j| j.status == JobStatus::Queued).count();
         let _ = writeln!(out, "# HELP granflow_queue_length Jobs waiting for a worker.\n# TYPE granflow_queue_length gauge\ngranflow_queue_length {queued}");
-        let subscribers = self.subscribers.load(Ordering::Relaxed);
+        let subscribers = self.subscribers();
         let _ = writeln!(out, "# HELP granflow_stream_subscribers Open event streams.\n# TYPE granflow_stream_subscribers gauge\ngranflow_stream_subscribers {subscribers}");
         Ok(out)
     }
-}
 
-/// Takes job ids from the queue and runs them to the end.
-fn worker(
-    jobs: &Mutex<Receiver<String>>,
-    store: &JobStore,
-    cancels: &Mutex<HashMap<String, Arc<AtomicBool>>>,
-    capacity: Capacity,
-) {
-    loop {
-        let id = match jobs.lock().unwrap_or_else(|e| e.into_inner()).recv() {
-            Ok(id) => id,
-            Err(_) => return,
-        };
-        let Ok(Some(record)) = store.get(&id) else { continue };
-        if record.status != JobStatus::Queued {
-            continue;
-        }
-        let flag = cancels.lock().unwrap_or_else(|e| e.into_inner()).entry(id.clone()).or_default().clone();
-        run_one(store, &record, &flag, capacity);
-        // a finished job needs no cancel flag: keep the map to the live jobs
-        cancels.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
+    /// Open event streams.
+    pub fn subscribers(&self) -> usize {
+        self.subscribers.load(Ordering::Relaxed)
     }
 }
 
-fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, capacity: Capacity) {
+/// A job's events, as `Service::watch` delivers them.
+pub type WatchStream = tokio_stream::wrappers::ReceiverStream<StoredEvent>;
+
+/// Counts an open stream for as long as it lives, however it ends.
+struct Subscriber(Arc<Service>);
+
+impl Subscriber {
+    fn new(service: Arc<Service>) -> Self {
+        service.subscribers.fetch_add(1, Ordering::Relaxed);
+        Subscriber(service)
+    }
+}
+
+impl Drop for Subscriber {
+    fn drop(&mut self) {
+        self.0.subscribers.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+/// Whether an `Authorization` value is `Bearer <expected>`, compared in a time that
+/// does not depend on where the two first differ.
+pub(crate) fn bearer_matches(authorization: Option<&str>, expected: &str) -> bool {
+    let given = authorization.and_then(|v| v.strip_prefix("Bearer ")).unwrap_or("").as_bytes();
+    given.len() == expected.len() && given.iter().zip(expected.as_bytes()).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+/// The media type of a result file, by its extension.
+pub(crate) fn content_type(file: &str) -> &'static str {
+    match file.rsplit('.').next() {
+        Some("json") => "application/json",
+        Some("csv") => "text/csv",
+        Some("png") => "image/png",
+        _ => "text/plain",
+    }
+}
+
+/// Blocking store calls leave the async runtime's threads free.
+pub(crate) async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, ServiceError> + Send + 'static,
+) -> Result<T, ServiceError> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .unwrap_or_else(|e| Err(ServiceError::Store(std::io::Error::other(e.to_string()).into())))
+}
+
+/// What every worker thread shares.
+struct Pool {
+    jobs: Arc<Mutex<Receiver<String>>>,
+    store: Arc<JobStore>,
+    cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
+    stopping: Arc<AtomicBool>,
+    capacity: Capacity,
+}
+
+impl Pool {
+    /// Takes job ids from the queue and runs them to the end, until shutdown.
+    fn work(&self) {
+        while !self.stopping.load(Ordering::Relaxed) {
+            let id = match self.jobs.lock().unwrap_or_else(|e| e.into_inner()).recv_timeout(POLL) {
+                Ok(id) => id,
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => return,
+            };
+            let Ok(Some(record)) = self.store.get(&id) else { continue };
+            if record.status != JobStatus::Queued {
+                continue;
+            }
+            let flag = self.cancels.lock().unwrap_or_else(|e| e.into_inner()).entry(id.clone()).or_default().clone();
+            run_one(&self.store, &record, &flag, &self.stopping, self.capacity);
+            // a finished job needs no cancel flag: keep the map to the live jobs
+            self.cancels.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
+        }
+    }
+}
+
+fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: &AtomicBool, capacity: Capacity) {
     let id = &record.id;
     let fail = |code: &str, message: String| {
         let error = serde_json::json!({"code": code, "message": message});
@@ -277,7 +392,7 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, capacity: 
             events.push(("progress", value));
         }
         let _ = store.append_events(id, &events);
-        if cancel.load(Ordering::Relaxed) {
+        if cancel.load(Ordering::Relaxed) || stopping.load(Ordering::Relaxed) {
             Control::Cancel
         } else {
             Control::Continue
@@ -299,6 +414,13 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, capacity: 
         Ok(o) => o,
         Err(e) => return fail("scene", e.to_string()),
     };
+    if stopping.load(Ordering::Relaxed) && outcome.summary.status == job::Status::Canceled {
+        // interrupted by shutdown, not by its owner: it runs again at the next start
+        let _ = store.set_status(id, JobStatus::Queued, None);
+        let _ =
+            store.append_events(id, &[("status", serde_json::json!({"status": "queued", "reason": "server stopped"}))]);
+        return;
+    }
     outcome.summary.peak_memory_bytes = results::peak_memory_bytes();
     if let Err(e) = results::write(&store.results_dir(id), &outcome) {
         return fail("store", e.to_string());

@@ -58,6 +58,15 @@ pub struct JobRecord {
     pub error: Option<serde_json::Value>,
 }
 
+/// One event of a job's stream: its number, kind (`progress`, `stress`, `q6`,
+/// `status`, `done`) and JSON data.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StoredEvent {
+    pub seq: u64,
+    pub kind: String,
+    pub data: String,
+}
+
 pub struct JobStore {
     conn: Mutex<Connection>,
     dir: PathBuf,
@@ -187,12 +196,12 @@ impl JobStore {
     }
 
     /// Stream events of a job after sequence number `after`, oldest first.
-    pub fn events_after(&self, id: &str, after: u64, limit: usize) -> Result<Vec<(u64, String, String)>, StoreError> {
+    pub fn events_after(&self, id: &str, after: u64, limit: usize) -> Result<Vec<StoredEvent>, StoreError> {
         let conn = self.conn();
         let mut stmt =
             conn.prepare("SELECT seq, kind, data FROM events WHERE job = ?1 AND seq > ?2 ORDER BY seq LIMIT ?3")?;
         let rows = stmt.query_map(params![id, after as i64, limit as i64], |r| {
-            Ok((r.get::<_, i64>(0)? as u64, r.get(1)?, r.get(2)?))
+            Ok(StoredEvent { seq: r.get::<_, i64>(0)? as u64, kind: r.get(1)?, data: r.get(2)? })
         })?;
         Ok(rows.collect::<Result<Vec<_>, _>>()?)
     }

@@ -1,0 +1,238 @@
+//! gRPC API (tonic): `granflow.v1.Simulations` over `Service`, beside the standard
+//! health and reflection services. Handlers only translate between messages and the
+//! service's plain types.
+
+use std::pin::Pin;
+use std::sync::Arc;
+
+use serde_json::Value;
+use tokio_stream::{Stream, StreamExt};
+use tonic::{Request, Response, Status};
+
+use super::{blocking, Service, ServiceError};
+use crate::store::jobs::{JobRecord, JobStatus, StoredEvent};
+
+/// The generated messages, client and server.
+pub mod proto {
+    #![allow(clippy::all, clippy::pedantic)]
+    tonic::include_proto!("granflow.v1");
+    pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("granflow_descriptor");
+}
+
+use proto::simulations_server::{Simulations, SimulationsServer};
+
+/// Largest piece of a result file in one message (clients accept 4 MiB by default).
+const CHUNK: usize = 1 << 20;
+
+impl From<ServiceError> for Status {
+    fn from(e: ServiceError) -> Self {
+        let message = e.to_string();
+        match e {
+            ServiceError::Malformed(p) => Status::invalid_argument(format!("{message} (at {})", p.path)),
+            ServiceError::Invalid(errors) => {
+                let each: Vec<String> = errors.iter().map(ToString::to_string).collect();
+                Status::invalid_argument(format!("{message}: {}", each.join("; ")))
+            }
+            ServiceError::NotFound(_) => Status::not_found(message),
+            ServiceError::QueueFull(_) => Status::resource_exhausted(message),
+            ServiceError::Conflict(..) => Status::failed_precondition(message),
+            ServiceError::Store(_) => Status::internal(message),
+        }
+    }
+}
+
+/// The health, reflection and simulation services; with a `token`, `Simulations`
+/// wants `authorization: Bearer <token>` (health stays open, as `/healthz` does).
+pub async fn routes(service: Arc<Service>, token: Option<String>) -> Result<tonic::service::Routes, ServiceError> {
+    let (reporter, health) = tonic_health::server::health_reporter();
+    reporter.set_service_status("granflow.v1.Simulations", tonic_health::ServingStatus::Serving).await;
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()
+        .map_err(|e| ServiceError::Store(std::io::Error::other(e.to_string()).into()))?;
+    let simulations = SimulationsServer::with_interceptor(Grpc(service), move |request: Request<()>| {
+        let Some(expected) = token.as_deref() else { return Ok(request) };
+        let given = request.metadata().get("authorization").and_then(|v| v.to_str().ok());
+        if super::bearer_matches(given, expected) {
+            Ok(request)
+        } else {
+            Err(Status::unauthenticated("a bearer token is required"))
+        }
+    });
+    let mut routes = tonic::service::RoutesBuilder::default();
+    routes.add_service(health).add_service(reflection).add_service(simulations);
+    Ok(routes.routes())
+}
+
+/// Serves `routes` on `listener` until `shutdown` completes.
+pub async fn serve(
+    routes: tonic::service::Routes,
+    listener: tokio::net::TcpListener,
+    shutdown: impl std::future::Future<Output = ()> + Send,
+) -> Result<(), tonic::transport::Error> {
+    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
+    tonic::transport::Server::builder().add_routes(routes).serve_with_incoming_shutdown(incoming, shutdown).await
+}
+
+struct Grpc(Arc<Service>);
+
+type Streamed<T> = Pin<Box<dyn Stream<Item = Result<T, Status>> + Send>>;
+
+#[tonic::async_trait]
+impl Simulations for Grpc {
+    async fn submit_job(&self, request: Request<proto::SubmitJobRequest>) -> Result<Response<proto::Job>, Status> {
+        let proto::SubmitJobRequest { spec_json, idempotency_key } = request.into_inner();
+        let s = self.0.clone();
+        let key = (!idempotency_key.is_empty()).then_some(idempotency_key);
+        let record = blocking(move || s.submit(&spec_json, key.as_deref())).await?;
+        Ok(Response::new(job(&record)))
+    }
+
+    async fn get_job(&self, request: Request<proto::GetJobRequest>) -> Result<Response<proto::Job>, Status> {
+        let (s, id) = (self.0.clone(), request.into_inner().id);
+        Ok(Response::new(job(&blocking(move || s.get(&id)).await?)))
+    }
+
+    async fn list_jobs(
+        &self,
+        request: Request<proto::ListJobsRequest>,
+    ) -> Result<Response<proto::ListJobsResponse>, Status> {
+        let request = request.into_inner();
+        let statuses: Vec<JobStatus> = request.statuses().filter_map(from_proto_status).collect();
+        let limit = if request.limit == 0 { 50 } else { request.limit.clamp(1, 1000) as usize };
+        let from = (!request.from.is_empty()).then_some(request.from);
+        let s = self.0.clone();
+        let records = blocking(move || s.list(&statuses, limit, from.as_deref())).await?;
+        let next = if records.len() == limit { records.last().map(|r| r.id.clone()) } else { None };
+        Ok(Response::new(proto::ListJobsResponse {
+            jobs: records.iter().map(job).collect(),
+            next: next.unwrap_or_default(),
+        }))
+    }
+
+    async fn cancel_job(&self, request: Request<proto::CancelJobRequest>) -> Result<Response<proto::Job>, Status> {
+        let (s, id) = (self.0.clone(), request.into_inner().id);
+        Ok(Response::new(job(&blocking(move || s.cancel(&id)).await?)))
+    }
+
+    type WatchJobStream = Streamed<proto::JobEvent>;
+
+    async fn watch_job(
+        &self,
+        request: Request<proto::WatchJobRequest>,
+    ) -> Result<Response<Self::WatchJobStream>, Status> {
+        let request = request.into_inner();
+        let events = self.0.watch(&request.id, request.after_seq).await?;
+        Ok(Response::new(Box::pin(events.filter_map(|e| event(&e).map(Ok)))))
+    }
+
+    type GetResultStream = Streamed<proto::ResultChunk>;
+
+    async fn get_result(
+        &self,
+        request: Request<proto::GetResultRequest>,
+    ) -> Result<Response<Self::GetResultStream>, Status> {
+        let proto::GetResultRequest { id, file } = request.into_inner();
+        let name = if file.is_empty() { "summary.json".to_owned() } else { file };
+        let content_type = super::content_type(&name).to_owned();
+        let s = self.0.clone();
+        let bytes = blocking(move || s.result_file(&id, Some(&name))).await?;
+        let total_size = bytes.len() as u64;
+        // an empty file is still one (empty) chunk, so the reader learns its type
+        let chunks: Vec<proto::ResultChunk> = (0..bytes.len().div_ceil(CHUNK).max(1))
+            .map(|i| {
+                let range = i * CHUNK..((i + 1) * CHUNK).min(bytes.len());
+                proto::ResultChunk {
+                    data: bytes[range.clone()].to_vec(),
+                    offset: range.start as u64,
+                    total_size,
+                    content_type: content_type.clone(),
+                }
+            })
+            .collect();
+        Ok(Response::new(Box::pin(tokio_stream::iter(chunks.into_iter().map(Ok)))))
+    }
+}
+
+fn to_proto_status(status: JobStatus) -> proto::JobStatus {
+    match status {
+        JobStatus::Queued => proto::JobStatus::Queued,
+        JobStatus::Running => proto::JobStatus::Running,
+        JobStatus::Succeeded => proto::JobStatus::Succeeded,
+        JobStatus::Failed => proto::JobStatus::Failed,
+        JobStatus::Canceled => proto::JobStatus::Canceled,
+    }
+}
+
+fn from_proto_status(status: proto::JobStatus) -> Option<JobStatus> {
+    match status {
+        proto::JobStatus::Unspecified => None,
+        proto::JobStatus::Queued => Some(JobStatus::Queued),
+        proto::JobStatus::Running => Some(JobStatus::Running),
+        proto::JobStatus::Succeeded => Some(JobStatus::Succeeded),
+        proto::JobStatus::Failed => Some(JobStatus::Failed),
+        proto::JobStatus::Canceled => Some(JobStatus::Canceled),
+    }
+}
+
+fn job(record: &JobRecord) -> proto::Job {
+    proto::Job {
+        id: record.id.clone(),
+        status: to_proto_status(record.status).into(),
+        spec_json: record.spec.to_string(),
+        progress: record.progress.as_ref().map(progress),
+        error: record.error.as_ref().map(error),
+    }
+}
+
+fn number(v: &Value, name: &str) -> Option<f64> {
+    v.get(name)?.as_f64()
+}
+
+fn progress(v: &Value) -> proto::Progress {
+    proto::Progress {
+        t: number(v, "t").unwrap_or(0.0),
+        t_star: number(v, "t_star"),
+        events: v.get("events").and_then(Value::as_u64).unwrap_or(0),
+        events_per_second: number(v, "events_per_second").unwrap_or(0.0),
+        fraction: number(v, "fraction").unwrap_or(0.0),
+        wall_seconds: number(v, "wall_seconds").unwrap_or(0.0),
+        eta_seconds: number(v, "eta_seconds"),
+    }
+}
+
+fn error(v: &Value) -> proto::JobError {
+    let text = |name| v.get(name).and_then(Value::as_str).unwrap_or("").to_owned();
+    proto::JobError { code: text("code"), message: text("message") }
+}
+
+/// A stored event as a message; None for a kind this protocol does not know.
+fn event(stored: &StoredEvent) -> Option<proto::JobEvent> {
+    use proto::job_event::Payload;
+    let data: Value = serde_json::from_str(&stored.data).ok()?;
+    let payload = match stored.kind.as_str() {
+        "progress" => Payload::Progress(progress(&data)),
+        "stress" => {
+            let rows = data.get("rows").and_then(Value::as_array).map(Vec::as_slice).unwrap_or_default();
+            let column = |i: usize| rows.iter().map(|r| r.get(i).and_then(Value::as_f64).unwrap_or(f64::NAN)).collect();
+            Payload::Stress(proto::StressBatch { t_star: column(0), p_star_top: column(1), p_star_bottom: column(2) })
+        }
+        "q6" => Payload::Q6(proto::Q6Sample {
+            t_star: number(&data, "t_star").unwrap_or(0.0),
+            q6: number(&data, "q6"),
+            bonds: data.get("bonds").and_then(Value::as_u64).unwrap_or(0),
+            random_reference: number(&data, "random_reference"),
+        }),
+        "status" => {
+            let status = data.get("status").and_then(Value::as_str).and_then(JobStatus::parse);
+            Payload::Status(proto::StatusChange {
+                status: status.map_or(proto::JobStatus::Unspecified, to_proto_status).into(),
+                error: data.get("error").filter(|e| !e.is_null()).map(error),
+            })
+        }
+        "done" => Payload::Done(proto::Done {}),
+        _ => return None,
+    };
+    Some(proto::JobEvent { seq: stored.seq, payload: Some(payload) })
+}

@@ -1,0 +1,241 @@
+//! The gRPC API against the real server on an ephemeral loopback port, through the
+//! generated tonic client: submit → watch to `done` → results; resume with no gap and
+//! no duplicate; cancel; bad input; a full queue; auth; health and reflection.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use granflow::service::grpc::proto::{self, job_event::Payload, simulations_client::SimulationsClient};
+use granflow::service::{grpc, Config, Service};
+use serde_json::{json, Value};
+use tokio_stream::StreamExt;
+use tonic::transport::Channel;
+use tonic::Code;
+
+/// Starts the gRPC server on a fresh store; returns its address.
+async fn start(name: &str, config: Config, token: Option<&str>) -> String {
+    let data = std::env::temp_dir().join(format!("granflow-grpc-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    let service: Arc<Service> = Service::start(&data, config).expect("store opens");
+    let routes = grpc::routes(service, token.map(str::to_owned)).await.expect("services build");
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = format!("http://{}", listener.local_addr().unwrap());
+    tokio::spawn(grpc::serve(routes, listener, std::future::pending()));
+    addr
+}
+
+async fn client(addr: &str) -> SimulationsClient<Channel> {
+    SimulationsClient::connect(addr.to_owned()).await.expect("connects")
+}
+
+fn one_worker() -> Config {
+    Config { workers: 1, ..Config::default() }
+}
+
+fn couette(t_star: f64) -> Value {
+    json!({
+        "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
+                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+        "run": {"until": {"t_star": t_star}},
+        "observe": {"q6": {"every_t_star": 0.5}}
+    })
+}
+
+fn long_box() -> Value {
+    json!({"scene": {"kind": "box", "particles": 500, "diameter": 1.0, "density": 1.909859317102744,
+                     "solid_fraction": 0.3, "temperature": 1.0},
+           "run": {"until": {"collisions_per_particle": 1e7}}})
+}
+
+fn submit_request(spec: &Value) -> proto::SubmitJobRequest {
+    proto::SubmitJobRequest { spec_json: spec.to_string(), idempotency_key: String::new() }
+}
+
+/// Every event of a job after `after_seq`, up to `done` (or only the first `take`).
+async fn watch(c: &mut SimulationsClient<Channel>, id: &str, after_seq: u64, take: usize) -> Vec<proto::JobEvent> {
+    let request = proto::WatchJobRequest { id: id.to_owned(), after_seq };
+    let mut stream = c.watch_job(request).await.expect("watch starts").into_inner();
+    let mut events = Vec::new();
+    while events.len() < take {
+        match tokio::time::timeout(Duration::from_secs(60), stream.next()).await.expect("stream stalled") {
+            Some(event) => events.push(event.expect("event")),
+            None => break,
+        }
+    }
+    events
+}
+
+async fn wait_status(c: &mut SimulationsClient<Channel>, id: &str, want: &[proto::JobStatus]) -> proto::Job {
+    for _ in 0..600 {
+        let job = c.get_job(proto::GetJobRequest { id: id.to_owned() }).await.unwrap().into_inner();
+        if want.contains(&job.status()) {
+            return job;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    panic!("job {id} never reached {want:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn submit_watch_resume_and_fetch_results() {
+    let addr = start("watch", one_worker(), None).await;
+    let mut c = client(&addr).await;
+    let job = c.submit_job(submit_request(&couette(4.0))).await.unwrap().into_inner();
+    assert_eq!(job.status(), proto::JobStatus::Queued);
+    let spec: Value = serde_json::from_str(&job.spec_json).unwrap();
+    assert_eq!(spec["scene"]["particles"], 300, "the stored spec comes back with its defaults");
+
+    let live = watch(&mut c, &job.id, 0, usize::MAX).await;
+    let seqs: Vec<u64> = live.iter().map(|e| e.seq).collect();
+    assert!(seqs.windows(2).all(|w| w[1] == w[0] + 1) && seqs[0] == 1, "seqs not 1, 2, ...: {seqs:?}");
+    assert!(matches!(live.last().unwrap().payload, Some(Payload::Done(_))));
+    let mut t_star: Vec<f64> = Vec::new();
+    for e in &live {
+        if let Some(Payload::Stress(batch)) = &e.payload {
+            assert_eq!(batch.t_star.len(), batch.p_star_top.len());
+            assert_eq!(batch.t_star.len(), batch.p_star_bottom.len());
+            assert!(batch.p_star_top.iter().chain(&batch.p_star_bottom).all(|p| p.is_finite() && *p >= 0.0));
+            t_star.extend(&batch.t_star);
+        }
+    }
+    // t* = 4 in bins of 0.05, each streamed once and in order
+    assert_eq!(t_star.len(), 80);
+    assert!(t_star.windows(2).all(|w| w[1] > w[0]));
+    let q6: Vec<&proto::Q6Sample> =
+        live.iter().filter_map(|e| if let Some(Payload::Q6(q)) = &e.payload { Some(q) } else { None }).collect();
+    assert!(q6.len() >= 8 && q6.iter().all(|q| q.q6.is_some_and(|v| (0.0..=1.0).contains(&v))));
+    let finished = live.iter().find_map(|e| match &e.payload {
+        Some(Payload::Status(s)) if s.status() != proto::JobStatus::Running => Some(s.status()),
+        _ => None,
+    });
+    assert_eq!(finished, Some(proto::JobStatus::Succeeded));
+
+    // a watcher that drops after a few events and resumes from the last seq it saw
+    // gets exactly the rest
+    let first = watch(&mut c, &job.id, 0, 5).await;
+    let rest = watch(&mut c, &job.id, first.last().unwrap().seq, usize::MAX).await;
+    let joined: Vec<_> = first.into_iter().chain(rest).collect();
+    assert_eq!(joined, live);
+
+    // results: the summary, and a CSV file in several chunks' worth of order
+    let chunks: Vec<proto::ResultChunk> = c
+        .get_result(proto::GetResultRequest { id: job.id.clone(), file: String::new() })
+        .await
+        .unwrap()
+        .into_inner()
+        .collect::<Result<_, _>>()
+        .await
+        .unwrap();
+    assert_eq!(chunks[0].content_type, "application/json");
+    let bytes: Vec<u8> = chunks.iter().flat_map(|c| c.data.clone()).collect();
+    assert_eq!(bytes.len() as u64, chunks[0].total_size);
+    let summary: Value = serde_json::from_slice(&bytes).unwrap();
+    assert_eq!(summary["status"], "succeeded");
+    let stress = c.get_result(proto::GetResultRequest { id: job.id.clone(), file: "stress.csv".into() }).await;
+    let first_chunk = stress.unwrap().into_inner().next().await.unwrap().unwrap();
+    assert_eq!(first_chunk.content_type, "text/csv");
+    assert_eq!(String::from_utf8_lossy(&first_chunk.data).lines().count(), 81, "header and 80 rows");
+
+    let page = c
+        .list_jobs(proto::ListJobsRequest {
+            statuses: vec![proto::JobStatus::Succeeded.into()],
+            limit: 10,
+            from: "".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(page.jobs.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(), [job.id.as_str()]);
+    assert!(page.next.is_empty());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_requests_get_their_codes() {
+    let addr = start("bad", Config { workers: 1, queue: 1, ..Config::default() }, None).await;
+    let mut c = client(&addr).await;
+    let code = |r: Result<tonic::Response<proto::Job>, tonic::Status>| r.unwrap_err();
+
+    let e = code(c.submit_job(proto::SubmitJobRequest { spec_json: "{".into(), ..Default::default() }).await);
+    assert_eq!(e.code(), Code::InvalidArgument);
+    let mut bad = couette(1.0);
+    bad["scene"]["solid_fraction"] = json!(0.9);
+    bad["scene"]["shear_rate"] = json!(-1.0);
+    let e = code(c.submit_job(submit_request(&bad)).await);
+    assert_eq!(e.code(), Code::InvalidArgument);
+    assert!(e.message().contains("scene.solid_fraction") && e.message().contains("scene.shear_rate"), "{e:?}");
+    let e = code(c.get_job(proto::GetJobRequest { id: "job-nope".into() }).await);
+    assert_eq!(e.code(), Code::NotFound);
+    let e = c.watch_job(proto::WatchJobRequest { id: "job-nope".into(), after_seq: 0 }).await.unwrap_err();
+    assert_eq!(e.code(), Code::NotFound);
+
+    // one job running, one waiting in a queue of one: the next is turned away
+    let running = c.submit_job(submit_request(&long_box())).await.unwrap().into_inner();
+    let mut progress = None;
+    while progress.is_none() {
+        progress = wait_status(&mut c, &running.id, &[proto::JobStatus::Running]).await.progress;
+    }
+    let waiting = c.submit_job(submit_request(&long_box())).await.unwrap().into_inner();
+    let e = code(c.submit_job(submit_request(&long_box())).await);
+    assert_eq!(e.code(), Code::ResourceExhausted);
+    let e = c.get_result(proto::GetResultRequest { id: running.id.clone(), file: String::new() }).await.unwrap_err();
+    assert_eq!(e.code(), Code::FailedPrecondition, "results come when it finishes");
+
+    // a waiting job is canceled at once (and twice is fine); cancel reaches the
+    // running solver within a fraction of a second
+    for _ in 0..2 {
+        let job = c.cancel_job(proto::CancelJobRequest { id: waiting.id.clone() }).await.unwrap().into_inner();
+        assert_eq!(job.status(), proto::JobStatus::Canceled);
+    }
+    let started = std::time::Instant::now();
+    c.cancel_job(proto::CancelJobRequest { id: running.id.clone() }).await.unwrap();
+    let done = wait_status(&mut c, &running.id, &[proto::JobStatus::Canceled]).await;
+    assert!(started.elapsed() < Duration::from_secs(1), "cancel took {:?}", started.elapsed());
+    assert!(done.progress.is_some_and(|p| p.events > 0 && p.fraction < 1.0));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_token_guards_simulations_but_not_health_and_reflection_lists_the_service() {
+    let addr = start("auth", one_worker(), Some("s3cret")).await;
+    let channel = Channel::from_shared(addr).unwrap().connect().await.unwrap();
+
+    let mut anonymous = SimulationsClient::new(channel.clone());
+    let e = anonymous.list_jobs(proto::ListJobsRequest::default()).await.unwrap_err();
+    assert_eq!(e.code(), Code::Unauthenticated);
+    let with = |token: &'static str| {
+        move |mut request: tonic::Request<()>| {
+            request.metadata_mut().insert("authorization", format!("Bearer {token}").parse().unwrap());
+            Ok(request)
+        }
+    };
+    let mut wrong = SimulationsClient::with_interceptor(channel.clone(), with("wrong"));
+    assert_eq!(wrong.list_jobs(proto::ListJobsRequest::default()).await.unwrap_err().code(), Code::Unauthenticated);
+    let mut right = SimulationsClient::with_interceptor(channel.clone(), with("s3cret"));
+    assert!(right.list_jobs(proto::ListJobsRequest::default()).await.unwrap().into_inner().jobs.is_empty());
+
+    use tonic_health::pb::{health_check_response::ServingStatus, health_client::HealthClient, HealthCheckRequest};
+    let mut health = HealthClient::new(channel.clone());
+    for service in ["", "granflow.v1.Simulations"] {
+        let r = health.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner();
+        assert_eq!(r.status(), ServingStatus::Serving, "{service:?}");
+    }
+
+    use tonic_reflection::pb::v1::{
+        server_reflection_client::ServerReflectionClient, server_reflection_request::MessageRequest,
+        server_reflection_response::MessageResponse, ServerReflectionRequest,
+    };
+    let mut reflection = ServerReflectionClient::new(channel);
+    let request = ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(MessageRequest::ListServices(String::new())),
+    };
+    let mut responses = reflection.server_reflection_info(tokio_stream::iter([request])).await.unwrap().into_inner();
+    let Some(MessageResponse::ListServicesResponse(list)) = responses.next().await.unwrap().unwrap().message_response
+    else {
+        panic!("no service list")
+    };
+    let names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
+    assert!(
+        names.contains(&"granflow.v1.Simulations".to_string()) && names.contains(&"grpc.health.v1.Health".to_string()),
+        "{names:?}"
+    );
+}
