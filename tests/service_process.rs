@@ -84,6 +84,10 @@ async fn sigkill_mid_run_loses_nothing() {
     wait_status(&client, &long_url, &["running"]).await;
     server.kill().unwrap(); // SIGKILL
     server.wait().unwrap();
+    // as if the kill came while the long job wrote its results
+    let long_dir = data.join("jobs").join(long_url.rsplit('/').next().unwrap());
+    std::fs::create_dir_all(&long_dir).unwrap();
+    std::fs::write(long_dir.join("stress.csv"), "t_star,p_star_top,p_star_bottom\n0.05,1").unwrap();
 
     let (mut server, base2) = serve_up(&client, &data).await;
     let moved = |url: &str| url.replacen(&base, &base2, 1);
@@ -95,6 +99,9 @@ async fn sigkill_mid_run_loses_nothing() {
     // the interrupted job runs again; the queued one still runs after it
     let s = wait_status(&client, &moved(&long_url), &["queued", "running"]).await;
     assert!(s == "queued" || s == "running");
+    // nothing of the interrupted attempt is served
+    let partial = client.get(format!("{}/results/stress.csv", moved(&long_url))).send().await.unwrap();
+    assert_eq!(partial.status(), 409);
     client.post(format!("{}/cancel", moved(&long_url))).send().await.unwrap();
     assert_eq!(wait_status(&client, &moved(&queued_url), &["succeeded", "failed"]).await, "succeeded");
     server.kill().unwrap();

@@ -159,7 +159,8 @@ impl Service {
             return Err(invalid(serde_json::json!(path), "a job id (\"job\"): the service reads no file paths"));
         }
         let id = job.as_deref().unwrap_or("");
-        let ready = self.store.results_dir(id).join("final_state.xyz").is_file();
+        let finished = self.store.get(id)?.is_some_and(|r| r.status.finished());
+        let ready = finished && self.store.results_dir(id).join("final_state.xyz").is_file();
         if !ready || id.contains('/') || id.starts_with('.') {
             return Err(invalid(serde_json::json!(id), "the id of a finished job of this server"));
         }
@@ -216,7 +217,8 @@ impl Service {
         let name = name.unwrap_or("summary.json");
         let known = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.') && !name.starts_with('.');
         let path = self.store.results_dir(id).join(name);
-        if !known || !path.is_file() {
+        // files of a run cut short by a crash are never served: only a finished job's
+        if !record.status.finished() || !known || !path.is_file() {
             let reason = if record.status.finished() { "no such result file" } else { "results come when it finishes" };
             return Err(ServiceError::Conflict(id.into(), record.status.as_str(), reason));
         }
@@ -370,6 +372,8 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
         Ok(s) => s,
         Err(e) => return fail("invalid_spec", e.to_string()),
     };
+    // whatever an interrupted earlier attempt wrote goes before this one starts
+    let _ = std::fs::remove_dir_all(store.results_dir(id));
     let _ = store.set_status(id, JobStatus::Running, None);
     let _ = store.append_events(id, &[("status", serde_json::json!({"status": "running"}))]);
     let mut last = Instant::now();
