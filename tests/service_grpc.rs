@@ -109,6 +109,10 @@ async fn submit_watch_resume_and_fetch_results() {
         _ => None,
     });
     assert_eq!(finished, Some(proto::JobStatus::Succeeded));
+    let record = c.get_job(proto::GetJobRequest { id: job.id.clone() }).await.unwrap().into_inner();
+    let progress = record.progress.expect("final progress");
+    assert_eq!((progress.fraction, progress.eta_seconds), (1.0, Some(0.0)));
+    assert!(progress.t_star.is_some_and(|t| t >= 4.0) && progress.events > 0);
 
     // a watcher that drops after a few events and resumes from the last seq it saw
     // gets exactly the rest

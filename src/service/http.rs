@@ -45,8 +45,8 @@ impl IntoResponse for ServiceError {
 
 type Shared = State<Arc<Service>>;
 
-/// The routes of DESIGN.md section 7 built so far; with a `token`, every route but
-/// `/healthz` wants `Authorization: Bearer <token>`.
+/// The routes of DESIGN.md section 7; with a `token`, every route but `/healthz` and
+/// the dashboard page (which holds no data) wants `Authorization: Bearer <token>`.
 pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
     let token: Arc<Option<String>> = Arc::new(token);
     let api = Router::new()
@@ -73,7 +73,7 @@ pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
             }
         }))
         .with_state(service);
-    Router::new().route("/healthz", get(|| async { "ok" })).merge(api)
+    Router::new().route("/healthz", get(|| async { "ok" })).merge(super::dashboard::router()).merge(api)
 }
 
 async fn submit(State(s): Shared, headers: HeaderMap, body: Bytes) -> Result<Response, ServiceError> {

@@ -1,6 +1,8 @@
 //! The simulation service: jobs on a bounded queue, run by a pool of blocking worker
-//! threads, recorded in the store; HTTP in `http`, gRPC in `grpc`.
+//! threads, recorded in the store; HTTP in `http` (with the page of `dashboard`),
+//! gRPC in `grpc`.
 
+pub mod dashboard;
 pub mod grpc;
 pub mod http;
 
@@ -435,15 +437,31 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
         job::Status::Canceled => JobStatus::Canceled,
     };
     let error = outcome.summary.error.as_ref().map(|e| serde_json::json!({"code": e.code, "message": e.message}));
+    // the last word on progress is the run's own
+    let s = &outcome.summary;
+    let done = s.status == job::Status::Succeeded;
+    let progress = serde_json::json!({
+        "t": s.t, "t_star": s.t_star, "events": s.events, "events_per_second": s.events_per_second,
+        "wall_seconds": s.wall_seconds, "fraction": if done { 1.0 } else { record_fraction(store, id) },
+        "eta_seconds": if done { Some(0.0) } else { None },
+    });
+    let _ = store.set_progress(id, &progress);
     let _ = store.set_status(id, status, error.as_ref());
     let rest = &outcome.stress[streamed_stress.min(outcome.stress.len())..];
     let mut events = Vec::new();
     if !rest.is_empty() {
         events.push(("stress", stress_batch(rest)));
     }
+    events.push(("progress", progress));
     events.push(("status", serde_json::json!({"status": status.as_str(), "error": error})));
     events.push(("done", serde_json::json!({})));
     let _ = store.append_events(id, &events);
+}
+
+/// The fraction done that a job last reported (0 before its first report).
+fn record_fraction(store: &JobStore, id: &str) -> f64 {
+    let progress = store.get(id).ok().flatten().and_then(|r| r.progress);
+    progress.and_then(|p| p.get("fraction")?.as_f64()).unwrap_or(0.0)
 }
 
 /// A `stress` event: rows of [t*, P*top, P*bottom].

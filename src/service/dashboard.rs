@@ -1,0 +1,81 @@
+//! The live dashboard: a static page embedded in the binary (no CDN, works offline)
+//! with uPlot vendored in `dashboard/` under its MIT licence, and the example specs
+//! as presets. It reads the API like any client, with the token the user gives it.
+
+use axum::extract::Path;
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::Router;
+
+/// (file, media type, contents) of the page and its assets.
+const ASSETS: &[(&str, &str, &str)] = &[
+    ("dashboard.js", "text/javascript", include_str!("dashboard/dashboard.js")),
+    ("dashboard.css", "text/css", include_str!("dashboard/dashboard.css")),
+    ("uPlot.iife.min.js", "text/javascript", include_str!("dashboard/uPlot.iife.min.js")),
+    ("uPlot.min.css", "text/css", include_str!("dashboard/uPlot.min.css")),
+    ("uPlot.LICENSE", "text/plain", include_str!("dashboard/uPlot.LICENSE")),
+];
+
+/// The examples a user starts from, quickest first.
+const PRESETS: &[(&str, &str)] = &[
+    ("quick-couette", include_str!("../../examples/quick-couette.json")),
+    ("fig3-layered", include_str!("../../examples/fig3-layered.json")),
+    ("fig5-smooth-e0.93", include_str!("../../examples/fig5-smooth-e0.93.json")),
+    ("fig5-smooth-e0.84", include_str!("../../examples/fig5-smooth-e0.84.json")),
+    ("fig6-gamma0.25", include_str!("../../examples/fig6-gamma0.25.json")),
+    ("fig6-gamma1.72", include_str!("../../examples/fig6-gamma1.72.json")),
+    ("fig6-gamma4", include_str!("../../examples/fig6-gamma4.json")),
+    ("fig6-gamma6", include_str!("../../examples/fig6-gamma6.json")),
+    ("fig10-gravity-smooth", include_str!("../../examples/fig10-gravity-smooth.json")),
+    ("fig11-gravity-rough", include_str!("../../examples/fig11-gravity-rough.json")),
+    ("fig12-constant-load", include_str!("../../examples/fig12-constant-load.json")),
+    ("fig4-rough-steel", include_str!("../../examples/fig4-rough-steel.json")),
+    ("fig4-rough-glass", include_str!("../../examples/fig4-rough-glass.json")),
+    ("box-elastic", include_str!("../../examples/box-elastic.json")),
+    ("box-cooling", include_str!("../../examples/box-cooling.json")),
+    ("lees-edwards-glass", include_str!("../../examples/lees-edwards-glass.json")),
+];
+
+/// `/`, `/assets/{file}` and `/presets`: open without a token (they hold no data).
+pub fn router() -> Router {
+    Router::new()
+        .route("/", get(|| async { page("text/html; charset=utf-8", include_str!("dashboard/index.html")) }))
+        .route("/assets/{file}", get(asset))
+        .route("/presets", get(|| async { page("application/json", &presets()) }))
+}
+
+fn page(kind: &'static str, body: &str) -> Response {
+    ([(header::CONTENT_TYPE, kind), (header::CACHE_CONTROL, "no-cache")], body.to_owned()).into_response()
+}
+
+async fn asset(Path(file): Path<String>) -> Response {
+    match ASSETS.iter().find(|(name, ..)| *name == file) {
+        Some((_, kind, body)) => page(kind, body),
+        None => (StatusCode::NOT_FOUND, "no such asset").into_response(),
+    }
+}
+
+/// The presets as one JSON object, in the order above.
+fn presets() -> String {
+    let entries: Vec<String> =
+        PRESETS.iter().map(|(name, spec)| format!("{}: {}", serde_json::json!(name), spec.trim())).collect();
+    format!("{{{}}}", entries.join(",\n"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::{Capacity, JobSpec};
+
+    /// Every preset is a spec the service accepts, so the page never offers a broken one.
+    #[test]
+    fn every_preset_is_a_valid_spec() {
+        let all: serde_json::Map<String, serde_json::Value> = serde_json::from_str(&presets()).unwrap();
+        assert_eq!(all.len(), PRESETS.len());
+        for (name, spec) in PRESETS {
+            let parsed = JobSpec::from_json(spec).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+            parsed.validate(Capacity::default()).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        }
+    }
+}

@@ -1,0 +1,315 @@
+// The granflow dashboard: jobs, a spec form with the server's validation errors next
+// to the fields, and live plots of a job's event stream (uPlot).
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const state = {
+  token: localStorage.getItem("granflow-token") || "",
+  spec: {},
+  job: null,
+  stream: null,
+  stress: [[], [], []],
+  q6: [[], []],
+  dirty: false,
+  done: false,
+};
+const plots = {};
+window.granflow = { state, plots };
+
+// ---- HTTP
+function authHeaders(extra) {
+  const h = Object.assign({}, extra);
+  if (state.token) h.Authorization = "Bearer " + state.token;
+  return h;
+}
+
+async function api(path, options = {}) {
+  options.headers = authHeaders(options.headers);
+  const r = await fetch(path, options);
+  const text = await r.text();
+  let body = null;
+  try { body = JSON.parse(text); } catch (_) { /* not JSON */ }
+  return { status: r.status, ok: r.ok, body, text };
+}
+
+// ---- spec form: one input per leaf of the spec, named by its path
+function leaves(value, prefix, out) {
+  if (value && typeof value === "object" && !Array.isArray(value)) {
+    for (const [k, v] of Object.entries(value)) leaves(v, prefix ? prefix + "." + k : k, out);
+  } else {
+    out.push([prefix, value]);
+  }
+  return out;
+}
+
+function setPath(object, path, value) {
+  const keys = path.split(".");
+  let o = object;
+  for (const k of keys.slice(0, -1)) o = o[k] = (o[k] && typeof o[k] === "object") ? o[k] : {};
+  o[keys[keys.length - 1]] = value;
+}
+
+function parseInput(text, previous) {
+  if (typeof previous === "string") return text;
+  try { return JSON.parse(text); } catch (_) { return text; }
+}
+
+function renderForm() {
+  const form = $("form");
+  form.replaceChildren();
+  for (const [path, value] of leaves(state.spec, "", [])) {
+    const label = document.createElement("label");
+    label.textContent = path;
+    const input = document.createElement("input");
+    input.dataset.path = path;
+    input.value = typeof value === "string" ? value : JSON.stringify(value);
+    input.addEventListener("change", () => {
+      setPath(state.spec, path, parseInput(input.value, value));
+      $("spec").value = JSON.stringify(state.spec, null, 2);
+    });
+    label.htmlFor = input.id = "field-" + path;
+    form.append(label, input);
+  }
+  $("spec").value = JSON.stringify(state.spec, null, 2);
+}
+
+function clearErrors() {
+  document.querySelectorAll("#form .error").forEach((e) => e.remove());
+  document.querySelectorAll("#form input.bad").forEach((e) => e.classList.remove("bad"));
+  $("spec-errors").replaceChildren();
+}
+
+// Each error goes next to the field of its path (or of the nearest enclosing or
+// enclosed field); the rest above the buttons.
+function showErrors(errors) {
+  clearErrors();
+  const inputs = [...document.querySelectorAll("#form input")];
+  for (const e of errors) {
+    const text = (e.value !== undefined ? JSON.stringify(e.value) + ": " : "") + "allowed " + e.allowed;
+    const input = inputs.find((i) => i.dataset.path === e.path)
+      || inputs.find((i) => i.dataset.path.startsWith(e.path + "."))
+      || inputs.find((i) => e.path.startsWith(i.dataset.path + "."));
+    const note = document.createElement("div");
+    note.className = "error";
+    if (input) {
+      input.classList.add("bad");
+      note.textContent = (input.dataset.path === e.path ? "" : e.path + ": ") + text;
+      input.after(note);
+    } else {
+      note.textContent = e.path + ": " + text;
+      $("spec-errors").append(note);
+    }
+  }
+}
+
+function errorsOf(response) {
+  const b = response.body || {};
+  if (b.errors) return b.errors;
+  if (b.error === "malformed") return [{ path: b.path, allowed: b.message }];
+  return [{ path: "(request)", allowed: b.message || response.text }];
+}
+
+async function loadPresets() {
+  const r = await api("presets");
+  const select = $("preset");
+  for (const name of Object.keys(r.body || {})) {
+    const option = document.createElement("option");
+    option.value = option.textContent = name;
+    select.append(option);
+  }
+  const choose = () => { state.spec = structuredClone(r.body[select.value]); clearErrors(); renderForm(); };
+  select.addEventListener("change", choose);
+  if (select.options.length) choose();
+}
+
+// ---- jobs
+async function refreshJobs() {
+  const r = await api("v1/jobs?limit=50");
+  if (!r.ok) { $("spec-errors").textContent = r.body ? r.body.message : r.text; return; }
+  const rows = r.body.results.map((job) => {
+    const tr = document.createElement("tr");
+    const progress = job.progress ? (100 * job.progress.fraction).toFixed(1) + " %" : "";
+    for (const text of [job.id, job.spec.name || "", job.status, progress]) {
+      const td = document.createElement("td");
+      td.textContent = text;
+      tr.append(td);
+    }
+    tr.classList.toggle("selected", job.id === state.job);
+    tr.addEventListener("click", () => watch(job.id));
+    return tr;
+  });
+  $("jobs").tBodies[0].replaceChildren(...rows);
+}
+
+async function submit() {
+  clearErrors();
+  const r = await api("v1/jobs", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(state.spec) });
+  if (r.status === 202) { watch(r.body.id); refreshJobs(); } else showErrors(errorsOf(r));
+}
+
+async function validate() {
+  clearErrors();
+  const r = await api("v1/jobs:validate", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(state.spec) });
+  $("derived").textContent = r.ok ? JSON.stringify(r.body, null, 2) : "";
+  if (!r.ok) showErrors(errorsOf(r));
+}
+
+// ---- the live stream: SSE read with fetch (so it can carry the token), resumed
+// from the last event id after a dropped connection
+function watch(id) {
+  if (state.stream) state.stream.abort();
+  Object.assign(state, { job: id, stress: [[], [], []], q6: [[], []], dirty: true, done: false });
+  $("job-id").textContent = id;
+  $("final").hidden = true;
+  $("cancel").disabled = false;
+  setStatus("");
+  stream(id, 0);
+}
+
+async function stream(id, after) {
+  const controller = new AbortController();
+  state.stream = controller;
+  let last = after;
+  try {
+    const r = await fetch(`v1/jobs/${id}/events`, { headers: authHeaders({ "Last-Event-ID": String(after) }), signal: controller.signal });
+    if (!r.ok) { setStatus("error " + r.status); return; }
+    const reader = r.body.pipeThrough(new TextDecoderStream()).getReader();
+    let buffer = "";
+    for (;;) {
+      const { value, done } = await reader.read();
+      if (done) break;
+      buffer += value;
+      let end;
+      while ((end = buffer.indexOf("\n\n")) >= 0) {
+        const block = buffer.slice(0, end);
+        buffer = buffer.slice(end + 2);
+        const event = { id: null, kind: "message", data: "" };
+        for (const line of block.split("\n")) {
+          const colon = line.indexOf(":");
+          const field = line.slice(0, colon), text = line.slice(colon + 1).replace(/^ /, "");
+          if (field === "id") event.id = Number(text);
+          else if (field === "event") event.kind = text;
+          else if (field === "data") event.data += text;
+        }
+        if (event.id === null) continue; // keep-alive comment
+        last = event.id;
+        handle(event.kind, JSON.parse(event.data));
+      }
+    }
+  } catch (e) {
+    if (controller.signal.aborted) return;
+  }
+  if (!state.done && state.job === id && !controller.signal.aborted) setTimeout(() => stream(id, last), 1000);
+}
+
+function setStatus(status) {
+  const s = $("job-status");
+  s.textContent = status;
+  s.className = "status " + status;
+}
+
+function handle(kind, data) {
+  if (kind === "stress") {
+    for (const [t, top, bottom] of data.rows) {
+      state.stress[0].push(t); state.stress[1].push(top); state.stress[2].push(bottom);
+    }
+    state.dirty = true;
+  } else if (kind === "q6") {
+    state.q6[0].push(data.t_star); state.q6[1].push(data.q6);
+    state.dirty = true;
+  } else if (kind === "progress") {
+    const eta = data.eta_seconds == null ? "" : ` · ETA ${data.eta_seconds.toFixed(0)} s`;
+    const t = data.t_star == null ? `t ${data.t.toPrecision(4)}` : `t* ${data.t_star.toFixed(3)}`;
+    $("job-progress").textContent = `${t} · ${(100 * data.fraction).toFixed(1)} % · ${data.events} events · ${data.events_per_second.toExponential(2)} events/s${eta}`;
+  } else if (kind === "status") {
+    setStatus(data.status);
+    if (data.error) $("job-progress").textContent = `${data.error.code}: ${data.error.message}`;
+  } else if (kind === "done") {
+    state.done = true;
+    $("cancel").disabled = true;
+    showFinal(state.job);
+  }
+}
+
+async function showFinal(id) {
+  const r = await api(`v1/jobs/${id}/results/profiles_mean.csv`);
+  if (r.ok) {
+    const lines = r.text.trim().split("\n").slice(1).map((l) => l.split(",").map(Number));
+    $("final").hidden = false;
+    ensurePlot("profiles", "plot-profiles", [
+      { label: "Z*" },
+      { label: "solid fraction", stroke: "#2a9d8f", scale: "phi" },
+      { label: "Vx*", stroke: "#e76f51", scale: "v" },
+    ], [{ scale: "phi", label: "φ" }, { scale: "v", side: 1, label: "Vx*" }]);
+    plots.profiles.setData([lines.map((l) => l[0]), lines.map((l) => l[1]), lines.map((l) => l[2])]);
+  }
+  const png = await fetch(`v1/jobs/${id}/results/wavelet.png`, { headers: authHeaders() });
+  if (png.ok) {
+    $("final").hidden = false;
+    $("scalogram").src = URL.createObjectURL(await png.blob());
+  }
+}
+
+// ---- plots
+function ensurePlot(name, element, series, axes) {
+  if (plots[name]) return plots[name];
+  const el = $(element);
+  const opts = {
+    width: Math.max(300, el.clientWidth || 600),
+    height: 220,
+    scales: { x: { time: false } },
+    series,
+    axes: [{}].concat((axes || [{}]).map((a) => Object.assign({ size: 60 }, a))),
+  };
+  plots[name] = new uPlot(opts, series.map(() => []), el);
+  return plots[name];
+}
+
+// histogram density of both plates' P* over the samples so far
+function pdf(top, bottom, bins) {
+  const all = top.concat(bottom);
+  if (!all.length) return [[], [], []];
+  let lo = Infinity, hi = -Infinity;
+  for (const x of all) { if (x < lo) lo = x; if (x > hi) hi = x; }
+  const width = (hi - lo) / bins || 1;
+  const count = (xs) => {
+    const h = new Array(bins).fill(0);
+    for (const x of xs) h[Math.min(bins - 1, Math.floor((x - lo) / width))] += 1;
+    return h.map((n) => n / (xs.length * width));
+  };
+  return [Array.from({ length: bins }, (_, i) => lo + (i + 0.5) * width), count(top), count(bottom)];
+}
+
+function draw() {
+  if (!state.dirty) return;
+  state.dirty = false;
+  ensurePlot("stress", "plot-stress", [
+    { label: "t*" }, { label: "P* top", stroke: "#d62828" }, { label: "P* bottom", stroke: "#1d3557" },
+  ]).setData(state.stress);
+  ensurePlot("q6", "plot-q6", [{ label: "t*" }, { label: "Q6", stroke: "#6a4c93", points: { show: true } }]).setData(state.q6);
+  ensurePlot("pdf", "plot-pdf", [
+    { label: "P*" }, { label: "top", stroke: "#d62828" }, { label: "bottom", stroke: "#1d3557" },
+  ]).setData(pdf(state.stress[1], state.stress[2], 60));
+  $("stress-count").textContent = state.stress[0].length;
+  $("q6-count").textContent = state.q6[0].length;
+}
+
+// ---- wiring
+$("token").value = state.token;
+$("token").addEventListener("change", () => {
+  state.token = $("token").value.trim();
+  localStorage.setItem("granflow-token", state.token);
+  refreshJobs();
+});
+$("spec").addEventListener("change", () => {
+  try { state.spec = JSON.parse($("spec").value); clearErrors(); renderForm(); } catch (e) {
+    showErrors([{ path: "(JSON)", allowed: "valid JSON: " + e.message }]);
+  }
+});
+$("submit").addEventListener("click", submit);
+$("validate").addEventListener("click", validate);
+$("cancel").addEventListener("click", () => state.job && api(`v1/jobs/${state.job}/cancel`, { method: "POST" }));
+setInterval(draw, 250);
+setInterval(refreshJobs, 2000);
+loadPresets();
+refreshJobs();

@@ -1,0 +1,70 @@
+//! The dashboard in a real headless browser (Chromium driven by playwright-core, see
+//! tests/e2e): the page loads from the binary's embedded assets, shows the server's
+//! validation error next to its field, and plots a job's live stream to the end.
+//! `.ci/run` installs Chromium and playwright-core and sets GRANFLOW_E2E=1, which
+//! makes a missing browser a failure; elsewhere the test says it skipped.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use granflow::service::{http, Config, Service};
+use serde_json::Value;
+
+fn browser_ready(e2e: &Path) -> Result<(), String> {
+    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
+    if !Path::new(&chromium).is_file() {
+        return Err(format!("no Chromium at {chromium}"));
+    }
+    if !e2e.join("node_modules/playwright-core").is_dir() {
+        return Err(format!("no playwright-core: run `npm ci` in {}", e2e.display()));
+    }
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn dashboard_submits_a_job_and_plots_its_stream() {
+    let e2e = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/e2e");
+    if let Err(why) = browser_ready(&e2e) {
+        assert!(std::env::var("GRANFLOW_E2E").is_err(), "GRANFLOW_E2E is set but {why}");
+        eprintln!("SKIPPED dashboard end-to-end test: {why}");
+        return;
+    }
+    let data = std::env::temp_dir().join(format!("granflow-e2e-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    let service: Arc<Service> = Service::start(&data, Config { workers: 1, ..Config::default() }).unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let url = format!("http://{}/", listener.local_addr().unwrap());
+    tokio::spawn(async move { axum::serve(listener, http::router(service, None)).await.unwrap() });
+
+    // the screenshot stays out of git, under target/
+    let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard.png");
+    let output = tokio::process::Command::new("node")
+        .arg(e2e.join("dashboard.mjs"))
+        .arg(&url)
+        .arg(&shot)
+        .output()
+        .await
+        .expect("node runs");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let seen: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|_| {
+        panic!("browser script: {stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+    });
+    eprintln!("browser saw: {seen}\nscreenshot: {}", shot.display());
+    assert!(seen.get("failure").is_none(), "{seen}");
+    assert_eq!(seen["page_errors"], serde_json::json!([]), "the page logged errors");
+    let field_error = seen["field_error"].as_str().unwrap();
+    assert!(field_error.contains("0.9") && field_error.contains("allowed"), "{field_error}");
+    assert_eq!(seen["status"], "succeeded");
+    // t* = 50 in bins of 5e-4: every sample of the stream reached the plot, in order
+    assert_eq!(seen["stress_points"], 100_000);
+    assert_eq!(seen["shown_count"], 100_000);
+    assert_eq!(seen["stress_finite"], true);
+    assert_eq!(seen["stress_t_increasing"], true);
+    // Q6 every 0.5 from t* = 0 to 50
+    assert!(seen["q6_points"].as_u64().unwrap() >= 100, "{seen}");
+    // the running PDF is a density: it integrates to one
+    assert_eq!(seen["pdf_bins"], 60);
+    assert!((seen["pdf_integral"].as_f64().unwrap() - 1.0).abs() < 1e-9, "{seen}");
+    assert!(seen["profile_points"].as_u64().unwrap() > 0 && seen["scalogram_width"].as_u64().unwrap() > 0);
+    assert_eq!(seen["jobs_listed"], 1, "the invalid spec was never queued");
+}
