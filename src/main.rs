@@ -1,12 +1,12 @@
 //! `granflow run SPEC --out DIR` and `granflow validate SPEC`.
 
 use std::future::IntoFuture;
-use std::io::Write;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
 
 use granflow::job::{self, Control, Status};
 use granflow::scene::{self, SceneError, Snapshot};
@@ -216,21 +216,21 @@ fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
         Ok(s) => s,
         Err(code) => return code,
     };
-    let mut last_print = f64::NEG_INFINITY;
+    // a bar on a terminal (none when stderr is a file or pipe, or with --quiet)
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:36.cyan/blue} {percent:>3} %  {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     let mut report = |u: &job::Update| {
         let p = &u.progress;
-        if !quiet && p.wall_seconds - last_print >= 0.5 {
-            last_print = p.wall_seconds;
-            let eta = p.eta_seconds().map_or("?".into(), |s| format!("{s:.0} s"));
-            let when = p.t_star.map_or(format!("t = {:.4e} s", p.t), |ts| format!("t* = {ts:.3}"));
-            eprint!(
-                "\r{:5.1} %  {when}  {:.3e} events  {:.2e} events/s  ETA {eta}    ",
-                100.0 * p.fraction,
-                p.events as f64,
-                p.events_per_second
-            );
-            let _ = std::io::stderr().flush();
-        }
+        let eta = p.eta_seconds().map_or("?".into(), |s| format!("{s:.0} s"));
+        let when = p.t_star.map_or(format!("t = {:.4e} s", p.t), |ts| format!("t* = {ts:.3}"));
+        bar.set_position((1000.0 * p.fraction).round() as u64);
+        bar.set_message(format!(
+            "{when}  {:.3e} events  {:.2e} events/s  ETA {eta}",
+            p.events as f64, p.events_per_second
+        ));
         Control::Continue
     };
     let restart = match restart_state(&spec, path) {
@@ -251,9 +251,7 @@ fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    if !quiet {
-        eprintln!();
-    }
+    bar.finish_and_clear();
     let mut outcome = outcome;
     outcome.summary.peak_memory_bytes = results::peak_memory_bytes();
     if let Err(e) = results::write(out, &outcome) {

@@ -164,3 +164,23 @@ fn restart_continues_from_the_final_state() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("300 particles"));
 }
+
+#[test]
+fn version_and_help_document_every_flag() {
+    let out = granflow().arg("--version").output().unwrap();
+    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), format!("granflow {}", env!("CARGO_PKG_VERSION")));
+    for (command, flags) in [
+        ("run", &["--out", "--quiet"][..]),
+        ("validate", &[][..]),
+        ("serve", &["--http", "--grpc", "--token-file", "--data", "--workers"][..]),
+    ] {
+        let out = granflow().args([command, "--help"]).output().unwrap();
+        assert!(out.status.success());
+        let help = String::from_utf8_lossy(&out.stdout);
+        for flag in flags {
+            // each flag with a sentence of its own
+            let line = help.lines().find(|l| l.trim_start().starts_with(flag)).unwrap_or_else(|| panic!("{help}"));
+            assert!(line.split_whitespace().count() > 3, "{command} {flag} undocumented: {line}");
+        }
+    }
+}
