@@ -58,6 +58,13 @@ enum Command {
         #[arg(long)]
         workers: Option<usize>,
     },
+    /// Exit 0 when a server answers GET /healthz with 200, else 1 (for container
+    /// health checks, where no curl is installed).
+    Health {
+        /// HTTP address of the server.
+        #[arg(long, default_value = "127.0.0.1:8080")]
+        http: SocketAddr,
+    },
 }
 
 /// Exit codes: 0 success, 1 the run failed or was stopped, 2 bad input.
@@ -69,6 +76,7 @@ fn main() -> ExitCode {
         Command::Serve { http, grpc, data, workers, token_file } => {
             serve([http, grpc], &data, workers, token_file.as_deref())
         }
+        Command::Health { http } => health(http),
     }
 }
 
@@ -150,6 +158,30 @@ fn serve(addrs: [SocketAddr; 2], data: &Path, workers: Option<usize>, token_file
         }
         ExitCode::SUCCESS
     })
+}
+
+fn health(addr: SocketAddr) -> ExitCode {
+    use std::io::{Read, Write};
+    let timeout = std::time::Duration::from_secs(3);
+    let answer = (|| -> std::io::Result<String> {
+        let mut stream = std::net::TcpStream::connect_timeout(&addr, timeout)?;
+        stream.set_read_timeout(Some(timeout))?;
+        stream.write_all(format!("GET /healthz HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n").as_bytes())?;
+        let mut head = [0u8; 12];
+        stream.read_exact(&mut head)?;
+        Ok(String::from_utf8_lossy(&head).into_owned())
+    })();
+    match answer {
+        Ok(head) if head.ends_with(" 200") => ExitCode::SUCCESS,
+        Ok(head) => {
+            eprintln!("{addr}: /healthz answered {head:?}");
+            ExitCode::from(1)
+        }
+        Err(e) => {
+            eprintln!("{addr}: {e}");
+            ExitCode::from(1)
+        }
+    }
 }
 
 async fn shutdown_signal() {

@@ -76,6 +76,12 @@ async fn sigkill_mid_run_loses_nothing() {
     let data = fresh_data("kill");
     let client = reqwest::Client::new();
     let (mut server, base) = serve_up(&client, &data).await;
+    // the container health check
+    let health = |base: &str| {
+        let addr = base.trim_start_matches("http://").to_owned();
+        Command::new(env!("CARGO_BIN_EXE_granflow")).args(["health", "--http", &addr]).status().unwrap().success()
+    };
+    assert!(health(&base));
     let short_url = submit(&client, &base, &box_spec(10.0)).await;
     assert_eq!(wait_status(&client, &short_url, &["succeeded", "failed"]).await, "succeeded");
     let summary_before = client.get(format!("{short_url}/results")).send().await.unwrap().bytes().await.unwrap();
@@ -89,6 +95,7 @@ async fn sigkill_mid_run_loses_nothing() {
     std::fs::create_dir_all(&long_dir).unwrap();
     std::fs::write(long_dir.join("stress.csv"), "t_star,p_star_top,p_star_bottom\n0.05,1").unwrap();
 
+    assert!(!health(&base), "nobody answers after the kill");
     let (mut server, base2) = serve_up(&client, &data).await;
     let moved = |url: &str| url.replacen(&base, &base2, 1);
     // finished results are intact, byte for byte
