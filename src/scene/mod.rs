@@ -45,6 +45,8 @@ pub struct Derived {
     pub lz: f64,
     /// m/s: the speed of the image box above (Lees–Edwards), 0 for a box
     pub plate_speed: f64,
+    /// m
+    pub diameter: f64,
     /// kg
     pub particle_mass: f64,
     pub solid_fraction: f64,
@@ -219,6 +221,7 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
         ly: l,
         lz,
         plate_speed,
+        diameter: sigma,
         particle_mass: mass,
         solid_fraction: s.solid_fraction,
         number_density,

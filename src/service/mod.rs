@@ -321,6 +321,7 @@ pub(crate) fn content_type(file: &str) -> &'static str {
         Some("json") => "application/json",
         Some("csv") => "text/csv",
         Some("png") => "image/png",
+        Some("parquet") => "application/vnd.apache.parquet",
         _ => "text/plain",
     }
 }

@@ -1,5 +1,6 @@
 //! On-disk results: the files of DESIGN.md section 8, each written whole to a
 //! temporary name and renamed into place, so a reader never sees half a file.
 
+pub mod export;
 pub mod jobs;
 pub mod results;

@@ -1,11 +1,12 @@
-//! Writes an outcome as `summary.json`, `energy.csv`, `temperature.csv` and
-//! `final_state.xyz`.
+//! Writes an outcome as the result files of DESIGN.md section 8 (`summary.json`,
+//! the series as CSV and Parquet, the final state as extended XYZ and LAMMPS dump).
 
 use std::fmt::Write as _;
 use std::fs;
 use std::io;
 use std::path::Path;
 
+use super::export;
 use crate::job::Outcome;
 use crate::physics::Vec3;
 use crate::scene::Snapshot;
@@ -49,6 +50,16 @@ pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
         );
     });
     write_atomic(dir, "energy.csv", energy.as_bytes())?;
+    let column = |f: fn(&crate::job::SeriesRow) -> f64| outcome.series.iter().map(f).collect::<Vec<f64>>();
+    let energy = export::parquet_table(&[
+        ("t", column(|r| r.t)),
+        ("translational", column(|r| r.translational)),
+        ("rotational", column(|r| r.rotational)),
+        ("dissipated", column(|r| r.dissipated)),
+        ("plate_work", column(|r| r.plate_work)),
+        ("potential", column(|r| r.potential)),
+    ]);
+    write_atomic(dir, "energy.parquet", &energy.map_err(io::Error::other)?)?;
     let temperature = csv("t,t_translational,t_rotational,collisions", &outcome.series, |o, r| {
         let _ = write!(o, "{:e},{:e},{:e},{}", r.t, r.t_translational, r.t_rotational, r.collisions);
     });
@@ -61,6 +72,9 @@ pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
         write_couette(dir, outcome)?;
     }
     write_atomic(dir, "final_state.xyz", extended_xyz(&outcome.final_state).as_bytes())?;
+    let s = &outcome.summary;
+    let dump = export::lammps_dump(&outcome.final_state, s.scene.diameter, s.events);
+    write_atomic(dir, "final_state.lammpstrj", dump.as_bytes())?;
     // the summary last: its presence means every other file is complete
     let summary = serde_json::to_vec_pretty(&outcome.summary).map_err(io::Error::other)?;
     write_atomic(dir, "summary.json", &summary)
@@ -75,6 +89,16 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
         );
     });
     write_atomic(dir, "stress.csv", stress.as_bytes())?;
+    let column = |f: fn(&crate::observe::wall_stress::StressRow) -> f64| outcome.stress.iter().map(f).collect();
+    let stress = export::parquet_table(&[
+        ("t", column(|r| r.t)),
+        ("t_star", column(|r| r.t_star)),
+        ("p_top", column(|r| r.p_top)),
+        ("p_bottom", column(|r| r.p_bottom)),
+        ("p_star_top", column(|r| r.p_star_top)),
+        ("p_star_bottom", column(|r| r.p_star_bottom)),
+    ]);
+    write_atomic(dir, "stress.parquet", &stress.map_err(io::Error::other)?)?;
     let q6 = csv("t_star,q6,bonds,random_reference", &outcome.q6, |o, r| {
         let _ = write!(o, "{:e},{},{},{}", r.t_star, opt(r.q6), r.bonds, opt(r.random_reference));
     });
@@ -174,8 +198,9 @@ fn colour(x: f64) -> [u8; 3] {
     [mix(0), mix(1), mix(2)]
 }
 
-/// Extended XYZ: positions, velocities and spins per particle; species `G` (grain)
-/// and `W` (wall hemispheres, velocities of their plate, no spin).
+/// Extended XYZ: positions, velocities and spins per particle; species `X` (grain:
+/// ASE's dummy symbol, so ASE reads the file as well as OVITO does) and `W` (wall
+/// hemispheres, velocities of their plate, no spin).
 pub fn extended_xyz(s: &Snapshot) -> String {
     let [lx, ly, lz] = s.lengths;
     let mut out = String::new();
@@ -189,7 +214,7 @@ pub fn extended_xyz(s: &Snapshot) -> String {
         let w = s.spins.get(i).copied().unwrap_or_default();
         let _ = writeln!(
             out,
-            "G {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e}",
+            "X {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e}",
             r.x, r.y, r.z, v.x, v.y, v.z, w.x, w.y, w.z
         );
     }
@@ -199,7 +224,8 @@ pub fn extended_xyz(s: &Snapshot) -> String {
     out
 }
 
-/// Reads `final_state.xyz` as written by `extended_xyz`: grains (`G`) and wall
+/// Reads `final_state.xyz` as written by `extended_xyz`: grains (`X`, or `G` as
+/// stores written before this change name them) and wall
 /// hemispheres (`W`). The message of an error names the line.
 pub fn read_extended_xyz(text: &str) -> Result<Snapshot, String> {
     let mut lines = text.lines();
@@ -222,7 +248,7 @@ pub fn read_extended_xyz(text: &str) -> Result<Snapshot, String> {
         }
         let v = |i: usize| Vec3::new(numbers[i], numbers[i + 1], numbers[i + 2]);
         match species {
-            "G" => {
+            "X" | "G" => {
                 snapshot.positions.push(v(0));
                 snapshot.velocities.push(v(3));
                 snapshot.spins.push(v(6));
