@@ -2,5 +2,6 @@
 //! temporary name and renamed into place, so a reader never sees half a file.
 
 pub mod export;
+pub mod figures;
 pub mod jobs;
 pub mod results;

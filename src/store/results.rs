@@ -70,6 +70,9 @@ pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     write_atomic(dir, "free_times.csv", free.as_bytes())?;
     if outcome.summary.scene.kind == SceneKind::Couette {
         write_couette(dir, outcome)?;
+        for (name, png) in super::figures::couette_figures(outcome).map_err(io::Error::other)? {
+            write_atomic(dir, name, &png)?;
+        }
     }
     write_atomic(dir, "final_state.xyz", extended_xyz(&outcome.final_state).as_bytes())?;
     let s = &outcome.summary;
@@ -179,11 +182,16 @@ pub fn scalogram_png(modulus: &[Vec<f64>]) -> Result<Vec<u8>, png::EncodingError
             }
         }
     }
+    encode_rgb(columns as u32, height as u32, &pixels)
+}
+
+/// 8-bit RGB pixels, row by row from the top, as PNG.
+pub(crate) fn encode_rgb(width: u32, height: u32, pixels: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
     let mut out = Vec::new();
-    let mut encoder = png::Encoder::new(&mut out, columns as u32, height as u32);
+    let mut encoder = png::Encoder::new(&mut out, width, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    encoder.write_header()?.write_image_data(&pixels)?;
+    encoder.write_header()?.write_image_data(pixels)?;
     Ok(out)
 }
 

@@ -1,0 +1,241 @@
+//! PNG figures of a finished Couette job, drawn with plotters into an RGB buffer and
+//! encoded with `png`: the stress series, its PDF with the fits, Q6 and the profiles.
+//! The font (DejaVu Sans, licence beside it) is embedded: no fontconfig, no system
+//! fonts.
+
+use std::sync::Once;
+
+use plotters::prelude::*;
+
+use crate::job::Outcome;
+
+const SIZE: (u32, u32) = (960, 540);
+const TOP: RGBColor = RGBColor(214, 40, 40);
+const BOTTOM: RGBColor = RGBColor(29, 53, 87);
+const FONT: &str = "sans-serif";
+
+/// Drawing failed (no font, or a backend error), with plotters' message.
+#[derive(Debug, thiserror::Error)]
+#[error("figure {figure}: {message}")]
+pub struct FigureError {
+    figure: &'static str,
+    message: String,
+}
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // the bytes are a valid TrueType font, so registration cannot fail at run time
+        let _ = plotters::style::register_font(FONT, FontStyle::Normal, include_bytes!("fonts/DejaVuSans.ttf"));
+    });
+}
+
+/// (file name, PNG bytes) of every figure the outcome has data for.
+pub fn couette_figures(outcome: &Outcome) -> Result<Vec<(&'static str, Vec<u8>)>, FigureError> {
+    register_font();
+    let mut figures = Vec::new();
+    if !outcome.stress.is_empty() {
+        figures.push(("fig_stress.png", draw("fig_stress.png", |area| stress(area, outcome))?));
+    }
+    if outcome.stress_analysis.is_some() {
+        figures.push(("fig_stress_pdf.png", draw("fig_stress_pdf.png", |area| pdf(area, outcome))?));
+    }
+    if outcome.q6.iter().any(|r| r.q6.is_some()) {
+        figures.push(("fig_q6.png", draw("fig_q6.png", |area| q6(area, outcome))?));
+    }
+    if !outcome.profile_mean.is_empty() {
+        figures.push(("fig_profiles.png", draw("fig_profiles.png", |area| profiles(area, outcome))?));
+    }
+    Ok(figures)
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+type Drawn = Result<(), Box<dyn std::error::Error>>;
+
+/// Runs `plot` on a white canvas and encodes the result.
+fn draw(figure: &'static str, plot: impl FnOnce(&Area) -> Drawn) -> Result<Vec<u8>, FigureError> {
+    let fail = |message: String| FigureError { figure, message };
+    let mut pixels = vec![255u8; 3 * (SIZE.0 * SIZE.1) as usize];
+    {
+        let area = BitMapBackend::with_buffer(&mut pixels, SIZE).into_drawing_area();
+        area.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+        plot(&area).map_err(|e| fail(e.to_string()))?;
+        area.present().map_err(|e| fail(e.to_string()))?;
+    }
+    super::results::encode_rgb(SIZE.0, SIZE.1, &pixels).map_err(|e| fail(e.to_string()))
+}
+
+/// The range of some values, widened a little (and made non-empty).
+fn span(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (lo, hi) =
+        values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if lo > hi {
+        return 0.0..1.0;
+    }
+    let pad = if hi > lo { 0.04 * (hi - lo) } else { 0.5 * lo.abs().max(1.0) };
+    lo - pad..hi + pad
+}
+
+fn stress(area: &Area, o: &Outcome) -> Drawn {
+    let rows = &o.stress;
+    let x = span(rows.iter().map(|r| r.t_star));
+    let y = span(rows.iter().flat_map(|r| [r.p_star_top, r.p_star_bottom]));
+    let mut chart = ChartBuilder::on(area)
+        .caption("Wall normal stress", (FONT, 24))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x, y)?;
+    chart.configure_mesh().x_desc("t*").y_desc("P*").label_style((FONT, 15)).draw()?;
+    chart
+        .draw_series(LineSeries::new(rows.iter().map(|r| (r.t_star, r.p_star_top)), TOP))?
+        .label("top plate")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], TOP));
+    chart
+        .draw_series(LineSeries::new(rows.iter().map(|r| (r.t_star, r.p_star_bottom)), BOTTOM))?
+        .label("bottom plate")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BOTTOM));
+    legend(&mut chart)
+}
+
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> Drawn
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 15))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
+/// The histogram density of P* of both plates (points, log scale) with the fitted
+/// Gaussian and exponential densities of each.
+fn pdf(area: &Area, o: &Outcome) -> Drawn {
+    let Some(a) = &o.stress_analysis else { return Ok(()) };
+    let points = || a.pdf.iter().flatten().filter(|(_, d)| *d > 0.0);
+    let x = span(a.pdf.iter().flatten().map(|(p, _)| *p));
+    let d_max = points().map(|(_, d)| *d).fold(0.0, f64::max).max(1e-300);
+    let d_min = points().map(|(_, d)| *d).fold(d_max, f64::min);
+    let mut chart = ChartBuilder::on(area)
+        .caption("PDF of P* with maximum-likelihood fits", (FONT, 24))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x.clone(), (0.5 * d_min..2.0 * d_max).log_scale())?;
+    chart.configure_mesh().x_desc("P*").y_desc("density").label_style((FONT, 15)).draw()?;
+    let grid: Vec<f64> = (0..=400).map(|k| x.start + (x.end - x.start) * k as f64 / 400.0).collect();
+    for (plate, (stats, colour)) in ["top", "bottom"].iter().zip([(&a.top, TOP), (&a.bottom, BOTTOM)]) {
+        let index = usize::from(*plate == "bottom");
+        chart
+            .draw_series(
+                a.pdf[index].iter().filter(|(_, d)| *d > 0.0).map(|&(p, d)| Circle::new((p, d), 3, colour.filled())),
+            )?
+            .label(format!("{plate} plate"))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
+        let visible = |d: f64| d > 0.5 * d_min;
+        if let Some(g) = stats.gaussian.filter(|g| g.std > 0.0) {
+            let density =
+                |p: f64| (-0.5 * ((p - g.mean) / g.std).powi(2)).exp() / (g.std * (2.0 * std::f64::consts::PI).sqrt());
+            let line = grid.iter().map(|&p| (p, density(p))).filter(|&(_, d)| visible(d));
+            chart
+                .draw_series(LineSeries::new(line, colour.stroke_width(2)))?
+                .label(format!("{plate}: Gaussian"))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+        }
+        if let Some(e) = stats.exponential.filter(|e| e.scale > 0.0) {
+            let density = |p: f64| if p >= e.shift { (-(p - e.shift) / e.scale).exp() / e.scale } else { 0.0 };
+            let line = grid.iter().map(|&p| (p, density(p))).filter(|&(_, d)| visible(d));
+            let dashed = colour.mix(0.5).stroke_width(2);
+            chart
+                .draw_series(LineSeries::new(line, dashed))?
+                .label(format!("{plate}: exponential"))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], dashed));
+        }
+    }
+    legend(&mut chart)
+}
+
+fn q6(area: &Area, o: &Outcome) -> Drawn {
+    let rows: Vec<(f64, f64)> = o.q6.iter().filter_map(|r| Some((r.t_star, r.q6?))).collect();
+    let x = span(rows.iter().map(|r| r.0));
+    let y = span(rows.iter().map(|r| r.1).chain([0.0]));
+    let mut chart = ChartBuilder::on(area)
+        .caption("Bond-order parameter Q6", (FONT, 24))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x, y)?;
+    chart.configure_mesh().x_desc("t*").y_desc("Q6").label_style((FONT, 15)).draw()?;
+    chart.draw_series(LineSeries::new(rows.iter().copied(), BOTTOM))?;
+    chart.draw_series(rows.iter().map(|&p| Circle::new(p, 3, BOTTOM.filled())))?;
+    Ok(())
+}
+
+/// Solid fraction and Vx* against Z*, side by side.
+fn profiles(area: &Area, o: &Outcome) -> Drawn {
+    let rows = &o.profile_mean;
+    let panels = area.split_evenly((1, 2));
+    type Column = fn(&crate::job::ProfileRow) -> f64;
+    let series: [(&str, Column); 2] = [("solid fraction", |r| r.solid_fraction), ("Vx*", |r| r.vx_star)];
+    for (panel, (name, value)) in panels.iter().zip(series) {
+        let y = span(rows.iter().map(|r| r.z_star));
+        let x = span(rows.iter().map(value));
+        let mut chart = ChartBuilder::on(panel)
+            .caption(format!("{name} profile (window mean)"), (FONT, 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x, y)?;
+        chart.configure_mesh().x_desc(name).y_desc("Z*").label_style((FONT, 15)).draw()?;
+        chart.draw_series(LineSeries::new(rows.iter().map(|r| (value(r), r.z_star)), TOP.stroke_width(2)))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::job::{self, Control};
+    use crate::spec::{Capacity, JobSpec};
+
+    /// A short Couette run gives all four figures, each a PNG of the set size with
+    /// both plates' colours and dark text on white.
+    #[test]
+    fn a_couette_run_draws_every_figure() {
+        let spec = JobSpec::from_json(
+            r#"{"scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
+                          "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+                "run": {"until": {"t_star": 4.0}},
+                "observe": {"q6": {"every_t_star": 0.5}, "profiles": {"every_t_star": 0.5}}}"#,
+        )
+        .unwrap();
+        let outcome = job::run(&spec, Capacity::default(), None, &mut |_| Control::Continue).unwrap();
+        let figures = couette_figures(&outcome).unwrap();
+        let names: Vec<&str> = figures.iter().map(|(n, _)| *n).collect();
+        assert_eq!(names, ["fig_stress.png", "fig_stress_pdf.png", "fig_q6.png", "fig_profiles.png"]);
+        for (name, bytes) in &figures {
+            let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
+            let mut pixels = vec![0; reader.output_buffer_size()];
+            let info = reader.next_frame(&mut pixels).unwrap();
+            assert_eq!((info.width, info.height), SIZE, "{name}");
+            let count = |c: RGBColor| pixels.chunks(3).filter(|p| p == &[c.0, c.1, c.2]).count();
+            let colours: &[RGBColor] = match *name {
+                "fig_q6.png" => &[BOTTOM],
+                "fig_profiles.png" => &[TOP],
+                _ => &[TOP, BOTTOM],
+            };
+            for &c in colours {
+                assert!(count(c) > 100, "{name}: nothing drawn in {c:?}");
+            }
+            // the caption, alone in the top band: glyph pixels from the embedded font
+            let band = &pixels[..3 * SIZE.0 as usize * 36];
+            let text = band.chunks(3).filter(|p| p.iter().all(|&c| c < 100)).count();
+            assert!(text > 300, "{name}: no caption drawn ({text} dark pixels)");
+        }
+    }
+}
