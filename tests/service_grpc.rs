@@ -12,16 +12,16 @@ use tokio_stream::StreamExt;
 use tonic::transport::Channel;
 use tonic::Code;
 
-/// Starts the gRPC server on a fresh store; returns its address.
-async fn start(name: &str, config: Config, token: Option<&str>) -> String {
+/// Starts the gRPC server on a fresh store; returns its address and the service.
+async fn start(name: &str, config: Config, token: Option<&str>) -> (String, Arc<Service>) {
     let data = std::env::temp_dir().join(format!("granflow-grpc-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&data);
     let service: Arc<Service> = Service::start(&data, config).expect("store opens");
-    let routes = grpc::routes(service, token.map(str::to_owned)).await.expect("services build");
+    let routes = grpc::routes(service.clone(), token.map(str::to_owned)).await.expect("services build");
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = format!("http://{}", listener.local_addr().unwrap());
     tokio::spawn(grpc::serve(routes, listener, std::future::pending()));
-    addr
+    (addr, service)
 }
 
 async fn client(addr: &str) -> SimulationsClient<Channel> {
@@ -78,7 +78,7 @@ async fn wait_status(c: &mut SimulationsClient<Channel>, id: &str, want: &[proto
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn submit_watch_resume_and_fetch_results() {
-    let addr = start("watch", one_worker(), None).await;
+    let (addr, _) = start("watch", one_worker(), None).await;
     let mut c = client(&addr).await;
     let job = c.submit_job(submit_request(&couette(4.0))).await.unwrap().into_inner();
     assert_eq!(job.status(), proto::JobStatus::Queued);
@@ -155,7 +155,7 @@ async fn submit_watch_resume_and_fetch_results() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_requests_get_their_codes() {
-    let addr = start("bad", Config { workers: 1, queue: 1, ..Config::default() }, None).await;
+    let (addr, service) = start("bad", Config { workers: 1, queue: 1, ..Config::default() }, None).await;
     let mut c = client(&addr).await;
     let code = |r: Result<tonic::Response<proto::Job>, tonic::Status>| r.unwrap_err();
 
@@ -184,6 +184,16 @@ async fn bad_requests_get_their_codes() {
     let e = c.get_result(proto::GetResultRequest { id: running.id.clone(), file: String::new() }).await.unwrap_err();
     assert_eq!(e.code(), Code::FailedPrecondition, "results come when it finishes");
 
+    // a watcher of the waiting job (no events yet) that leaves is let go
+    let watcher = c.watch_job(proto::WatchJobRequest { id: waiting.id.clone(), after_seq: 0 }).await.unwrap();
+    assert_eq!(service.subscribers(), 1);
+    drop(watcher);
+    let left = std::time::Instant::now();
+    while service.subscribers() > 0 {
+        assert!(left.elapsed() < Duration::from_secs(2), "the stream of a gone watcher stays open");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+
     // a waiting job is canceled at once (and twice is fine); cancel reaches the
     // running solver within a fraction of a second
     for _ in 0..2 {
@@ -199,7 +209,7 @@ async fn bad_requests_get_their_codes() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_token_guards_simulations_but_not_health_and_reflection_lists_the_service() {
-    let addr = start("auth", one_worker(), Some("s3cret")).await;
+    let (addr, _) = start("auth", one_worker(), Some("s3cret")).await;
     let channel = Channel::from_shared(addr).unwrap().connect().await.unwrap();
 
     let mut anonymous = SimulationsClient::new(channel.clone());

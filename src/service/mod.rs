@@ -244,15 +244,19 @@ impl Service {
             while !s.stopping() {
                 let (s2, id2) = (s.clone(), id.clone());
                 let Ok(batch) = blocking(move || Ok(s2.store.events_after(&id2, after, 500)?)).await else { return };
-                for event in batch.iter() {
-                    after = event.seq;
-                    let done = event.kind == "done";
-                    if tx.send(event.clone()).await.is_err() || done {
+                if batch.is_empty() {
+                    // a reader that left while nothing happened ends its stream here
+                    if tx.is_closed() {
                         return;
                     }
-                }
-                if batch.is_empty() {
                     tokio::time::sleep(POLL).await;
+                }
+                for event in batch {
+                    after = event.seq;
+                    let done = event.kind == "done";
+                    if tx.send(event).await.is_err() || done {
+                        return;
+                    }
                 }
             }
         });
