@@ -36,7 +36,7 @@ impl From<ServiceError> for Status {
             ServiceError::NotFound(_) => Status::not_found(message),
             ServiceError::QueueFull(_) => Status::resource_exhausted(message),
             ServiceError::Conflict(..) => Status::failed_precondition(message),
-            ServiceError::Store(_) => Status::internal(message),
+            ServiceError::Store(_) | ServiceError::Internal(_) => Status::internal(message),
         }
     }
 }
@@ -50,7 +50,7 @@ pub async fn routes(service: Arc<Service>, token: Option<String>) -> Result<toni
         .register_encoded_file_descriptor_set(proto::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()
-        .map_err(|e| ServiceError::Store(std::io::Error::other(e.to_string()).into()))?;
+        .map_err(|e| ServiceError::Internal(format!("reflection: {e}")))?;
     let simulations = SimulationsServer::with_interceptor(Grpc(service), move |request: Request<()>| {
         let Some(expected) = token.as_deref() else { return Ok(request) };
         let given = request.metadata().get("authorization").and_then(|v| v.to_str().ok());

@@ -38,6 +38,9 @@ impl IntoResponse for ServiceError {
             ServiceError::Store(_) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, json!({"error": "store", "message": message}))
             }
+            ServiceError::Internal(_) => {
+                (StatusCode::INTERNAL_SERVER_ERROR, json!({"error": "internal", "message": message}))
+            }
         };
         (status, Json(body)).into_response()
     }

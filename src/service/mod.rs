@@ -34,6 +34,9 @@ pub enum ServiceError {
     Conflict(String, &'static str, &'static str),
     #[error(transparent)]
     Store(#[from] StoreError),
+    /// a bug, not the request's fault (a worker task that panicked, say)
+    #[error("internal error: {0}")]
+    Internal(String),
 }
 
 /// Sizes of the service.
@@ -334,9 +337,7 @@ pub(crate) fn content_type(file: &str) -> &'static str {
 pub(crate) async fn blocking<T: Send + 'static>(
     f: impl FnOnce() -> Result<T, ServiceError> + Send + 'static,
 ) -> Result<T, ServiceError> {
-    tokio::task::spawn_blocking(f)
-        .await
-        .unwrap_or_else(|e| Err(ServiceError::Store(std::io::Error::other(e.to_string()).into())))
+    tokio::task::spawn_blocking(f).await.unwrap_or_else(|e| Err(ServiceError::Internal(e.to_string())))
 }
 
 /// What every worker thread shares.
