@@ -65,6 +65,13 @@ fn draw(figure: &'static str, plot: impl FnOnce(&Area) -> Drawn) -> Result<Vec<u
     super::results::encode_rgb(SIZE.0, SIZE.1, &pixels).map_err(|e| fail(e.to_string()))
 }
 
+/// A chart's frame: its caption and room for the tick labels.
+fn frame<'a, 'b>(area: &'a Area<'b>, caption: impl AsRef<str>, size: u32) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
+    let mut builder = ChartBuilder::on(area);
+    builder.caption(caption, (FONT, size)).margin(12).x_label_area_size(40).y_label_area_size(70);
+    builder
+}
+
 /// The range of some values, widened a little (and made non-empty).
 fn span(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     let (lo, hi) =
@@ -80,12 +87,7 @@ fn stress(area: &Area, o: &Outcome) -> Drawn {
     let rows = &o.stress;
     let x = span(rows.iter().map(|r| r.t_star));
     let y = span(rows.iter().flat_map(|r| [r.p_star_top, r.p_star_bottom]));
-    let mut chart = ChartBuilder::on(area)
-        .caption("Wall normal stress", (FONT, 24))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x, y)?;
+    let mut chart = frame(area, "Wall normal stress", 24).build_cartesian_2d(x, y)?;
     chart.configure_mesh().x_desc("t*").y_desc("P*").label_style((FONT, 15)).draw()?;
     chart
         .draw_series(LineSeries::new(rows.iter().map(|r| (r.t_star, r.p_star_top)), TOP))?
@@ -121,11 +123,7 @@ fn pdf(area: &Area, o: &Outcome) -> Drawn {
     let x = span(a.pdf.iter().flatten().map(|(p, _)| *p));
     let d_max = points().map(|(_, d)| *d).fold(0.0, f64::max).max(1e-300);
     let d_min = points().map(|(_, d)| *d).fold(d_max, f64::min);
-    let mut chart = ChartBuilder::on(area)
-        .caption("PDF of P* with maximum-likelihood fits", (FONT, 24))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
+    let mut chart = frame(area, "PDF of P* with maximum-likelihood fits", 24)
         .build_cartesian_2d(x.clone(), (0.5 * d_min..2.0 * d_max).log_scale())?;
     chart.configure_mesh().x_desc("P*").y_desc("density").label_style((FONT, 15)).draw()?;
     let grid: Vec<f64> = (0..=400).map(|k| x.start + (x.end - x.start) * k as f64 / 400.0).collect();
@@ -164,12 +162,7 @@ fn q6(area: &Area, o: &Outcome) -> Drawn {
     let rows: Vec<(f64, f64)> = o.q6.iter().filter_map(|r| Some((r.t_star, r.q6?))).collect();
     let x = span(rows.iter().map(|r| r.0));
     let y = span(rows.iter().map(|r| r.1).chain([0.0]));
-    let mut chart = ChartBuilder::on(area)
-        .caption("Bond-order parameter Q6", (FONT, 24))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x, y)?;
+    let mut chart = frame(area, "Bond-order parameter Q6", 24).build_cartesian_2d(x, y)?;
     chart.configure_mesh().x_desc("t*").y_desc("Q6").label_style((FONT, 15)).draw()?;
     chart.draw_series(LineSeries::new(rows.iter().copied(), BOTTOM))?;
     chart.draw_series(rows.iter().map(|&p| Circle::new(p, 3, BOTTOM.filled())))?;
@@ -185,12 +178,7 @@ fn profiles(area: &Area, o: &Outcome) -> Drawn {
     for (panel, (name, value)) in panels.iter().zip(series) {
         let y = span(rows.iter().map(|r| r.z_star));
         let x = span(rows.iter().map(value));
-        let mut chart = ChartBuilder::on(panel)
-            .caption(format!("{name} profile (window mean)"), (FONT, 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x, y)?;
+        let mut chart = frame(panel, format!("{name} profile (window mean)"), 20).build_cartesian_2d(x, y)?;
         chart.configure_mesh().x_desc(name).y_desc("Z*").label_style((FONT, 15)).draw()?;
         chart.draw_series(LineSeries::new(rows.iter().map(|r| (value(r), r.z_star)), TOP.stroke_width(2)))?;
     }

@@ -34,6 +34,24 @@ fn csv<T>(header: &str, rows: &[T], line: impl Fn(&mut String, &T)) -> String {
     out
 }
 
+/// A named column of a table and how to read it off a row.
+type Column<T> = (&'static str, fn(&T) -> f64);
+
+/// A table of numbers written twice from one list of columns: `{stem}.csv` for
+/// pandas and spreadsheets, `{stem}.parquet` for long runs.
+fn write_table<T>(dir: &Path, stem: &str, rows: &[T], columns: &[Column<T>]) -> io::Result<()> {
+    let header: Vec<&str> = columns.iter().map(|(name, _)| *name).collect();
+    let text = csv(&header.join(","), rows, |o, row| {
+        for (k, (_, value)) in columns.iter().enumerate() {
+            let _ = write!(o, "{}{:e}", if k == 0 { "" } else { "," }, value(row));
+        }
+    });
+    write_atomic(dir, &format!("{stem}.csv"), text.as_bytes())?;
+    let table: Vec<(&str, Vec<f64>)> =
+        columns.iter().map(|(name, value)| (*name, rows.iter().map(value).collect())).collect();
+    write_atomic(dir, &format!("{stem}.parquet"), &export::parquet_table(&table).map_err(io::Error::other)?)
+}
+
 /// An optional number as a CSV field (empty when absent).
 fn opt(x: Option<f64>) -> String {
     x.map_or(String::new(), |x| format!("{x:e}"))
@@ -42,24 +60,19 @@ fn opt(x: Option<f64>) -> String {
 /// Writes every result file of `outcome` into `dir` (created if needed).
 pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     fs::create_dir_all(dir)?;
-    let energy = csv("t,translational,rotational,dissipated,plate_work,potential", &outcome.series, |o, r| {
-        let _ = write!(
-            o,
-            "{:e},{:e},{:e},{:e},{:e},{:e}",
-            r.t, r.translational, r.rotational, r.dissipated, r.plate_work, r.potential
-        );
-    });
-    write_atomic(dir, "energy.csv", energy.as_bytes())?;
-    let column = |f: fn(&crate::job::SeriesRow) -> f64| outcome.series.iter().map(f).collect::<Vec<f64>>();
-    let energy = export::parquet_table(&[
-        ("t", column(|r| r.t)),
-        ("translational", column(|r| r.translational)),
-        ("rotational", column(|r| r.rotational)),
-        ("dissipated", column(|r| r.dissipated)),
-        ("plate_work", column(|r| r.plate_work)),
-        ("potential", column(|r| r.potential)),
-    ]);
-    write_atomic(dir, "energy.parquet", &energy.map_err(io::Error::other)?)?;
+    write_table(
+        dir,
+        "energy",
+        &outcome.series,
+        &[
+            ("t", |r| r.t),
+            ("translational", |r| r.translational),
+            ("rotational", |r| r.rotational),
+            ("dissipated", |r| r.dissipated),
+            ("plate_work", |r| r.plate_work),
+            ("potential", |r| r.potential),
+        ],
+    )?;
     let temperature = csv("t,t_translational,t_rotational,collisions", &outcome.series, |o, r| {
         let _ = write!(o, "{:e},{:e},{:e},{}", r.t, r.t_translational, r.t_rotational, r.collisions);
     });
@@ -84,24 +97,19 @@ pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
 }
 
 fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
-    let stress = csv("t,t_star,p_top,p_bottom,p_star_top,p_star_bottom", &outcome.stress, |o, r| {
-        let _ = write!(
-            o,
-            "{:e},{:e},{:e},{:e},{:e},{:e}",
-            r.t, r.t_star, r.p_top, r.p_bottom, r.p_star_top, r.p_star_bottom
-        );
-    });
-    write_atomic(dir, "stress.csv", stress.as_bytes())?;
-    let column = |f: fn(&crate::observe::wall_stress::StressRow) -> f64| outcome.stress.iter().map(f).collect();
-    let stress = export::parquet_table(&[
-        ("t", column(|r| r.t)),
-        ("t_star", column(|r| r.t_star)),
-        ("p_top", column(|r| r.p_top)),
-        ("p_bottom", column(|r| r.p_bottom)),
-        ("p_star_top", column(|r| r.p_star_top)),
-        ("p_star_bottom", column(|r| r.p_star_bottom)),
-    ]);
-    write_atomic(dir, "stress.parquet", &stress.map_err(io::Error::other)?)?;
+    write_table(
+        dir,
+        "stress",
+        &outcome.stress,
+        &[
+            ("t", |r| r.t),
+            ("t_star", |r| r.t_star),
+            ("p_top", |r| r.p_top),
+            ("p_bottom", |r| r.p_bottom),
+            ("p_star_top", |r| r.p_star_top),
+            ("p_star_bottom", |r| r.p_star_bottom),
+        ],
+    )?;
     let q6 = csv("t_star,q6,bonds,random_reference", &outcome.q6, |o, r| {
         let _ = write!(o, "{:e},{},{},{}", r.t_star, opt(r.q6), r.bonds, opt(r.random_reference));
     });
