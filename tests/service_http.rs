@@ -46,6 +46,16 @@ fn small_box(collisions_per_particle: f64) -> Value {
     })
 }
 
+/// 300 smooth spheres between rough walls: fractions of a second per unit t*.
+fn small_couette(t_star: f64, observe: Value) -> Value {
+    json!({
+        "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
+                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+        "run": {"until": {"t_star": t_star}},
+        "observe": observe
+    })
+}
+
 async fn wait_for(client: &reqwest::Client, url: &str, done: impl Fn(&str) -> bool) -> Value {
     for _ in 0..600 {
         let job: Value = client.get(url).send().await.unwrap().json().await.unwrap();
@@ -226,12 +236,7 @@ fn parse_events(text: &str) -> Vec<Sse> {
 async fn event_stream_replays_and_resumes_without_gaps() {
     let server = start(&data_dir("sse"), 1).await;
     let client = reqwest::Client::new();
-    let spec = json!({
-        "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
-                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
-        "run": {"until": {"t_star": 4.0}},
-        "observe": {"q6": {"every_t_star": 0.5}}
-    });
+    let spec = small_couette(4.0, json!({"q6": {"every_t_star": 0.5}}));
     let job: Value =
         client.post(format!("{}/v1/jobs", server.base)).json(&spec).send().await.unwrap().json().await.unwrap();
     let events_url = format!("{}/v1/jobs/{}/events", server.base, job["id"].as_str().unwrap());
@@ -273,15 +278,10 @@ async fn event_stream_replays_and_resumes_without_gaps() {
 async fn a_stalled_subscriber_slows_neither_the_solver_nor_other_subscribers() {
     let server = start(&data_dir("stall"), 1).await;
     let client = reqwest::Client::new();
-    // 300 000 stress rows, 8 MB of events: more than the socket buffers of a
+    // 300 000 stress rows, 8.7 MB of events: more than the socket buffers of a
     // reader that does not read hold, so a server that pushed events to subscribers
     // from the solver would stop here
-    let spec = json!({
-        "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
-                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
-        "run": {"until": {"t_star": 150.0}},
-        "observe": {"stress_bin_t_star": 0.0005}
-    });
+    let spec = small_couette(150.0, json!({"stress_bin_t_star": 0.0005}));
     let job: Value =
         client.post(format!("{}/v1/jobs", server.base)).json(&spec).send().await.unwrap().json().await.unwrap();
     let url = format!("{}/v1/jobs/{}", server.base, job["id"].as_str().unwrap());
@@ -311,7 +311,7 @@ async fn a_stalled_subscriber_slows_neither_the_solver_nor_other_subscribers() {
     let mut raw = Vec::new();
     tokio::time::timeout(Duration::from_secs(60), stalled.read_to_end(&mut raw)).await.unwrap().unwrap();
     let text = dechunk(&raw);
-    assert!(text.len() > 2 << 20, "the stream was {} bytes", text.len());
+    assert!(text.len() > 6 << 20, "the stream was {} bytes", text.len());
     assert_eq!(parse_events(&text), live);
 }
 
