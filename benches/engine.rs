@@ -6,21 +6,37 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use granflow::engine::boundary::Periodic;
 use granflow::engine::field::NoGravity;
 use granflow::engine::{Engine, Limits, Smooth, Start, Stop};
-use granflow::scene::{self, Geometry};
+use granflow::scene::{self, Geometry, Snapshot};
 use granflow::spec::{Capacity, JobSpec};
+use granflow::store::results;
 
 const COLLISIONS_PER_ITERATION: u64 = 100_000;
 
-/// An elastic box of `n` unit spheres at solid fraction `phi`, warmed up.
+/// An elastic box of `n` unit spheres at solid fraction `phi`, warmed up. The relaxed
+/// packing of a size is made once and kept in target/bench-cache (at 10⁶ it takes
+/// about 100 s); later runs restart from it, bit for bit the same state.
 pub fn elastic_box(n: u64, phi: f64) -> Engine<Periodic, Smooth> {
+    let cache = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("bench-box-{n}-{phi}.xyz"));
+    let cached = std::fs::read_to_string(&cache).ok().and_then(|text| results::read_extended_xyz(&text).ok());
+    let initial = if cached.is_some() { r#"{"kind": "restart", "path": "cache"}"# } else { r#"{"kind": "random"}"# };
     let spec = JobSpec::from_json(&format!(
         r#"{{"scene": {{"kind": "box", "particles": {n}, "diameter": 1.0, "density": {rho},
-             "solid_fraction": {phi}, "temperature": 1.0}},
+             "solid_fraction": {phi}, "temperature": 1.0, "initial": {initial}}},
             "material": {{"restitution": {{"model": "constant", "e0": 1.0}}}}}}"#,
         rho = 6.0 / std::f64::consts::PI
     ))
     .expect("bench spec");
-    let s = scene::build(&spec, Capacity::default(), None).expect("bench scene");
+    let s = scene::build(&spec, Capacity::default(), cached.as_ref()).expect("bench scene");
+    if cached.is_none() {
+        let snapshot = Snapshot {
+            lengths: [s.derived.lx, s.derived.ly, s.derived.lz],
+            positions: s.positions.clone(),
+            velocities: s.velocities.clone(),
+            ..Snapshot::default()
+        };
+        // a cache that cannot be written only costs the next run its setup time
+        let _ = std::fs::write(&cache, results::extended_xyz(&snapshot));
+    }
     let Geometry::Periodic { lengths } = s.geometry else { unreachable!("box is periodic") };
     let start = Start { positions: &s.positions, velocities: &s.velocities, spins: &s.spins };
     let mut engine =
