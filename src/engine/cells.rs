@@ -1,6 +1,7 @@
 //! Cell list: a regular grid of cells no narrower than the interaction range, with
 //! intrusive doubly linked member lists (O(1) insert and remove).
 
+use super::memory;
 use crate::physics::Vec3;
 
 pub const NONE: u32 = u32::MAX;
@@ -31,9 +32,9 @@ impl CellGrid {
         CellGrid {
             n,
             width,
-            head: vec![NONE; n[0] * n[1] * n[2]],
-            next: vec![NONE; particles],
-            prev: vec![NONE; particles],
+            head: memory::filled(n[0] * n[1] * n[2], NONE),
+            next: memory::filled(particles, NONE),
+            prev: memory::filled(particles, NONE),
         }
     }
 

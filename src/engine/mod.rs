@@ -7,6 +7,7 @@
 pub mod boundary;
 pub mod cells;
 pub mod field;
+pub mod memory;
 pub mod queue;
 pub mod walls;
 
@@ -57,11 +58,11 @@ const GATHER: usize = 64;
 
 /// Asks the cache for the line holding `p` without waiting for it.
 #[inline(always)]
-fn prefetch(p: &Particle) {
+fn prefetch<T>(p: &T) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: a prefetch is only a hint; it never faults and reads nothing into the program.
     unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((p as *const Particle).cast());
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((p as *const T).cast());
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = p;
@@ -304,17 +305,19 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         if grid.n.iter().any(|&c| c < 3) {
             return Err(Failure::BoxTooSmall { lengths, sigma: spheres.diameter });
         }
-        let particles = positions
-            .iter()
-            .zip(velocities)
-            .map(|(r, v)| Particle { r: *r, v: *v, t: 0.0, collisions: 0, cell: grid.cell_of(r) as u32 })
-            .collect();
+        let particles = memory::collected(positions.iter().zip(velocities).map(|(r, v)| Particle {
+            r: *r,
+            v: *v,
+            t: 0.0,
+            collisions: 0,
+            cell: grid.cell_of(r) as u32,
+        }));
         let epoch_duration = boundary.epoch_duration(&grid);
         let mut engine = Engine {
             particles,
-            spins: if S::ROUGH { spins.to_vec() } else { Vec::new() },
-            last_collision: vec![f64::NEG_INFINITY; n],
-            next: vec![Next::Idle; n],
+            spins: if S::ROUGH { memory::collected(spins.iter().copied()) } else { Vec::new() },
+            last_collision: memory::filled(n, f64::NEG_INFINITY),
+            next: memory::filled(n, Next::Idle),
             queue: EventQueue::with_capacity(n),
             grid,
             boundary,
@@ -396,6 +399,12 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
                 return Ok(());
             }
             self.t = t_next;
+            // the next events' particles are needed soon: in a large system each is a
+            // cache miss, which this lets overlap with the present event
+            for k in self.queue.upcoming() {
+                prefetch(&self.particles[k]);
+                prefetch(&self.next[k]);
+            }
             if t_rescan < t_event {
                 self.rescan_sliding_faces()?;
                 continue;
@@ -460,13 +469,22 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         let p = self.particles[i];
         let (mut horizon, mut next) = self.crossing(&p);
         // Gather the neighbours and prefetch their states before reading any: in a
-        // large system each is a cache miss, and this lets the misses overlap.
+        // large system each is a cache miss, and this lets the misses overlap. The
+        // member lists are walked a link at a time across all cells together, so that
+        // no load waits on another of the same round.
         let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
         let count = self.boundary.neighbour_cells(&self.grid, p.cell as usize, self.epoch, &mut cells);
+        let mut members = [NONE; MAX_NEIGHBOUR_CELLS];
+        let mut live = 0;
+        for &cell in &cells[..count] {
+            let j = self.grid.first_member(cell as usize);
+            members[live] = j;
+            live += usize::from(j != NONE);
+        }
         let mut neighbours = [0u32; GATHER];
         let mut found = 0;
-        for &cell in &cells[..count] {
-            let mut j = self.grid.first_member(cell as usize);
+        for &first in &members[..live] {
+            let mut j = first;
             while j != NONE {
                 if found == GATHER {
                     self.scan(i, &p, &neighbours, &mut horizon, &mut next);
