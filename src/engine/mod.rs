@@ -470,20 +470,20 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         let (mut horizon, mut next) = self.crossing(&p);
         // Gather the neighbours and prefetch their states before reading any: in a
         // large system each is a cache miss, and this lets the misses overlap. The
-        // member lists are walked a link at a time across all cells together, so that
-        // no load waits on another of the same round.
+        // cells' heads are read first, all together (none waits on another), and
+        // only then is each cell's list walked.
         let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
         let count = self.boundary.neighbour_cells(&self.grid, p.cell as usize, self.epoch, &mut cells);
-        let mut members = [NONE; MAX_NEIGHBOUR_CELLS];
-        let mut live = 0;
+        let mut firsts = [NONE; MAX_NEIGHBOUR_CELLS];
+        let mut occupied = 0;
         for &cell in &cells[..count] {
             let j = self.grid.first_member(cell as usize);
-            members[live] = j;
-            live += usize::from(j != NONE);
+            firsts[occupied] = j;
+            occupied += usize::from(j != NONE);
         }
         let mut neighbours = [0u32; GATHER];
         let mut found = 0;
-        for &first in &members[..live] {
+        for &first in &firsts[..occupied] {
             let mut j = first;
             while j != NONE {
                 if found == GATHER {

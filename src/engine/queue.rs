@@ -26,7 +26,7 @@ const VACANT: Entry = Entry { t: f64::INFINITY, item: ABSENT };
 #[repr(align(64))]
 struct Line([Entry; ARITY]);
 
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct EventQueue {
     lines: Vec<Line>,
     len: usize,
@@ -158,6 +158,12 @@ mod tests {
                 .fold(f64::INFINITY, f64::min);
             assert_eq!(t, min);
             assert_eq!(keys[at], t);
+            // the second earliest is always a child of the root, so among the upcoming
+            let mut queued: Vec<usize> = (0..n).filter(|&j| q.position[j] != ABSENT).collect();
+            queued.sort_by(|&a, &b| keys[a].total_cmp(&keys[b]));
+            if let Some(&second) = queued.get(1) {
+                assert!(q.upcoming().any(|j| keys[j] == keys[second]));
+            }
         }
         assert_eq!(q.len(), n);
     }
