@@ -13,8 +13,8 @@ use granflow::store::results;
 const COLLISIONS_PER_ITERATION: u64 = 100_000;
 
 /// An elastic box of `n` unit spheres at solid fraction `phi`, warmed up. The relaxed
-/// packing of a size is made once and kept in target/bench-cache (at 10⁶ it takes
-/// about 100 s); later runs restart from it, bit for bit the same state.
+/// packing of a size is made once and kept in the target's tmp directory (at 10⁶ it
+/// takes about 50 s); later runs restart from it, its numbers read back exactly.
 pub fn elastic_box(n: u64, phi: f64) -> Engine<Periodic, Smooth> {
     let cache = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("bench-box-{n}-{phi}.xyz"));
     let cached = std::fs::read_to_string(&cache).ok().and_then(|text| results::read_extended_xyz(&text).ok());

@@ -4,7 +4,7 @@
 //! memory (2 MiB pages, when transparent huge pages are enabled or on `madvise`),
 //! before their first touch, so that the pages are huge from the start.
 
-/// Below this size an array gains nothing from huge pages.
+/// The huge page of x86-64 Linux; an array that spans no whole one is left alone.
 const HUGE_PAGE: usize = 2 << 20;
 
 /// `n` copies of `value`.
