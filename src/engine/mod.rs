@@ -380,7 +380,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             + self.spins.capacity() * size_of::<Vec3>()
             + self.last_collision.capacity() * size_of::<f64>()
             + self.next.capacity() * size_of::<Next>()
-            + self.particles.len() * (size_of::<(f64, u32)>() + size_of::<u32>())
+            + self.queue.heap_bytes()
             + self.grid.heap_bytes()
     }
 

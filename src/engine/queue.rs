@@ -35,6 +35,7 @@ pub struct EventQueue {
 
 impl EventQueue {
     pub fn with_capacity(n: usize) -> Self {
+        // one line more than the slots need: line 1 (the root's children) always exists
         let lines = (n + OFFSET).div_ceil(ARITY) + 1;
         EventQueue { lines: memory::filled(lines, Line([VACANT; ARITY])), len: 0, position: memory::filled(n, ABSENT) }
     }
@@ -45,6 +46,11 @@ impl EventQueue {
 
     pub fn is_empty(&self) -> bool {
         self.len == 0
+    }
+
+    /// Bytes held by the queue.
+    pub fn heap_bytes(&self) -> usize {
+        self.lines.capacity() * std::mem::size_of::<Line>() + self.position.capacity() * std::mem::size_of::<u32>()
     }
 
     #[inline(always)]
