@@ -318,7 +318,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             spins: if S::ROUGH { memory::collected(spins.iter().copied()) } else { Vec::new() },
             last_collision: memory::filled(n, f64::NEG_INFINITY),
             next: memory::filled(n, Next::Idle),
-            queue: EventQueue::with_capacity(n),
+            queue: EventQueue::new(n),
             grid,
             boundary,
             field,

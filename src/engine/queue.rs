@@ -1,56 +1,75 @@
-//! Indexed 4-ary min-heap: one entry per particle, keyed by the time of that
-//! particle's next event. O(log N) update, O(1) peek. Four children per node halve
-//! the depth of a binary heap, and the four children of a node share one 64-byte
-//! cache line (the root sits in the last slot of the first line), so each level of a
-//! sift in a large system costs one cache miss, and the next level's lines are
-//! prefetched while this level's children are compared.
+//! Event queue: one key per particle (the time of its next event), grouped eight
+//! to a cache line, and an indexed 4-ary min-heap over the groups' earliest keys.
+//! Particles with neighbouring numbers are neighbours in space (Morton order), so
+//! the two partners of a collision often share a group, and the heap holds an
+//! eighth of the entries: in a large system its lines stay in the cache, where a
+//! heap over every particle would miss it at each of its lower levels. The four
+//! children of a heap node share one 64-byte line (the root sits in the last slot
+//! of the first line), and the next level's lines are prefetched while this
+//! level's children are compared. O(log N) update, O(1) peek.
 
 use super::{memory, prefetch};
 
-const ABSENT: u32 = u32::MAX;
+/// Keys in one group: one cache line of f64.
+const GROUP: usize = 8;
 const ARITY: usize = 4;
 /// Node k lives in slot k + OFFSET: the children 4k+1..4k+4 fill line k + 1.
 const OFFSET: usize = ARITY - 1;
 
+/// A group's earliest key and whose it is.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Entry {
     t: f64,
+    group: u32,
     item: u32,
 }
 
 /// Slots past the heap's end hold this: never earlier than a real entry.
-const VACANT: Entry = Entry { t: f64::INFINITY, item: ABSENT };
+const VACANT: Entry = Entry { t: f64::INFINITY, group: u32::MAX, item: u32::MAX };
 
 /// The children of one node.
 #[derive(Clone, Copy, Debug)]
 #[repr(align(64))]
 struct Line([Entry; ARITY]);
 
+#[derive(Clone, Copy, Debug)]
+#[repr(align(64))]
+struct Keys([f64; GROUP]);
+
 #[derive(Clone, Debug)]
 pub struct EventQueue {
+    keys: Vec<Keys>,
+    items: usize,
     lines: Vec<Line>,
-    len: usize,
+    /// heap node of each group
     position: Vec<u32>,
 }
 
 impl EventQueue {
-    pub fn with_capacity(n: usize) -> Self {
+    /// A queue of `n` items, each keyed at t = ∞ until it is set.
+    pub fn new(n: usize) -> Self {
+        let groups = n.div_ceil(GROUP);
         // one line more than the slots need: line 1 (the root's children) always exists
-        let lines = (n + OFFSET).div_ceil(ARITY) + 1;
-        EventQueue { lines: memory::filled(lines, Line([VACANT; ARITY])), len: 0, position: memory::filled(n, ABSENT) }
-    }
-
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
+        let mut lines = memory::filled((groups + OFFSET).div_ceil(ARITY) + 1, Line([VACANT; ARITY]));
+        for g in 0..groups {
+            // every key is ∞, so any order is a heap
+            let slot = g + OFFSET;
+            lines[slot / ARITY].0[slot % ARITY] = Entry { t: f64::INFINITY, group: g as u32, item: (g * GROUP) as u32 };
+        }
+        EventQueue {
+            keys: memory::filled(groups, Keys([f64::INFINITY; GROUP])),
+            items: n,
+            lines,
+            position: memory::collected(0..groups as u32),
+        }
     }
 
     /// Bytes held by the queue.
     pub fn heap_bytes(&self) -> usize {
-        self.lines.capacity() * std::mem::size_of::<Line>() + self.position.capacity() * std::mem::size_of::<u32>()
+        use std::mem::size_of;
+        self.keys.capacity() * size_of::<Keys>()
+            + self.lines.capacity() * size_of::<Line>()
+            + self.position.capacity() * size_of::<u32>()
     }
 
     #[inline(always)]
@@ -59,44 +78,48 @@ impl EventQueue {
         self.lines[slot / ARITY].0[slot % ARITY]
     }
 
-    /// Writes `entry` at `node` and records where its item is.
+    /// Writes `entry` at `node` and records where its group is.
     #[inline(always)]
     fn place(&mut self, node: usize, entry: Entry) {
         let slot = node + OFFSET;
         self.lines[slot / ARITY].0[slot % ARITY] = entry;
-        self.position[entry.item as usize] = node as u32;
+        self.position[entry.group as usize] = node as u32;
     }
 
-    /// Earliest (time, particle), if any.
+    /// Earliest (time, item), if there are any items.
     #[inline]
     pub fn peek(&self) -> Option<(f64, usize)> {
-        (self.len > 0).then(|| {
+        (self.items > 0).then(|| {
             let e = self.entry(0);
             (e.t, e.item as usize)
         })
     }
 
-    /// The items of the root's children: the next few events after the earliest,
-    /// whose data is worth fetching ahead.
+    /// The earliest items of the root's children: the next few events after the
+    /// earliest (but for its own group), whose data is worth fetching ahead.
     #[inline]
     pub fn upcoming(&self) -> impl Iterator<Item = usize> + '_ {
-        self.lines[1].0.iter().filter(|e| e.item != ABSENT).map(|e| e.item as usize)
+        self.lines[1].0.iter().filter(|e| e.group != u32::MAX).map(|e| e.item as usize)
     }
 
-    /// Sets the key of `item`, inserting it if absent.
+    /// Sets the key of `item`.
     pub fn set(&mut self, item: usize, t: f64) {
-        let entry = Entry { t, item: item as u32 };
-        let at = self.position[item];
-        if at == ABSENT {
-            self.len += 1;
-            self.sift_up(self.len - 1, entry);
-            return;
-        }
-        let at = at as usize;
-        if t < self.entry(at).t {
-            self.sift_up(at, entry);
-        } else {
-            self.sift_down(at, entry);
+        let g = item / GROUP;
+        self.keys[g].0[item % GROUP] = t;
+        let at = self.position[g] as usize;
+        let earliest = self.entry(at);
+        if t < earliest.t {
+            self.sift_up(at, Entry { t, group: g as u32, item: item as u32 });
+        } else if earliest.item == item as u32 {
+            // the group's earliest key moved later: another may now lead
+            let keys = &self.keys[g].0;
+            let mut lead = 0;
+            for k in 1..GROUP {
+                if keys[k] < keys[lead] {
+                    lead = k;
+                }
+            }
+            self.sift_down(at, Entry { t: keys[lead], group: g as u32, item: (g * GROUP + lead) as u32 });
         }
     }
 
@@ -114,7 +137,8 @@ impl EventQueue {
     }
 
     fn sift_down(&mut self, mut at: usize, entry: Entry) {
-        while ARITY * at + 1 < self.len {
+        let len = self.position.len();
+        while ARITY * at + 1 < len {
             // the children of `at` are line at + 1; theirs are the four lines after 4 at + 1
             let grandchildren = ARITY * at + 2;
             for line in self.lines.get(grandchildren..(grandchildren + ARITY).min(self.lines.len())).unwrap_or(&[]) {
@@ -146,31 +170,27 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     #[test]
-    fn pops_in_order_after_random_updates() {
+    fn peeks_the_earliest_after_random_updates() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let n = 500;
-        let mut q = EventQueue::with_capacity(n);
-        let mut keys = vec![0.0; n];
-        for _ in 0..20_000 {
-            let i = rng.gen_range(0..n);
-            keys[i] = rng.gen_range(0.0..1.0);
+        // not a multiple of the group size: the last group is partly filled
+        let n = 501;
+        let mut q = EventQueue::new(n);
+        let mut keys = vec![f64::INFINITY; n];
+        for step in 0..40_000 {
+            // mostly the earliest item moves later, as in a run; sometimes any item,
+            // sometimes to a time already held (ties)
+            let i = if step % 3 == 0 { rng.gen_range(0..n) } else { q.peek().unwrap().1 };
+            keys[i] = if rng.gen_bool(0.1) { keys[rng.gen_range(0..n)] } else { rng.gen_range(0.0..1.0) };
             q.set(i, keys[i]);
             let (t, at) = q.peek().unwrap();
-            let min = keys
-                .iter()
-                .enumerate()
-                .filter(|(j, _)| q.position[*j] != ABSENT)
-                .map(|(_, k)| *k)
-                .fold(f64::INFINITY, f64::min);
-            assert_eq!(t, min);
+            assert_eq!(t, keys.iter().copied().fold(f64::INFINITY, f64::min));
             assert_eq!(keys[at], t);
-            // the second earliest is always a child of the root, so among the upcoming
-            let mut queued: Vec<usize> = (0..n).filter(|&j| q.position[j] != ABSENT).collect();
-            queued.sort_by(|&a, &b| keys[a].total_cmp(&keys[b]));
-            if let Some(&second) = queued.get(1) {
-                assert!(q.upcoming().any(|j| keys[j] == keys[second]));
-            }
+            // the second earliest is in the root's group or among the upcoming
+            let mut order: Vec<usize> = (0..n).collect();
+            order.sort_by(|&a, &b| keys[a].total_cmp(&keys[b]));
+            let second = keys[order[1]];
+            let in_root_group = (0..n).any(|j| j / GROUP == at / GROUP && j != at && keys[j] == second);
+            assert!(in_root_group || q.upcoming().any(|j| keys[j] == second), "step {step}");
         }
-        assert_eq!(q.len(), n);
     }
 }
