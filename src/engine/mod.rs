@@ -404,6 +404,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             for k in self.queue.upcoming() {
                 prefetch(&self.particles[k]);
                 prefetch(&self.next[k]);
+                self.queue.prefetch(k);
             }
             if t_rescan < t_event {
                 self.rescan_sliding_faces()?;
@@ -695,6 +696,8 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
     }
 
     fn collide<O: Observer>(&mut self, i: usize, j: usize, observer: &mut O) -> Result<(), Failure> {
+        // j's queue key is set last, after both predictions
+        self.queue.prefetch(j);
         self.move_to_now(i);
         self.move_to_now(j);
         let (pi, pj) = (self.particles[i], self.particles[j]);

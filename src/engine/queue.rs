@@ -102,6 +102,12 @@ impl EventQueue {
         self.lines[1].0.iter().filter(|e| e.group != u32::MAX).map(|e| e.item as usize)
     }
 
+    /// Asks the cache for the line that `set(item, _)` will write first.
+    #[inline]
+    pub fn prefetch(&self, item: usize) {
+        prefetch(&self.keys[item / GROUP]);
+    }
+
     /// Sets the key of `item`.
     pub fn set(&mut self, item: usize, t: f64) {
         let g = item / GROUP;
