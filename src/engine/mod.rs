@@ -15,7 +15,7 @@ use std::marker::PhantomData;
 use std::time::Instant;
 
 use boundary::{Boundary, WallQuery, MAX_NEIGHBOUR_CELLS};
-use cells::{CellGrid, NONE};
+use cells::CellGrid;
 use field::{Field, NoGravity};
 use queue::EventQueue;
 use walls::{Plate, WallHit};
@@ -475,26 +475,30 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         // only then is each cell's list walked.
         let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
         let count = self.boundary.neighbour_cells(&self.grid, p.cell as usize, self.epoch, &mut cells);
-        let mut firsts = [NONE; MAX_NEIGHBOUR_CELLS];
+        let mut firsts = [self.grid.first_member(cells[0] as usize); MAX_NEIGHBOUR_CELLS];
         let mut occupied = 0;
         for &cell in &cells[..count] {
-            let j = self.grid.first_member(cell as usize);
-            firsts[occupied] = j;
-            occupied += usize::from(j != NONE);
+            let first = self.grid.first_member(cell as usize);
+            firsts[occupied] = first;
+            occupied += usize::from(first.exists());
         }
         let mut neighbours = [0u32; GATHER];
         let mut found = 0;
         for &first in &firsts[..occupied] {
-            let mut j = first;
-            while j != NONE {
+            let mut m = first;
+            loop {
                 if found == GATHER {
                     self.scan(i, &p, &neighbours, &mut horizon, &mut next);
                     found = 0;
                 }
+                let j = m.index();
                 prefetch(&self.particles[j as usize]);
                 neighbours[found] = j;
                 found += 1;
-                j = self.grid.next_member(j);
+                if !m.has_next() {
+                    break;
+                }
+                m = self.grid.next_member(m);
             }
         }
         self.scan(i, &p, &neighbours[..found], &mut horizon, &mut next);
@@ -628,11 +632,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         for z in std::iter::once(0).chain(top..nz) {
             for y in 0..ny {
                 for x in 0..nx {
-                    let mut j = self.grid.first_member(self.grid.index([x, y, z]));
-                    while j != NONE {
-                        members.push(j as usize);
-                        j = self.grid.next_member(j);
-                    }
+                    members.extend(self.grid.members(self.grid.index([x, y, z])));
                 }
             }
         }

@@ -3,7 +3,7 @@
 //! direction), Q_l = sqrt(4π/(2l+1) Σ_m |Q_lm|²). Random bonds give E[Q_l²] = 1/N_b.
 
 use crate::engine::boundary::{Boundary, MAX_NEIGHBOUR_CELLS};
-use crate::engine::cells::{CellGrid, NONE};
+use crate::engine::cells::CellGrid;
 use crate::physics::Vec3;
 
 /// Running sums of Y_lm over bonds, m = 0..=l (Y_{l,−m} = (−1)^m conj(Y_lm) adds nothing new).
@@ -113,17 +113,12 @@ pub fn for_each_bond(positions: &[Vec3], boundary: &impl Boundary, cutoff: f64, 
     for (i, a) in positions.iter().enumerate() {
         let count = boundary.neighbour_cells(&grid, cells[i], 0, &mut neighbours);
         for &c in &neighbours[..count] {
-            let mut j = grid.first_member(c as usize);
-            while j != NONE {
-                let ju = j as usize;
-                if ju > i {
-                    let mut d = positions[ju] - a;
-                    boundary.nearest_image(&mut d, &mut Vec3::zeros(), 0.0);
-                    if d.norm_squared() < cutoff2 {
-                        visit(&d, &(a + 0.5 * d));
-                    }
+            for j in grid.members(c as usize).filter(|&j| j > i) {
+                let mut d = positions[j] - a;
+                boundary.nearest_image(&mut d, &mut Vec3::zeros(), 0.0);
+                if d.norm_squared() < cutoff2 {
+                    visit(&d, &(a + 0.5 * d));
                 }
-                j = grid.next_member(j);
             }
         }
     }

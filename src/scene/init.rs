@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 use crate::engine::boundary::{Boundary, Periodic, MAX_NEIGHBOUR_CELLS};
-use crate::engine::cells::{CellGrid, NONE};
+use crate::engine::cells::CellGrid;
 use crate::engine::walls::Couette;
 use crate::physics::Vec3;
 
@@ -218,23 +218,18 @@ fn forces(
     for i in 0..x.len() {
         let count = boundary.neighbour_cells(grid, cell_of[i], 0, &mut cells);
         for &c in &cells[..count] {
-            let mut j = grid.first_member(c as usize);
-            while j != NONE {
-                let ju = j as usize;
-                if ju > i && i < mobile {
-                    let mut dr = x[ju] - x[i];
-                    boundary.nearest_image(&mut dr, &mut Vec3::zeros(), 0.0);
-                    let r2 = dr.norm_squared();
-                    if r2 < 1.0 {
-                        let r = r2.sqrt();
-                        let overlap = 1.0 - r;
-                        worst = worst.max(overlap);
-                        let push = overlap / r.max(1e-12) * dr;
-                        f[i] -= push;
-                        f[ju] += push;
-                    }
+            for ju in grid.members(c as usize).filter(|&j| j > i && i < mobile) {
+                let mut dr = x[ju] - x[i];
+                boundary.nearest_image(&mut dr, &mut Vec3::zeros(), 0.0);
+                let r2 = dr.norm_squared();
+                if r2 < 1.0 {
+                    let r = r2.sqrt();
+                    let overlap = 1.0 - r;
+                    worst = worst.max(overlap);
+                    let push = overlap / r.max(1e-12) * dr;
+                    f[i] -= push;
+                    f[ju] += push;
                 }
-                j = grid.next_member(j);
             }
         }
     }
