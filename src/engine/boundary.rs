@@ -32,6 +32,12 @@ pub trait Boundary {
 
     fn lengths(&self) -> [f64; 3];
 
+    /// Fewest cells per axis for which the nearest image is the one a contact can
+    /// happen through: a pair in neighbouring cells is less than 2 cells apart
+    /// along a periodic axis, which is nearest only with 4 cells or more (with 3,
+    /// a pair can meet through the image that was the farther when predicted).
+    const MIN_CELLS: [usize; 3] = [4, 4, 4];
+
     /// Turns `dr = r_j − r_i` and `dv = v_j − v_i` into those of the image of j nearest
     /// to i at time `t`.
     fn nearest_image(&self, dr: &mut Vec3, dv: &mut Vec3, t: f64);
@@ -233,6 +239,11 @@ impl LeesEdwards {
 }
 
 impl Boundary for LeesEdwards {
+    /// Across the sliding face a pair's x distance also moves by up to a cell with
+    /// the image during an epoch, and each partner by up to a cell in its own: it is
+    /// under 4 cells at prediction, nearest only with 8 cells along x.
+    const MIN_CELLS: [usize; 3] = [8, 4, 4];
+
     fn lengths(&self) -> [f64; 3] {
         self.l.into()
     }

@@ -135,8 +135,8 @@ pub enum Failure {
     MaxWallSeconds { limit: f64 },
     #[error("non-finite state of particle {i} at t = {t}")]
     NonFinite { i: usize, t: f64 },
-    #[error("box of {lengths:?} m holds fewer than 3 cells of {sigma} m along an axis")]
-    BoxTooSmall { lengths: [f64; 3], sigma: f64 },
+    #[error("box of {lengths:?} m holds fewer cells of {sigma} m than {cells:?} along an axis")]
+    BoxTooSmall { lengths: [f64; 3], sigma: f64, cells: [usize; 3] },
     #[error(
         "the load-controlled plate left its range at t = {t} s (crushed onto the particles or lifted off the grid)"
     )]
@@ -302,8 +302,8 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         let n = positions.len();
         let lengths = boundary.lengths();
         let grid = CellGrid::new(lengths, spheres.diameter, n);
-        if grid.n.iter().any(|&c| c < 3) {
-            return Err(Failure::BoxTooSmall { lengths, sigma: spheres.diameter });
+        if grid.n.iter().zip(B::MIN_CELLS).any(|(&n, least)| n < least) {
+            return Err(Failure::BoxTooSmall { lengths, sigma: spheres.diameter, cells: B::MIN_CELLS });
         }
         let particles = memory::collected(positions.iter().zip(velocities).map(|(r, v)| Particle {
             r: *r,

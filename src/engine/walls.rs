@@ -262,6 +262,9 @@ impl Couette {
 }
 
 impl Boundary for Couette {
+    /// z is bounded by the plates: 3 cells hold a particle and its neighbours.
+    const MIN_CELLS: [usize; 3] = [4, 4, 3];
+
     const WALLS: bool = true;
 
     fn lengths(&self) -> [f64; 3] {

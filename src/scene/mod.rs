@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::engine::boundary::{Boundary, LeesEdwards};
+use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
 use crate::engine::walls::{Couette, LoadedPlate};
 use crate::engine::{Limits, Spheres, Stop};
 use crate::physics::restitution::{ContactLaw, Restitution};
@@ -140,22 +140,32 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
     let volume = n * std::f64::consts::PI * sigma.powi(3) / (6.0 * s.solid_fraction);
     // couette: Lx = Ly from the interior volume over the gap; else a cube
     let (l, lz) = if couette { ((volume / s.gap).sqrt(), s.gap) } else { (volume.cbrt(), volume.cbrt()) };
-    if couette && lz < 3.03 * sigma {
+    // the cell lists' least cells per axis (with 1 % to spare for the packing's
+    // inflated spheres): a smaller box could miss collisions
+    let cells = match s.kind {
+        SceneKind::Box => Periodic::MIN_CELLS,
+        SceneKind::LeesEdwards => LeesEdwards::MIN_CELLS,
+        SceneKind::Couette => Couette::MIN_CELLS,
+    };
+    let least = |cells: usize| 1.01 * cells as f64 * sigma;
+    if couette && lz < least(cells[2]) {
         return Err(vec![FieldError {
             path: "scene.gap".into(),
             value: s.gap.into(),
-            allowed: format!("at least {} (3 diameters)", 3.03 * sigma),
+            allowed: format!("at least {} ({} diameters)", least(cells[2]), cells[2]),
         }]);
     }
-    // the cell lists need 3 cells per side (with 1 % to spare for the packing's
-    // inflated spheres)
-    if l < 3.03 * sigma {
-        let needed = (3.03f64.powi(3) * 6.0 * s.solid_fraction / std::f64::consts::PI).ceil() as u64;
+    let lateral = least(cells[0].max(cells[1]).max(if couette { 0 } else { cells[2] }));
+    if l < lateral {
+        let particle_volume = std::f64::consts::PI * sigma.powi(3) / 6.0;
+        let box_volume = if couette { lateral * lateral * s.gap } else { lateral.powi(3) };
+        let needed = (box_volume * s.solid_fraction / particle_volume).ceil() as u64;
+        let across = lateral / sigma;
         return Err(vec![FieldError {
             path: "scene.particles".into(),
             value: s.particles.into(),
             allowed: format!(
-                "at least {needed} at solid fraction {} (the box must be 3 diameters wide)",
+                "at least {needed} at solid fraction {} (the box must be {across:.2} diameters wide)",
                 s.solid_fraction
             ),
         }]);
