@@ -106,10 +106,13 @@ struct Tally {
     failed: std::collections::BTreeMap<String, usize>,
 }
 
+/// Generated specs per run of the suite (each runs for at most 1 s).
+const CASES: u32 = 200;
+
 #[test]
 fn every_valid_spec_runs_to_a_typed_end() {
     let tally = std::cell::RefCell::new(Tally::default());
-    let mut runner = TestRunner::new(config(48));
+    let mut runner = TestRunner::new(config(CASES));
     let result = runner.run(&spec(), |json| {
         let spec: JobSpec = serde_json::from_value(json.clone()).expect("generated specs parse");
         let mut tally = tally.borrow_mut();
@@ -151,7 +154,7 @@ fn every_valid_spec_runs_to_a_typed_end() {
     eprintln!("{tally:?}");
     result.expect("property");
     let ran = tally.succeeded + tally.failed.values().sum::<usize>();
-    assert!(ran >= 24, "only {ran} of 48 generated specs ran: {tally:?}");
+    assert!(ran >= CASES as usize / 2, "only {ran} of {CASES} generated specs ran: {tally:?}");
 }
 
 proptest! {

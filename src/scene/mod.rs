@@ -120,6 +120,11 @@ pub enum Sampling {
     Collisions(u64),
 }
 
+/// Largest load a Couette run takes, as P* = (W/A)/(ρ σ² γ²): far beyond it the plate
+/// drives the particles so fast that contact times lose their precision and the
+/// run ends in overlaps (measured at P* = 7e15 and 4e17).
+pub const MAX_LOAD_P_STAR: f64 = 1e7;
+
 /// Carnahan–Starling contact value g(σ) = (1 − φ/2)/(1 − φ)³.
 pub fn contact_value(phi: f64) -> f64 {
     (1.0 - 0.5 * phi) / (1.0 - phi).powi(3)
@@ -169,6 +174,20 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
                 s.solid_fraction
             ),
         }]);
+    }
+    if let (true, Some(load)) = (couette, &s.load) {
+        let p_star_force = l * l * s.density * sigma * sigma * s.shear_rate.powi(2);
+        if load.force > MAX_LOAD_P_STAR * p_star_force {
+            return Err(vec![FieldError {
+                path: "scene.load.force".into(),
+                value: load.force.into(),
+                allowed: format!(
+                    "(0, {:.4e}] N for this cell: W/A at most P* = {MAX_LOAD_P_STAR:e} ρσ²γ² (fig. 12's 400 N is \
+                     P* ≈ 1e5, where the bed is already pressed into contact)",
+                    MAX_LOAD_P_STAR * p_star_force
+                ),
+            }]);
+        }
     }
     if let InitialSpec::Layered { solid_z_star } = &s.initial {
         let z = solid_z_star.map(|zs| zs * l + 0.5 * lz);
