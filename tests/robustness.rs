@@ -9,9 +9,9 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed, TestRunner};
 use serde_json::{json, Value};
 
-/// What a run may end with besides success; `non_finite` is not among them.
-const FAILURE_CODES: [&str; 5] =
-    ["inelastic_collapse", "overlap", "max_events", "max_wall_seconds", "plate_out_of_range"];
+/// What a run may end with besides success. `overlap` and `non_finite` are not
+/// among them: on a valid spec either is a missed collision or lost precision.
+const FAILURE_CODES: [&str; 4] = ["inelastic_collapse", "max_events", "max_wall_seconds", "plate_out_of_range"];
 
 /// A log-uniform value in [10^lo, 10^hi].
 fn log_uniform(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
@@ -161,7 +161,7 @@ proptest! {
     #![proptest_config(config(256))]
 
     #[test]
-    fn any_number_in_any_field_is_parsed_or_rejected_without_panic(
+    fn bad_values_in_numeric_fields_are_refused_without_panic(
         json in spec(),
         field in prop::sample::select(vec![
             "/scene/particles", "/scene/solid_fraction", "/scene/diameter", "/scene/density", "/scene/temperature",
@@ -174,9 +174,10 @@ proptest! {
         if let Some(slot) = json.pointer_mut(field) {
             *slot = value;
         }
+        // refused by the parser, or checked as `granflow validate` checks it
         if let Ok(spec) = serde_json::from_value::<JobSpec>(json) {
-            if let Err(errors) = spec.validate(Capacity::default()) {
-                prop_assert!(errors.iter().all(|e| !e.allowed.is_empty()));
+            if let Err(errors) = scene::derive(&spec, Capacity::default()) {
+                prop_assert!(errors.iter().all(|e| !e.path.is_empty() && !e.allowed.is_empty()));
             }
         }
     }
