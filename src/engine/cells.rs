@@ -20,6 +20,9 @@ pub const MAX_PARTICLES: usize = MORE as usize - 1;
 pub struct Member(u32);
 
 impl Member {
+    /// An empty cell's head.
+    pub const EMPTY: Member = Member(NONE);
+
     /// False for an empty cell's head.
     #[inline]
     pub fn exists(self) -> bool {

@@ -15,7 +15,7 @@ use std::marker::PhantomData;
 use std::time::Instant;
 
 use boundary::{Boundary, WallQuery, MAX_NEIGHBOUR_CELLS};
-use cells::CellGrid;
+use cells::{CellGrid, Member};
 use field::{Field, NoGravity};
 use queue::EventQueue;
 use walls::{Plate, WallHit};
@@ -475,7 +475,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         // only then is each cell's list walked.
         let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
         let count = self.boundary.neighbour_cells(&self.grid, p.cell as usize, self.epoch, &mut cells);
-        let mut firsts = [self.grid.first_member(cells[0] as usize); MAX_NEIGHBOUR_CELLS];
+        let mut firsts = [Member::EMPTY; MAX_NEIGHBOUR_CELLS];
         let mut occupied = 0;
         for &cell in &cells[..count] {
             let first = self.grid.first_member(cell as usize);

@@ -142,7 +142,8 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
     let n = s.particles as f64;
     let sigma = s.diameter;
     let couette = s.kind == SceneKind::Couette;
-    let volume = n * std::f64::consts::PI * sigma.powi(3) / (6.0 * s.solid_fraction);
+    let particle_volume = std::f64::consts::PI * sigma.powi(3) / 6.0;
+    let volume = n * particle_volume / s.solid_fraction;
     // couette: Lx = Ly from the interior volume over the gap; else a cube
     let (l, lz) = if couette { ((volume / s.gap).sqrt(), s.gap) } else { (volume.cbrt(), volume.cbrt()) };
     // the cell lists' least cells per axis (with 1 % to spare for the packing's
@@ -162,7 +163,6 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
     }
     let lateral = least(cells[0].max(cells[1]).max(if couette { 0 } else { cells[2] }));
     if l < lateral {
-        let particle_volume = std::f64::consts::PI * sigma.powi(3) / 6.0;
         let box_volume = if couette { lateral * lateral * s.gap } else { lateral.powi(3) };
         let needed = (box_volume * s.solid_fraction / particle_volume).ceil() as u64;
         let across = lateral / sigma;
