@@ -404,6 +404,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             for k in self.queue.upcoming() {
                 prefetch(&self.particles[k]);
                 prefetch(&self.next[k]);
+                prefetch(&self.last_collision[k]);
                 self.queue.prefetch(k);
             }
             if t_rescan < t_event {
@@ -413,6 +414,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             match self.next[i] {
                 Next::Collision { partner, partner_collisions } => {
                     let j = partner as usize;
+                    prefetch(&self.last_collision[j]);
                     if self.particles[j].collisions == partner_collisions {
                         self.collide(i, j, observer)?;
                     } else {
