@@ -1,6 +1,7 @@
 //! Bench command: collisions/s, events/s and memory of the elastic box from
 //! N = 10³ to 10⁶ at φ = 0.5 (single thread). `cargo bench --bench scaling`;
-//! GRANFLOW_BENCH_N=1000,50000 picks other sizes. Prints a Markdown table.
+//! GRANFLOW_BENCH_N=1000,50000 picks other sizes and GRANFLOW_BENCH_PHI=0.3 another
+//! solid fraction. Prints a Markdown table.
 
 use std::time::Instant;
 
@@ -16,7 +17,7 @@ fn main() {
         .ok()
         .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
         .unwrap_or_else(|| vec![1_000, 10_000, 100_000, 1_000_000]);
-    let phi = 0.5;
+    let phi: f64 = std::env::var("GRANFLOW_BENCH_PHI").ok().and_then(|s| s.trim().parse().ok()).unwrap_or(0.5);
     println!("| N | φ | setup s | collisions/s | events/s | engine bytes/particle | peak RSS bytes/particle |");
     println!("|---|---|---|---|---|---|---|");
     for n in sizes {
