@@ -1,9 +1,10 @@
 //! Contact-time root finding: roots known by construction, grazing (double) roots,
 //! tangential starts, vanishing acceleration, and scales from σ = 1e-6 m to 1 m with
 //! speeds from 1e-8 to 1e3 m/s. A missed root, a late root (a later entry when an
-//! earlier one exists) or a root that is not a zero of f fails the test.
+//! earlier one exists) or a root that is not a zero of f fails the test. The engine's
+//! batched quadratic must give the single one's bits.
 
-use granflow::physics::contact::{quadratic_contact, quartic_contact};
+use granflow::physics::contact::{quadratic_contact, quadratic_contacts, quartic_contact, PairBatch};
 use granflow::physics::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -222,4 +223,70 @@ fn tangential_starts() {
     // overlapping, receding, then turned around inside: the event is the turning point
     let t = quartic_contact(&inside, &v, &g, s2, 1.0).expect("turn inside");
     assert!(t > 0.0 && t <= 0.2 / 9.81);
+}
+
+/// The engine computes the contact times of a neighbourhood together (in vectors when
+/// the processor has them); they must be the single-pair function's, bit for bit, for
+/// entering, receding, touching, overlapping and grazing pairs across scales, and for
+/// batches that do not fill whole vectors.
+#[test]
+fn batched_quadratic_gives_the_single_pair_bits() {
+    const N: usize = 64;
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let (mut met, mut missed) = (0, 0);
+    for batch in 0..400 {
+        let sigma = [1e-6, 1e-3, 1.0][batch % 3];
+        let speed = [1e-8, 1.0, 1e3][batch / 3 % 3];
+        let s2 = sigma * sigma;
+        let len = 1 + batch % N;
+        let mut pairs = PairBatch::<N>::default();
+        let mut single = Vec::with_capacity(len);
+        for k in 0..len {
+            let (r, v) = match k % 5 {
+                // entering at a known time
+                0 => {
+                    let t_hit = log_uniform(&mut rng, 1e-4, 30.0) * sigma / speed;
+                    let entry = log_uniform(&mut rng, 1e-6, 1.0);
+                    let p = constructed(&mut rng, sigma, speed, 0.0, t_hit, entry);
+                    (p.r, p.v)
+                }
+                // touching or overlapping by roundoff, either way
+                1 => {
+                    let depth = 1e-12 * rng.gen_range(0.0..2.0);
+                    (unit(&mut rng) * sigma * (1.0 - depth), unit(&mut rng) * speed)
+                }
+                // grazing: moving along the tangent at distance σ
+                2 => {
+                    let k = unit(&mut rng);
+                    let mut w = unit(&mut rng);
+                    w -= k * k.dot(&w);
+                    (k * sigma * 1.5 - w.normalize() * sigma * 3.0, w.normalize() * speed)
+                }
+                // at rest relative to each other
+                3 => (unit(&mut rng) * sigma * 2.0, Vec3::zeros()),
+                // anywhere nearby
+                _ => {
+                    let distance = sigma * rng.gen_range(0.5..3.0);
+                    (unit(&mut rng) * distance, unit(&mut rng) * speed)
+                }
+            };
+            pairs.set(k, &r, &v);
+            single.push(quadratic_contact(&r, &v, s2, f64::INFINITY));
+        }
+        let mut times = [0.0; N];
+        quadratic_contacts(&pairs, s2, &mut times[..len]);
+        for (k, (&t, expected)) in times[..len].iter().zip(&single).enumerate() {
+            match expected {
+                Some(e) => {
+                    assert_eq!(t.to_bits(), e.to_bits(), "batch {batch} pair {k}: {t:e} against {e:e}");
+                    met += 1;
+                }
+                None => {
+                    assert_eq!(t, f64::INFINITY, "batch {batch} pair {k}: {t:e} where none meets");
+                    missed += 1;
+                }
+            }
+        }
+    }
+    assert!(met > 2_000 && missed > 2_000, "{met} meeting and {missed} not meeting");
 }

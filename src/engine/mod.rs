@@ -21,7 +21,7 @@ use queue::EventQueue;
 use walls::{Plate, WallHit};
 
 use crate::physics::collision::{contact_velocity, Partner};
-use crate::physics::contact::quadratic_contact;
+use crate::physics::contact::{quadratic_contacts, PairBatch};
 use crate::physics::restitution::ContactLaw;
 use crate::physics::Vec3;
 
@@ -525,25 +525,33 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         self.queue.set(i, self.t + horizon);
     }
 
-    /// Earliest contact of `p` (particle `i`) with `candidates` before `horizon`.
+    /// Earliest contact of `p` (particle `i`) with `candidates` before `horizon`: the
+    /// relative motions are gathered first and their contact times computed together.
     #[inline]
     fn scan(&self, i: usize, p: &Particle, candidates: &[u32], horizon: &mut f64, next: &mut Next) {
-        for &j in candidates {
-            if j as usize == i {
-                continue;
-            }
+        let n = candidates.len();
+        let mut pairs = PairBatch::<GATHER>::default();
+        for (k, &j) in candidates.iter().enumerate() {
             let q = &self.particles[j as usize];
             // equal accelerations cancel: relative motion is a straight line
             let (r_j, v_j) = self.field.fly(&q.r, &q.v, self.t - q.t);
             let mut dr = r_j - p.r;
             let mut dv = v_j - p.v;
             self.boundary.nearest_image(&mut dr, &mut dv, self.t);
-            if let Some(dt) = quadratic_contact(&dr, &dv, self.sigma2, *horizon) {
-                if dt < *horizon {
-                    *horizon = dt;
-                    *next = Next::Collision { partner: j, partner_collisions: q.collisions };
-                }
+            pairs.set(k, &dr, &dv);
+        }
+        let mut times = [f64::INFINITY; GATHER];
+        quadratic_contacts(&pairs, self.sigma2, &mut times[..n]);
+        let mut best = None;
+        for (k, (&t, &j)) in times[..n].iter().zip(candidates).enumerate() {
+            if t < *horizon && j as usize != i {
+                *horizon = t;
+                best = Some(k);
             }
+        }
+        if let Some(k) = best {
+            let j = candidates[k];
+            *next = Next::Collision { partner: j, partner_collisions: self.particles[j as usize].collisions };
         }
     }
 

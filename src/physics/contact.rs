@@ -37,6 +37,84 @@ pub fn quadratic_contact(r: &Vec3, v: &Vec3, sigma2: f64, horizon: f64) -> Optio
     (t <= horizon).then_some(t)
 }
 
+/// Pairs whose contact times are computed together: relative positions and
+/// velocities, one array per component.
+#[derive(Clone, Copy, Debug)]
+pub struct PairBatch<const N: usize> {
+    r: [[f64; N]; 3],
+    v: [[f64; N]; 3],
+}
+
+impl<const N: usize> Default for PairBatch<N> {
+    fn default() -> Self {
+        PairBatch { r: [[0.0; N]; 3], v: [[0.0; N]; 3] }
+    }
+}
+
+impl<const N: usize> PairBatch<N> {
+    #[inline(always)]
+    pub fn set(&mut self, k: usize, r: &Vec3, v: &Vec3) {
+        for d in 0..3 {
+            self.r[d][k] = r[d];
+            self.v[d][k] = v[d];
+        }
+    }
+}
+
+/// `quadratic_contact` with an infinite horizon for the first `times.len()` pairs of
+/// `pairs` (infinity for none), with the same bits. Every pair's root is computed and
+/// then kept or not, without branches, so that several are computed at once in the
+/// widest vectors the processor has: each lane does the same IEEE operations in the
+/// same order, so every width gives the same bits.
+#[inline]
+pub fn quadratic_contacts<const N: usize>(pairs: &PairBatch<N>, sigma2: f64, times: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor has just been found to support AVX-512F.
+            return unsafe { quadratic_contacts_avx512(pairs, sigma2, times) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has just been found to support AVX2.
+            return unsafe { quadratic_contacts_avx2(pairs, sigma2, times) };
+        }
+    }
+    quadratic_contacts_lanes(pairs, sigma2, times);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn quadratic_contacts_avx512<const N: usize>(pairs: &PairBatch<N>, sigma2: f64, times: &mut [f64]) {
+    quadratic_contacts_lanes(pairs, sigma2, times);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn quadratic_contacts_avx2<const N: usize>(pairs: &PairBatch<N>, sigma2: f64, times: &mut [f64]) {
+    quadratic_contacts_lanes(pairs, sigma2, times);
+}
+
+#[inline(always)]
+fn quadratic_contacts_lanes<const N: usize>(pairs: &PairBatch<N>, sigma2: f64, times: &mut [f64]) {
+    let [rx, ry, rz] = &pairs.r;
+    let [vx, vy, vz] = &pairs.v;
+    for (k, t) in times.iter_mut().enumerate() {
+        let b = rx[k] * vx[k] + ry[k] * vy[k] + rz[k] * vz[k];
+        let f0 = rx[k] * rx[k] + ry[k] * ry[k] + rz[k] * rz[k] - sigma2;
+        let v2 = vx[k] * vx[k] + vy[k] * vy[k] + vz[k] * vz[k];
+        let disc = b * b - v2 * f0;
+        let root = f0 / (disc.max(0.0).sqrt() - b);
+        let meets = b < 0.0 && (f0 <= 0.0 || disc >= 0.0);
+        *t = if !meets {
+            f64::INFINITY
+        } else if f0 <= 0.0 {
+            0.0
+        } else {
+            root
+        };
+    }
+}
+
 /// Contact time with a relative acceleration `a` (the quartic of paper eq. 9), found
 /// without closed forms: the roots of f′ (a cubic), themselves bracketed by the roots
 /// of f″, split [0, horizon] into intervals on which f is monotone; the first interval
@@ -209,4 +287,46 @@ fn value_and_slope(c: &[f64], t: f64) -> (f64, f64) {
         f = f * t + ci;
     }
     (f, df)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Each vector width the processor has gives the portable loop's bits.
+    #[test]
+    fn every_vector_width_gives_the_same_bits() {
+        const N: usize = 64;
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut pairs = PairBatch::<N>::default();
+        for k in 0..N {
+            let r = Vec3::from_fn(|_, _| rng.gen_range(-2.0..2.0));
+            let v = Vec3::from_fn(|_, _| rng.gen_range(-1.0..1.0));
+            pairs.set(k, &r, &v);
+        }
+        let mut portable = [0.0; N];
+        quadratic_contacts_lanes(&pairs, 1.0, &mut portable[..61]);
+        assert!(portable[..61].iter().filter(|t| t.is_finite()).count() > 5);
+        let mut widths: Vec<[f64; N]> = Vec::new();
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx512f") {
+                let mut t = [0.0; N];
+                // SAFETY: the processor supports AVX-512F (checked above).
+                unsafe { quadratic_contacts_avx512(&pairs, 1.0, &mut t[..61]) };
+                widths.push(t);
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                let mut t = [0.0; N];
+                // SAFETY: the processor supports AVX2 (checked above).
+                unsafe { quadratic_contacts_avx2(&pairs, 1.0, &mut t[..61]) };
+                widths.push(t);
+            }
+        }
+        for t in widths {
+            assert!(t[..61].iter().zip(&portable[..61]).all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
+    }
 }
