@@ -68,6 +68,13 @@ fn prefetch<T>(p: &T) {
     let _ = p;
 }
 
+/// A neighbourhood's relative motions and contact times, kept between predictions
+/// (filling them anew for each would cost more than the computing).
+struct Scratch {
+    pairs: PairBatch<GATHER>,
+    times: [f64; GATHER],
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Next {
     Collision { partner: u32, partner_collisions: u32 },
@@ -256,6 +263,7 @@ pub struct Engine<B: Boundary, S: Surface, F: Field = NoGravity> {
     next: Vec<Next>,
     queue: EventQueue,
     grid: CellGrid,
+    scratch: Box<Scratch>,
     boundary: B,
     field: F,
     law: ContactLaw,
@@ -320,6 +328,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             next: memory::filled(n, Next::Idle),
             queue: EventQueue::new(n),
             grid,
+            scratch: Box::new(Scratch { pairs: PairBatch::default(), times: [0.0; GATHER] }),
             boundary,
             field,
             law,
@@ -528,9 +537,9 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
     /// Earliest contact of `p` (particle `i`) with `candidates` before `horizon`: the
     /// relative motions are gathered first and their contact times computed together.
     #[inline]
-    fn scan(&self, i: usize, p: &Particle, candidates: &[u32], horizon: &mut f64, next: &mut Next) {
+    fn scan(&mut self, i: usize, p: &Particle, candidates: &[u32], horizon: &mut f64, next: &mut Next) {
         let n = candidates.len();
-        let mut pairs = PairBatch::<GATHER>::default();
+        let Scratch { pairs, times } = &mut *self.scratch;
         for (k, &j) in candidates.iter().enumerate() {
             let q = &self.particles[j as usize];
             // equal accelerations cancel: relative motion is a straight line
@@ -540,8 +549,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             self.boundary.nearest_image(&mut dr, &mut dv, self.t);
             pairs.set(k, &dr, &dv);
         }
-        let mut times = [f64::INFINITY; GATHER];
-        quadratic_contacts(&pairs, self.sigma2, &mut times[..n]);
+        quadratic_contacts(pairs, self.sigma2, &mut times[..n]);
         let mut best = None;
         for (k, (&t, &j)) in times[..n].iter().zip(candidates).enumerate() {
             if t < *horizon && j as usize != i {
