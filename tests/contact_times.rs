@@ -4,7 +4,7 @@
 //! earlier one exists) or a root that is not a zero of f fails the test. The engine's
 //! batched quadratic must give the single one's bits.
 
-use granflow::physics::contact::{quadratic_contact, quadratic_contacts, quartic_contact, PairBatch};
+use granflow::physics::contact::{quadratic_contact, quartic_contact, PairBatch};
 use granflow::physics::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -225,16 +225,17 @@ fn tangential_starts() {
     assert!(t > 0.0 && t <= 0.2 / 9.81);
 }
 
-/// The engine computes the contact times of a neighbourhood together (in vectors when
-/// the processor has them); they must be the single-pair function's, bit for bit, for
-/// entering, receding, touching, overlapping and grazing pairs across scales, and for
-/// batches that do not fill whole vectors.
+/// The engine seeks a neighbourhood's earliest contact in one batch (one by one for
+/// a few pairs, in vectors for more); it must be the earliest of the single-pair
+/// function's roots, bit for bit, the lower index on a tie, for entering, receding,
+/// touching, overlapping and grazing pairs across scales, batches of every size and
+/// horizons that cut through the batch.
 #[test]
-fn batched_quadratic_gives_the_single_pair_bits() {
+fn batched_earliest_contact_is_the_single_pair_function_s() {
     const N: usize = 64;
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let (mut met, mut missed) = (0, 0);
-    for batch in 0..400 {
+    let (mut met, mut missed, mut cut) = (0, 0, 0);
+    for batch in 0..2_000 {
         let sigma = [1e-6, 1e-3, 1.0][batch % 3];
         let speed = [1e-8, 1.0, 1e3][batch / 3 % 3];
         let s2 = sigma * sigma;
@@ -242,7 +243,7 @@ fn batched_quadratic_gives_the_single_pair_bits() {
         let mut pairs = PairBatch::<N>::default();
         let mut single = Vec::with_capacity(len);
         for k in 0..len {
-            let (r, v) = match k % 5 {
+            let (r, v) = match (k + batch) % 5 {
                 // entering at a known time
                 0 => {
                     let t_hit = log_uniform(&mut rng, 1e-4, 30.0) * sigma / speed;
@@ -262,8 +263,8 @@ fn batched_quadratic_gives_the_single_pair_bits() {
                     w -= k * k.dot(&w);
                     (k * sigma * 1.5 - w.normalize() * sigma * 3.0, w.normalize() * speed)
                 }
-                // at rest relative to each other
-                3 => (unit(&mut rng) * sigma * 2.0, Vec3::zeros()),
+                // at rest relative to each other, as a particle is to itself
+                3 => (unit(&mut rng) * sigma * rng.gen_range(0.0..2.0), Vec3::zeros()),
                 // anywhere nearby
                 _ => {
                     let distance = sigma * rng.gen_range(0.5..3.0);
@@ -271,22 +272,27 @@ fn batched_quadratic_gives_the_single_pair_bits() {
                 }
             };
             pairs.set(k, &r, &v);
-            single.push(quadratic_contact(&r, &v, s2, f64::INFINITY));
+            single.push(quadratic_contact(&r, &v, s2, f64::INFINITY).unwrap_or(f64::INFINITY));
         }
-        let mut times = [0.0; N];
-        quadratic_contacts(&pairs, s2, &mut times[..len]);
-        for (k, (&t, expected)) in times[..len].iter().zip(&single).enumerate() {
-            match expected {
-                Some(e) => {
-                    assert_eq!(t.to_bits(), e.to_bits(), "batch {batch} pair {k}: {t:e} against {e:e}");
-                    met += 1;
-                }
-                None => {
-                    assert_eq!(t, f64::INFINITY, "batch {batch} pair {k}: {t:e} where none meets");
-                    missed += 1;
-                }
+        // no horizon, or one among the roots found
+        let finite: Vec<f64> = single.iter().copied().filter(|t| t.is_finite()).collect();
+        let horizon =
+            if batch % 2 == 0 || finite.is_empty() { f64::INFINITY } else { finite[rng.gen_range(0..finite.len())] };
+        let mut expected = None;
+        for (k, &t) in single.iter().enumerate() {
+            if t < expected.map_or(horizon, |(_, best)| best) {
+                expected = Some((k, t));
             }
         }
+        let found = pairs.earliest(len, s2, horizon);
+        assert_eq!(
+            found.map(|(k, t)| (k, t.to_bits())),
+            expected.map(|(k, t)| (k, t.to_bits())),
+            "batch {batch} of {len}"
+        );
+        met += finite.len();
+        missed += len - finite.len();
+        cut += usize::from(horizon.is_finite() && expected.is_none());
     }
-    assert!(met > 2_000 && missed > 2_000, "{met} meeting and {missed} not meeting");
+    assert!(met > 10_000 && missed > 10_000 && cut > 50, "{met} meeting, {missed} not, {cut} cut by the horizon");
 }

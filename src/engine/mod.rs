@@ -21,7 +21,7 @@ use queue::EventQueue;
 use walls::{Plate, WallHit};
 
 use crate::physics::collision::{contact_velocity, Partner};
-use crate::physics::contact::{quadratic_contacts, PairBatch};
+use crate::physics::contact::{quadratic_contact, PairBatch, LANES};
 use crate::physics::restitution::ContactLaw;
 use crate::physics::Vec3;
 
@@ -53,8 +53,13 @@ impl Surface for Rough {
 /// Height in σ of the least hop off a wall under gravity (see `Counters::hop_kicks`).
 pub const HOP: f64 = 1e-6;
 
-/// Neighbours gathered (and prefetched) before their states are read.
-const GATHER: usize = 64;
+/// Neighbours gathered (and prefetched) before their states are read: a whole
+/// number of vectors.
+const GATHER: usize = 8 * LANES;
+/// Neighbourhoods of at least this many candidates have their contact times computed
+/// in vectors (`PairBatch`): +20 % at φ = 0.5 (about 27 candidates), while one by one
+/// is faster for the few of a dilute gas.
+const BATCH_FROM: usize = 2 * LANES;
 
 /// Asks the cache for the line holding `p` without waiting for it.
 #[inline(always)]
@@ -66,13 +71,6 @@ fn prefetch<T>(p: &T) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = p;
-}
-
-/// A neighbourhood's relative motions and contact times, kept between predictions
-/// (filling them anew for each would cost more than the computing).
-struct Scratch {
-    pairs: PairBatch<GATHER>,
-    times: [f64; GATHER],
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -263,7 +261,9 @@ pub struct Engine<B: Boundary, S: Surface, F: Field = NoGravity> {
     next: Vec<Next>,
     queue: EventQueue,
     grid: CellGrid,
-    scratch: Box<Scratch>,
+    /// the neighbourhood's relative motions, kept between predictions (filling them
+    /// anew for each would cost more than the computing)
+    pairs: Box<PairBatch<GATHER>>,
     boundary: B,
     field: F,
     law: ContactLaw,
@@ -328,7 +328,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             next: memory::filled(n, Next::Idle),
             queue: EventQueue::new(n),
             grid,
-            scratch: Box::new(Scratch { pairs: PairBatch::default(), times: [0.0; GATHER] }),
+            pairs: Box::default(),
             boundary,
             field,
             law,
@@ -391,6 +391,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             + self.next.capacity() * size_of::<Next>()
             + self.queue.heap_bytes()
             + self.grid.heap_bytes()
+            + size_of::<PairBatch<GATHER>>()
     }
 
     /// Executes events in time order until `stop`; leaves the clock at the stop time
@@ -499,7 +500,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             let mut m = first;
             loop {
                 if found == GATHER {
-                    self.scan(i, &p, &neighbours, &mut horizon, &mut next);
+                    self.scan(&p, &neighbours, &mut horizon, &mut next);
                     found = 0;
                 }
                 let j = m.index();
@@ -512,7 +513,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
                 m = self.grid.next_member(m);
             }
         }
-        self.scan(i, &p, &neighbours[..found], &mut horizon, &mut next);
+        self.scan(&p, &neighbours[..found], &mut horizon, &mut next);
         if B::WALLS {
             let query = WallQuery {
                 r: p.r,
@@ -534,31 +535,41 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         self.queue.set(i, self.t + horizon);
     }
 
-    /// Earliest contact of `p` (particle `i`) with `candidates` before `horizon`: the
-    /// relative motions are gathered first and their contact times computed together.
+    /// Earliest contact of `p` with `candidates` before `horizon`. The particle itself
+    /// is among them: at zero separation and zero relative velocity it never meets.
     #[inline]
-    fn scan(&mut self, i: usize, p: &Particle, candidates: &[u32], horizon: &mut f64, next: &mut Next) {
-        let n = candidates.len();
-        let Scratch { pairs, times } = &mut *self.scratch;
-        for (k, &j) in candidates.iter().enumerate() {
-            let q = &self.particles[j as usize];
+    fn scan(&mut self, p: &Particle, candidates: &[u32], horizon: &mut f64, next: &mut Next) {
+        let relative = |q: &Particle| {
             // equal accelerations cancel: relative motion is a straight line
             let (r_j, v_j) = self.field.fly(&q.r, &q.v, self.t - q.t);
             let mut dr = r_j - p.r;
             let mut dv = v_j - p.v;
             self.boundary.nearest_image(&mut dr, &mut dv, self.t);
-            pairs.set(k, &dr, &dv);
-        }
-        quadratic_contacts(pairs, self.sigma2, &mut times[..n]);
-        let mut best = None;
-        for (k, (&t, &j)) in times[..n].iter().zip(candidates).enumerate() {
-            if t < *horizon && j as usize != i {
-                *horizon = t;
-                best = Some(k);
+            (dr, dv)
+        };
+        let earliest = if candidates.len() < BATCH_FROM {
+            let mut earliest = None;
+            for (k, &j) in candidates.iter().enumerate() {
+                let (dr, dv) = relative(&self.particles[j as usize]);
+                let before = earliest.map_or(*horizon, |(_, best)| best);
+                if let Some(t) = quadratic_contact(&dr, &dv, self.sigma2, before) {
+                    if t < before {
+                        earliest = Some((k, t));
+                    }
+                }
             }
-        }
-        if let Some(k) = best {
+            earliest
+        } else {
+            let pairs = &mut *self.pairs;
+            for (k, &j) in candidates.iter().enumerate() {
+                let (dr, dv) = relative(&self.particles[j as usize]);
+                pairs.set(k, &dr, &dv);
+            }
+            pairs.earliest(candidates.len(), self.sigma2, *horizon)
+        };
+        if let Some((k, t)) = earliest {
             let j = candidates[k];
+            *horizon = t;
             *next = Next::Collision { partner: j, partner_collisions: self.particles[j as usize].collisions };
         }
     }

@@ -9,6 +9,7 @@ use super::Vec3;
 /// Contact time with equal accelerations (the quadratic of paper eq. 8, with centre
 /// velocities). Cancellation-free root t = (r² − σ²)/(−b + sqrt(b² − v²(r² − σ²))).
 /// Returns `None` when there is no contact at or before `horizon` (relative to now).
+/// A root it returns has the bits of the same pair's in `PairBatch::earliest`.
 #[inline]
 pub fn quadratic_contact(r: &Vec3, v: &Vec3, sigma2: f64, horizon: f64) -> Option<f64> {
     let b = r.dot(v);
@@ -19,8 +20,11 @@ pub fn quadratic_contact(r: &Vec3, v: &Vec3, sigma2: f64, horizon: f64) -> Optio
     if f0 <= 0.0 {
         return Some(0.0);
     }
-    // the root is at least f0/(−2b) (as sqrt(disc) ≤ −b): cheap rejection beyond the horizon
-    if f0 > -2.0 * b * horizon {
+    // The root is at least f0/(−2b) (as sqrt(disc) ≤ −b): cheap rejection beyond the
+    // horizon. The margin, far above the root's few ulps of roundoff, makes sure that
+    // only roots beyond the horizon are rejected, so that the result is always the
+    // computed root's, as in the batch.
+    if f0 > -2.0 * b * horizon * (1.0 + 1e-12) {
         return None;
     }
     let v2 = v.norm_squared();
@@ -28,26 +32,33 @@ pub fn quadratic_contact(r: &Vec3, v: &Vec3, sigma2: f64, horizon: f64) -> Optio
     if disc < 0.0 {
         return None;
     }
-    // both roots after the horizon (f(h) > 0 with the vertex beyond h): no need for the
-    // square root, the costliest step
-    if f0 + horizon * (2.0 * b + v2 * horizon) > 0.0 && -b > v2 * horizon {
-        return None;
-    }
-    let t = f0 / (disc.sqrt() - b);
+    let t = entering_root(f0, b, disc);
     (t <= horizon).then_some(t)
 }
 
-/// Pairs whose contact times are computed together: relative positions and
-/// velocities, one array per component.
+/// The earlier root of f0 + 2b t + v² t² with f0 > 0, b < 0 and disc = b² − v² f0 ≥ 0,
+/// without cancellation.
+#[inline(always)]
+fn entering_root(f0: f64, b: f64, disc: f64) -> f64 {
+    f0 / (disc.sqrt() - b)
+}
+
+/// f64 in the widest vector used (AVX-512).
+pub const LANES: usize = 8;
+
+/// Pairs whose earliest contact is sought together: relative positions and
+/// velocities, one array per component, and room for their contact times.
 #[derive(Clone, Copy, Debug)]
 pub struct PairBatch<const N: usize> {
     r: [[f64; N]; 3],
     v: [[f64; N]; 3],
+    times: [f64; N],
 }
 
 impl<const N: usize> Default for PairBatch<N> {
     fn default() -> Self {
-        PairBatch { r: [[0.0; N]; 3], v: [[0.0; N]; 3] }
+        const { assert!(N % LANES == 0, "a batch holds whole vectors") };
+        PairBatch { r: [[0.0; N]; 3], v: [[0.0; N]; 3], times: [0.0; N] }
     }
 }
 
@@ -59,59 +70,79 @@ impl<const N: usize> PairBatch<N> {
             self.v[d][k] = v[d];
         }
     }
-}
 
-/// `quadratic_contact` with an infinite horizon for the first `times.len()` pairs of
-/// `pairs` (infinity for none), with the same bits. Every pair's root is computed and
-/// then kept or not, without branches, so that several are computed at once in the
-/// widest vectors the processor has: each lane does the same IEEE operations in the
-/// same order, so every width gives the same bits.
-#[inline]
-pub fn quadratic_contacts<const N: usize>(pairs: &PairBatch<N>, sigma2: f64, times: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor has just been found to support AVX-512F.
-            return unsafe { quadratic_contacts_avx512(pairs, sigma2, times) };
+    /// The pair among the first `n` that meets first before `horizon` (the lower
+    /// index on a tie), and when: the earliest of their `quadratic_contact`s, with
+    /// the same bits. Every root is computed and then kept or not, without
+    /// branches, several at once in the widest vectors the processor has; each lane
+    /// does the same IEEE operations in the same order, so every width gives the
+    /// same bits. For a few pairs `quadratic_contact` one by one is faster: it
+    /// rejects most before the square root.
+    #[inline]
+    pub fn earliest(&mut self, n: usize, sigma2: f64, horizon: f64) -> Option<(usize, f64)> {
+        // whole vectors: the lanes past n hold earlier pairs (or zeros), whose times
+        // are computed and ignored
+        self.contact_times(n.next_multiple_of(LANES), sigma2);
+        let mut best = None;
+        let mut horizon = horizon;
+        for (k, &t) in self.times[..n].iter().enumerate() {
+            if t < horizon {
+                (horizon, best) = (t, Some((k, t)));
+            }
         }
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has just been found to support AVX2.
-            return unsafe { quadratic_contacts_avx2(pairs, sigma2, times) };
-        }
+        best
     }
-    quadratic_contacts_lanes(pairs, sigma2, times);
-}
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn quadratic_contacts_avx512<const N: usize>(pairs: &PairBatch<N>, sigma2: f64, times: &mut [f64]) {
-    quadratic_contacts_lanes(pairs, sigma2, times);
-}
+    /// Contact times of the first `n` pairs (infinity for none).
+    #[inline]
+    fn contact_times(&mut self, n: usize, sigma2: f64) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the processor has just been found to support AVX-512F.
+                return unsafe { self.contact_times_avx512(n, sigma2) };
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has just been found to support AVX2.
+                return unsafe { self.contact_times_avx2(n, sigma2) };
+            }
+        }
+        self.contact_times_lanes(n, sigma2);
+    }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn quadratic_contacts_avx2<const N: usize>(pairs: &PairBatch<N>, sigma2: f64, times: &mut [f64]) {
-    quadratic_contacts_lanes(pairs, sigma2, times);
-}
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn contact_times_avx512(&mut self, n: usize, sigma2: f64) {
+        self.contact_times_lanes(n, sigma2);
+    }
 
-#[inline(always)]
-fn quadratic_contacts_lanes<const N: usize>(pairs: &PairBatch<N>, sigma2: f64, times: &mut [f64]) {
-    let [rx, ry, rz] = &pairs.r;
-    let [vx, vy, vz] = &pairs.v;
-    for (k, t) in times.iter_mut().enumerate() {
-        let b = rx[k] * vx[k] + ry[k] * vy[k] + rz[k] * vz[k];
-        let f0 = rx[k] * rx[k] + ry[k] * ry[k] + rz[k] * rz[k] - sigma2;
-        let v2 = vx[k] * vx[k] + vy[k] * vy[k] + vz[k] * vz[k];
-        let disc = b * b - v2 * f0;
-        let root = f0 / (disc.max(0.0).sqrt() - b);
-        let meets = b < 0.0 && (f0 <= 0.0 || disc >= 0.0);
-        *t = if !meets {
-            f64::INFINITY
-        } else if f0 <= 0.0 {
-            0.0
-        } else {
-            root
-        };
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn contact_times_avx2(&mut self, n: usize, sigma2: f64) {
+        self.contact_times_lanes(n, sigma2);
+    }
+
+    #[inline(always)]
+    fn contact_times_lanes(&mut self, n: usize, sigma2: f64) {
+        let [rx, ry, rz] = &self.r;
+        let [vx, vy, vz] = &self.v;
+        for (k, t) in self.times[..n].iter_mut().enumerate() {
+            // the operations of quadratic_contact, in its order (nalgebra's dot and
+            // norm_squared sum x, y, z from the left)
+            let b = rx[k] * vx[k] + ry[k] * vy[k] + rz[k] * vz[k];
+            let f0 = rx[k] * rx[k] + ry[k] * ry[k] + rz[k] * rz[k] - sigma2;
+            let v2 = vx[k] * vx[k] + vy[k] * vy[k] + vz[k] * vz[k];
+            let disc = b * b - v2 * f0;
+            let root = entering_root(f0, b, disc.max(0.0));
+            let meets = b < 0.0 && (f0 <= 0.0 || disc >= 0.0);
+            *t = if !meets {
+                f64::INFINITY
+            } else if f0 <= 0.0 {
+                0.0
+            } else {
+                root
+            };
+        }
     }
 }
 
@@ -306,27 +337,21 @@ mod tests {
             let v = Vec3::from_fn(|_, _| rng.gen_range(-1.0..1.0));
             pairs.set(k, &r, &v);
         }
-        let mut portable = [0.0; N];
-        quadratic_contacts_lanes(&pairs, 1.0, &mut portable[..61]);
-        assert!(portable[..61].iter().filter(|t| t.is_finite()).count() > 5);
-        let mut widths: Vec<[f64; N]> = Vec::new();
+        pairs.contact_times_lanes(N, 1.0);
+        let portable = pairs.times;
+        assert!(portable.iter().filter(|t| t.is_finite()).count() > 5);
         #[cfg(target_arch = "x86_64")]
         {
             if std::is_x86_feature_detected!("avx512f") {
-                let mut t = [0.0; N];
                 // SAFETY: the processor supports AVX-512F (checked above).
-                unsafe { quadratic_contacts_avx512(&pairs, 1.0, &mut t[..61]) };
-                widths.push(t);
+                unsafe { pairs.contact_times_avx512(N, 1.0) };
+                assert!(pairs.times.iter().zip(&portable).all(|(a, b)| a.to_bits() == b.to_bits()));
             }
             if std::is_x86_feature_detected!("avx2") {
-                let mut t = [0.0; N];
                 // SAFETY: the processor supports AVX2 (checked above).
-                unsafe { quadratic_contacts_avx2(&pairs, 1.0, &mut t[..61]) };
-                widths.push(t);
+                unsafe { pairs.contact_times_avx2(N, 1.0) };
+                assert!(pairs.times.iter().zip(&portable).all(|(a, b)| a.to_bits() == b.to_bits()));
             }
-        }
-        for t in widths {
-            assert!(t[..61].iter().zip(&portable[..61]).all(|(a, b)| a.to_bits() == b.to_bits()));
         }
     }
 }
