@@ -261,7 +261,7 @@ fn batched_earliest_contact_is_the_single_pair_function_s() {
                     let k = unit(&mut rng);
                     let mut w = unit(&mut rng);
                     w -= k * k.dot(&w);
-                    (k * sigma * 1.5 - w.normalize() * sigma * 3.0, w.normalize() * speed)
+                    (k * sigma - w.normalize() * sigma * 3.0, w.normalize() * speed)
                 }
                 // at rest relative to each other, as a particle is to itself
                 3 => (unit(&mut rng) * sigma * rng.gen_range(0.0..2.0), Vec3::zeros()),
