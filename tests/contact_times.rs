@@ -4,7 +4,7 @@
 //! earlier one exists) or a root that is not a zero of f fails the test. The engine's
 //! batched quadratic must give the single one's bits.
 
-use granflow::physics::contact::{quadratic_contact, quartic_contact, PairBatch};
+use granflow::physics::contact::{earliest_contact, quadratic_contact, quartic_contact, PairBatch};
 use granflow::physics::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -225,9 +225,10 @@ fn tangential_starts() {
     assert!(t > 0.0 && t <= 0.2 / 9.81);
 }
 
-/// The engine seeks a neighbourhood's earliest contact in one batch (one by one for
-/// a few pairs, in vectors for more); it must be the earliest of the single-pair
-/// function's roots, bit for bit, the lower index on a tie, for entering, receding,
+/// The engine seeks a neighbourhood's earliest contact one by one for a few pairs
+/// (with the shrinking horizon cutting the search short) and in vectors for more;
+/// both must be the earliest of the single-pair function's roots with no horizon,
+/// bit for bit, the lower index on a tie, for entering, receding,
 /// touching, overlapping and grazing pairs across scales, batches of every size and
 /// horizons that cut through the batch.
 #[test]
@@ -242,6 +243,7 @@ fn batched_earliest_contact_is_the_single_pair_function_s() {
         let len = 1 + batch % N;
         let mut pairs = PairBatch::<N>::default();
         let mut single = Vec::with_capacity(len);
+        let mut motions = Vec::with_capacity(len);
         for k in 0..len {
             let (r, v) = match (k + batch) % 5 {
                 // entering at a known time
@@ -272,6 +274,7 @@ fn batched_earliest_contact_is_the_single_pair_function_s() {
                 }
             };
             pairs.set(k, &r, &v);
+            motions.push((r, v));
             single.push(quadratic_contact(&r, &v, s2, f64::INFINITY).unwrap_or(f64::INFINITY));
         }
         // no horizon, or one among the roots found
@@ -284,12 +287,11 @@ fn batched_earliest_contact_is_the_single_pair_function_s() {
                 expected = Some((k, t));
             }
         }
-        let found = pairs.earliest(len, s2, horizon);
-        assert_eq!(
-            found.map(|(k, t)| (k, t.to_bits())),
-            expected.map(|(k, t)| (k, t.to_bits())),
-            "batch {batch} of {len}"
-        );
+        let expected = expected.map(|(k, t)| (k, t.to_bits()));
+        let batched = pairs.earliest(len, s2, horizon);
+        assert_eq!(batched.map(|(k, t)| (k, t.to_bits())), expected, "batch {batch} of {len}, in vectors");
+        let one_by_one = earliest_contact(motions, s2, horizon);
+        assert_eq!(one_by_one.map(|(k, t)| (k, t.to_bits())), expected, "batch {batch} of {len}, one by one");
         met += finite.len();
         missed += len - finite.len();
         cut += usize::from(horizon.is_finite() && expected.is_none());

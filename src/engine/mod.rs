@@ -21,7 +21,7 @@ use queue::EventQueue;
 use walls::{Plate, WallHit};
 
 use crate::physics::collision::{contact_velocity, Partner};
-use crate::physics::contact::{quadratic_contact, PairBatch, LANES};
+use crate::physics::contact::{earliest_contact, PairBatch, LANES};
 use crate::physics::restitution::ContactLaw;
 use crate::physics::Vec3;
 
@@ -548,17 +548,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             (dr, dv)
         };
         let earliest = if candidates.len() < BATCH_FROM {
-            let mut earliest = None;
-            for (k, &j) in candidates.iter().enumerate() {
-                let (dr, dv) = relative(&self.particles[j as usize]);
-                let before = earliest.map_or(*horizon, |(_, best)| best);
-                if let Some(t) = quadratic_contact(&dr, &dv, self.sigma2, before) {
-                    if t < before {
-                        earliest = Some((k, t));
-                    }
-                }
-            }
-            earliest
+            earliest_contact(candidates.iter().map(|&j| relative(&self.particles[j as usize])), self.sigma2, *horizon)
         } else {
             let pairs = &mut *self.pairs;
             for (k, &j) in candidates.iter().enumerate() {

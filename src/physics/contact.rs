@@ -23,7 +23,8 @@ pub fn quadratic_contact(r: &Vec3, v: &Vec3, sigma2: f64, horizon: f64) -> Optio
     // The root is at least f0/(−2b) (as sqrt(disc) ≤ −b): cheap rejection beyond the
     // horizon. The margin, far above the root's few ulps of roundoff, makes sure that
     // only roots beyond the horizon are rejected, so that the result is always the
-    // computed root's, as in the batch.
+    // computed root's, as in the batch (an error bound: the tests have not met a case
+    // that needs it).
     if f0 > -2.0 * b * horizon * (1.0 + 1e-12) {
         return None;
     }
@@ -41,6 +42,28 @@ pub fn quadratic_contact(r: &Vec3, v: &Vec3, sigma2: f64, horizon: f64) -> Optio
 #[inline(always)]
 fn entering_root(f0: f64, b: f64, disc: f64) -> f64 {
     f0 / (disc.sqrt() - b)
+}
+
+/// The pair that meets first before `horizon` (the lower index on a tie), and when,
+/// taking `pairs` (relative position, relative velocity) one by one through
+/// `quadratic_contact`: faster than `PairBatch::earliest` for a few pairs, as most
+/// are rejected before the square root, and with the same result.
+#[inline(always)]
+pub fn earliest_contact(
+    pairs: impl IntoIterator<Item = (Vec3, Vec3)>,
+    sigma2: f64,
+    horizon: f64,
+) -> Option<(usize, f64)> {
+    let mut earliest = None;
+    let mut horizon = horizon;
+    for (k, (r, v)) in pairs.into_iter().enumerate() {
+        if let Some(t) = quadratic_contact(&r, &v, sigma2, horizon) {
+            if t < horizon {
+                (horizon, earliest) = (t, Some((k, t)));
+            }
+        }
+    }
+    earliest
 }
 
 /// f64 in the widest vector used (AVX-512).
@@ -76,8 +99,7 @@ impl<const N: usize> PairBatch<N> {
     /// the same bits. Every root is computed and then kept or not, without
     /// branches, several at once in the widest vectors the processor has; each lane
     /// does the same IEEE operations in the same order, so every width gives the
-    /// same bits. For a few pairs `quadratic_contact` one by one is faster: it
-    /// rejects most before the square root.
+    /// same bits. For a few pairs `earliest_contact` is faster.
     #[inline]
     pub fn earliest(&mut self, n: usize, sigma2: f64, horizon: f64) -> Option<(usize, f64)> {
         // whole vectors: the lanes past n hold earlier pairs (or zeros), whose times
