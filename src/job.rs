@@ -232,7 +232,10 @@ pub struct ProfileRow {
     pub t_star: f64,
     pub z_star: f64,
     pub solid_fraction: f64,
-    pub vx_star: f64,
+    /// none for a layer that holds no particle centre
+    pub vx_star: Option<f64>,
+    /// Q6 of the bonds (shorter than `observe.q6.cutoff` σ) with a centre in the layer
+    pub q6: Option<f64>,
 }
 
 #[derive(Clone, Debug)]
@@ -414,19 +417,22 @@ impl Observer for Recorder {
     }
 }
 
-/// The mean over the snapshots from `from_t_star` on of profiles of `bins` layers.
+/// The mean over the snapshots from `from_t_star` on of profiles of `bins` layers;
+/// a layer's velocity and Q6 over the snapshots that have them.
 fn window_mean(profiles: &[ProfileRow], from_t_star: f64, bins: usize) -> Vec<ProfileRow> {
     let snapshots: Vec<&[ProfileRow]> =
         profiles.chunks(bins.max(1)).filter(|s| s.first().is_some_and(|r| r.t_star >= from_t_star)).collect();
     let Some(first) = snapshots.first() else { return Vec::new() };
     let n = snapshots.len() as f64;
     let mid = 0.5 * (first[0].t_star + snapshots[snapshots.len() - 1][0].t_star);
+    let mean_of = |values: Vec<f64>| (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64);
     (0..first.len())
         .map(|k| ProfileRow {
             t_star: mid,
             z_star: first[k].z_star,
             solid_fraction: snapshots.iter().map(|s| s[k].solid_fraction).sum::<f64>() / n,
-            vx_star: snapshots.iter().map(|s| s[k].vx_star).sum::<f64>() / n,
+            vx_star: mean_of(snapshots.iter().filter_map(|s| s[k].vx_star).collect()),
+            q6: mean_of(snapshots.iter().filter_map(|s| s[k].q6).collect()),
         })
         .collect()
 }
@@ -527,14 +533,15 @@ fn drive<B: Boundary, S: Surface, F: Field>(
     let profile_now = |e: &Engine<B, S, F>| {
         let positions: Vec<Vec3> = e.particles().iter().map(|p| p.r).collect();
         let velocities: Vec<Vec3> = e.particles().iter().map(|p| p.v).collect();
-        let bins = spec.observe.profiles.bins as usize;
-        profiles::profile(&positions, &velocities, sigma, area, derived.lz, bins)
+        let layers = profiles::Layers { lz: derived.lz, bins: spec.observe.profiles.bins as usize };
+        profiles::profile(&positions, &velocities, sigma, area, layers, e.boundary(), q6_spec.cutoff * sigma)
             .into_iter()
-            .map(|(z, phi, vx)| ProfileRow {
+            .map(|layer| ProfileRow {
                 t_star: derived.t_star(e.time()),
-                z_star: z_star(z),
-                solid_fraction: phi,
-                vx_star: vx / derived.plate_speed,
+                z_star: z_star(layer.z),
+                solid_fraction: layer.solid_fraction,
+                vx_star: layer.vx.map(|vx| vx / derived.plate_speed),
+                q6: layer.q6,
             })
             .collect::<Vec<_>>()
     };

@@ -170,8 +170,19 @@ fn layered_start_has_a_crystal_slab_that_shear_melts() {
     let solid: f64 = out.profile_mean.iter().map(|r| r.solid_fraction * h).sum();
     let expect = d.particles as f64 * std::f64::consts::PI * SIGMA.powi(3) / 6.0 / (d.lx * d.ly);
     assert!((solid / expect - 1.0).abs() < 1e-9, "{solid} vs {expect}");
+    // at t* = 0 the Q6 profile shows the crystal: each layer of centres inside the
+    // slab has the shell of the (stretched, see scene::fcc_slab) fcc crystal, and
+    // the 1 mm layers between its close-packed planes hold no centre, so they have
+    // neither a velocity nor a Q6
+    let start: Vec<_> = out.profiles.iter().filter(|r| r.t_star == 0.0 && r.z_star > 0.03 && r.z_star < 0.17).collect();
+    assert!(start.iter().filter(|r| r.vx_star.is_none()).count() >= 5, "{start:?}");
+    for r in start.iter().filter(|r| r.vx_star.is_some()) {
+        let q6 = r.q6.expect("a layer with centres has bonds");
+        assert!((q6 - 0.5745).abs() < 0.01, "Q6 of the layer at Z* = {}: {q6}", r.z_star);
+    }
+    assert!(start.iter().all(|r| r.vx_star.is_some() == r.q6.is_some()));
     // and the plates move at V* = ±1: the streamwise velocity stays within them
-    assert!(out.profile_mean.iter().all(|r| r.vx_star.abs() <= 1.0 + 1e-9));
+    assert!(out.profile_mean.iter().all(|r| r.vx_star.map_or(true, |v| v.abs() <= 1.0 + 1e-9)));
 }
 
 /// Load control (paper fig. 12): the top plate floats on the particles under a

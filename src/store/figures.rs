@@ -169,18 +169,22 @@ fn q6(area: &Area, o: &Outcome) -> Drawn {
     Ok(())
 }
 
-/// Solid fraction and Vx* against Z*, side by side.
+/// Solid fraction, Vx* and Q6 against Z*, side by side; a layer without centres
+/// has no velocity and no bonds, and is left out of those panels.
 fn profiles(area: &Area, o: &Outcome) -> Drawn {
     let rows = &o.profile_mean;
-    let panels = area.split_evenly((1, 2));
-    type Column = fn(&crate::job::ProfileRow) -> f64;
-    let series: [(&str, Column); 2] = [("solid fraction", |r| r.solid_fraction), ("Vx*", |r| r.vx_star)];
+    let panels = area.split_evenly((1, 3));
+    type Column = fn(&crate::job::ProfileRow) -> Option<f64>;
+    let series: [(&str, Column); 3] =
+        [("solid fraction", |r| Some(r.solid_fraction)), ("Vx*", |r| r.vx_star), ("Q6", |r| r.q6)];
     for (panel, (name, value)) in panels.iter().zip(series) {
+        let points: Vec<(f64, f64)> = rows.iter().filter_map(|r| Some((value(r)?, r.z_star))).collect();
         let y = span(rows.iter().map(|r| r.z_star));
-        let x = span(rows.iter().map(value));
-        let mut chart = frame(panel, format!("{name} profile (window mean)"), 20).build_cartesian_2d(x, y)?;
-        chart.configure_mesh().x_desc(name).y_desc("Z*").label_style((FONT, 15)).draw()?;
-        chart.draw_series(LineSeries::new(rows.iter().map(|r| (value(r), r.z_star)), TOP.stroke_width(2)))?;
+        let x = span(points.iter().map(|p| p.0));
+        let mut chart = frame(panel, format!("{name} (window mean)"), 20).build_cartesian_2d(x, y)?;
+        chart.configure_mesh().x_desc(name).y_desc("Z*").x_labels(5).label_style((FONT, 15)).draw()?;
+        chart.draw_series(LineSeries::new(points.iter().copied(), TOP.stroke_width(2)))?;
+        chart.draw_series(points.iter().map(|&p| Circle::new(p, 2, TOP.filled())))?;
     }
     Ok(())
 }

@@ -114,12 +114,12 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
         let _ = write!(o, "{:e},{},{},{}", r.t_star, opt(r.q6), r.bonds, opt(r.random_reference));
     });
     write_atomic(dir, "q6.csv", q6.as_bytes())?;
-    let profiles = csv("t_star,z_star,solid_fraction,vx_star", &outcome.profiles, |o, r| {
-        let _ = write!(o, "{:e},{:e},{:e},{:e}", r.t_star, r.z_star, r.solid_fraction, r.vx_star);
+    let profiles = csv("t_star,z_star,solid_fraction,vx_star,q6", &outcome.profiles, |o, r| {
+        let _ = write!(o, "{:e},{:e},{:e},{},{}", r.t_star, r.z_star, r.solid_fraction, opt(r.vx_star), opt(r.q6));
     });
     write_atomic(dir, "profiles.csv", profiles.as_bytes())?;
-    let mean = csv("z_star,solid_fraction,vx_star", &outcome.profile_mean, |o, r| {
-        let _ = write!(o, "{:e},{:e},{:e}", r.z_star, r.solid_fraction, r.vx_star);
+    let mean = csv("z_star,solid_fraction,vx_star,q6", &outcome.profile_mean, |o, r| {
+        let _ = write!(o, "{:e},{:e},{},{}", r.z_star, r.solid_fraction, opt(r.vx_star), opt(r.q6));
     });
     write_atomic(dir, "profiles_mean.csv", mean.as_bytes())?;
     let Some(a) = &outcome.stress_analysis else { return Ok(()) };

@@ -234,14 +234,16 @@ function handle(kind, data) {
 async function showFinal(id) {
   const r = await api(`v1/jobs/${id}/results/profiles_mean.csv`);
   if (r.ok) {
-    const lines = r.text.trim().split("\n").slice(1).map((l) => l.split(",").map(Number));
+    // an empty field (a layer without centres has no Vx* and no Q6) is a gap, not 0
+    const lines = r.text.trim().split("\n").slice(1).map((l) => l.split(",").map((x) => (x === "" ? null : Number(x))));
     $("final").hidden = false;
     ensurePlot("profiles", "plot-profiles", [
       { label: "Z*" },
       { label: "solid fraction", stroke: "#2a9d8f", scale: "phi" },
       { label: "Vx*", stroke: "#e76f51", scale: "v" },
-    ], [{ scale: "phi", label: "φ" }, { scale: "v", side: 1, label: "Vx*" }]);
-    plots.profiles.setData([lines.map((l) => l[0]), lines.map((l) => l[1]), lines.map((l) => l[2])]);
+      { label: "Q6", stroke: "#264653", scale: "phi" },
+    ], [{ scale: "phi", label: "φ, Q6" }, { scale: "v", side: 1, label: "Vx*" }]);
+    plots.profiles.setData([0, 1, 2, 3].map((k) => lines.map((l) => l[k])));
   }
   const png = await fetch(`v1/jobs/${id}/results/wavelet.png`, { headers: authHeaders() });
   if (png.ok) {
