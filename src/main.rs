@@ -13,6 +13,7 @@ use granflow::scene::{self, SceneError, Snapshot};
 use granflow::service;
 use granflow::spec::{Capacity, FieldError, InitialSpec, JobSpec};
 use granflow::store::results;
+use granflow::study;
 
 #[derive(Parser)]
 #[command(name = "granflow", version, about = "Event-driven simulator of dense sheared granular flow")]
@@ -58,12 +59,37 @@ enum Command {
         #[arg(long)]
         workers: Option<usize>,
     },
+    /// Run a study: many jobs on a pool of threads, then a report of them all.
+    Study {
+        #[command(subcommand)]
+        study: StudyKind,
+    },
     /// Exit 0 when a server answers GET /healthz with 200, else 1 (for container
     /// health checks, where no curl is installed).
     Health {
         /// HTTP address of the server.
         #[arg(long, default_value = "127.0.0.1:8080")]
         http: SocketAddr,
+    },
+}
+
+#[derive(Subcommand)]
+enum StudyKind {
+    /// The paper's cases from its own start (an ordering run, then restarts), and
+    /// OUT/README.md with figures and the paper's statements beside ours.
+    Paper {
+        /// Folder of the report (README.md, figures/); runs go to OUT/runs.
+        #[arg(long, default_value = "docs/paper")]
+        out: PathBuf,
+        /// Runs at once (default: available cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// A reduced cell and short runs: checks the pipeline in seconds, not the physics.
+        #[arg(long)]
+        quick: bool,
+        /// Run nothing: write the report of the runs already in OUT/runs.
+        #[arg(long)]
+        report_only: bool,
     },
 }
 
@@ -77,6 +103,44 @@ fn main() -> ExitCode {
             serve([http, grpc], &data, workers, token_file.as_deref())
         }
         Command::Health { http } => health(http),
+        Command::Study { study: StudyKind::Paper { out, jobs, quick, report_only } } => {
+            paper_study(&out, jobs, quick, report_only)
+        }
+    }
+}
+
+fn paper_study(out: &Path, jobs: Option<usize>, quick: bool, report_only: bool) -> ExitCode {
+    let cases = match study::paper::cases(quick) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let runs = out.join("runs");
+    let log = |line: &str| eprintln!("{line}");
+    let ended = if report_only {
+        study::ended_before(&cases, &runs)
+    } else {
+        match study::run(&cases, &runs, jobs, &log) {
+            Ok(e) => e,
+            Err(e) => {
+                eprintln!("{e}");
+                return ExitCode::from(1);
+            }
+        }
+    };
+    if let Err(e) = study::paper::report(&runs, out, &ended, quick) {
+        eprintln!("cannot write the report: {e}");
+        return ExitCode::from(1);
+    }
+    let failed = ended.iter().filter(|e| e.is_err()).count();
+    eprintln!("report in {} ({failed} of {} cases could not run)", out.join("README.md").display(), ended.len());
+    if failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
     }
 }
 

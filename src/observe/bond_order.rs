@@ -100,9 +100,14 @@ impl BondOrder {
     }
 }
 
-/// Visits each pair of `positions` closer than `cutoff` once, with its bond vector
-/// (nearest image) and midpoint.
-pub fn for_each_bond(positions: &[Vec3], boundary: &impl Boundary, cutoff: f64, mut visit: impl FnMut(&Vec3, &Vec3)) {
+/// Visits each pair (i < j) of `positions` closer than `cutoff` once, with its bond
+/// vector from i to j (nearest image).
+pub fn for_each_pair(
+    positions: &[Vec3],
+    boundary: &impl Boundary,
+    cutoff: f64,
+    mut visit: impl FnMut(usize, usize, &Vec3),
+) {
     let mut grid = CellGrid::new(boundary.lengths(), cutoff, positions.len());
     let cells: Vec<usize> = positions.iter().map(|p| grid.cell_of(p)).collect();
     for (i, &c) in cells.iter().enumerate() {
@@ -117,11 +122,45 @@ pub fn for_each_bond(positions: &[Vec3], boundary: &impl Boundary, cutoff: f64, 
                 let mut d = positions[j] - a;
                 boundary.nearest_image(&mut d, &mut Vec3::zeros(), 0.0);
                 if d.norm_squared() < cutoff2 {
-                    visit(&d, &(a + 0.5 * d));
+                    visit(i, j, &d);
                 }
             }
         }
     }
+}
+
+/// Visits each pair of `positions` closer than `cutoff` once, with its bond
+/// vector (nearest image) and midpoint.
+pub fn for_each_bond(positions: &[Vec3], boundary: &impl Boundary, cutoff: f64, mut visit: impl FnMut(&Vec3, &Vec3)) {
+    for_each_pair(positions, boundary, cutoff, |i, _, d| visit(d, &(positions[i] + 0.5 * d)));
+}
+
+/// A particle's own bond order: Steinhardt q4 and q6 over its bonds (fcc: 0.191 and
+/// 0.575, hcp: 0.097 and 0.485).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocalOrder {
+    pub q4: f64,
+    pub q6: f64,
+    pub bonds: u32,
+}
+
+/// q4 and q6 of every particle over its bonds shorter than `cutoff` (0 without bonds).
+pub fn local_order(positions: &[Vec3], boundary: &impl Boundary, cutoff: f64) -> Vec<LocalOrder> {
+    let mut shells = vec![(BondOrder::new(4), BondOrder::new(6)); positions.len()];
+    for_each_pair(positions, boundary, cutoff, |i, j, d| {
+        for k in [i, j] {
+            shells[k].0.add(d);
+            shells[k].1.add(d);
+        }
+    });
+    shells
+        .iter()
+        .map(|(q4, q6)| LocalOrder {
+            q4: q4.value().unwrap_or(0.0),
+            q6: q6.value().unwrap_or(0.0),
+            bonds: q6.bonds() as u32,
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -218,5 +257,34 @@ mod tests {
         for_each_bond(&pos, &Periodic::new([l; 3]), 1.2, |b, _| q.add(b));
         assert_eq!(q.bonds(), 256 * 6); // 12 neighbours each, every bond once
         assert!((q.value().unwrap() - 0.57452).abs() < 5e-5);
+        // and every particle has the fcc shell
+        for local in local_order(&pos, &Periodic::new([l; 3]), 1.2) {
+            assert_eq!(local.bonds, 12);
+            assert!((local.q4 - 0.19094).abs() < 5e-5 && (local.q6 - 0.57452).abs() < 5e-5, "{local:?}");
+        }
+    }
+
+    /// hcp: ABAB stacking of close-packed layers gives the hcp shell (Q4 0.09722,
+    /// Q6 0.48476) to every particle.
+    #[test]
+    fn local_order_of_an_hcp_crystal() {
+        let (nx, ny, nz) = (6, 6, 6); // three cells of the cutoff or more per axis
+        let (a, c) = (1.0, (8.0f64 / 3.0).sqrt());
+        let mut pos = Vec::new();
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let shift = if k % 2 == 1 { Vec3::new(0.5, 0.5 / 3f64.sqrt(), 0.0) } else { Vec3::zeros() };
+                    let row = Vec3::new(0.5 * (j % 2) as f64, 0.0, 0.0);
+                    let base = Vec3::new(i as f64 * a, j as f64 * a * 0.75f64.sqrt(), k as f64 * 0.5 * c);
+                    pos.push(base + row + shift);
+                }
+            }
+        }
+        let lengths = [nx as f64 * a, ny as f64 * a * 0.75f64.sqrt(), nz as f64 * 0.5 * c];
+        for local in local_order(&pos, &Periodic::new(lengths), 1.2) {
+            assert_eq!(local.bonds, 12);
+            assert!((local.q4 - 0.09722).abs() < 5e-4 && (local.q6 - 0.48476).abs() < 5e-4, "{local:?}");
+        }
     }
 }

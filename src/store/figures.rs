@@ -10,19 +10,19 @@ use plotters::prelude::*;
 use crate::job::Outcome;
 
 const SIZE: (u32, u32) = (960, 540);
-const TOP: RGBColor = RGBColor(214, 40, 40);
-const BOTTOM: RGBColor = RGBColor(29, 53, 87);
-const FONT: &str = "sans-serif";
+pub(crate) const TOP: RGBColor = RGBColor(214, 40, 40);
+pub(crate) const BOTTOM: RGBColor = RGBColor(29, 53, 87);
+pub(crate) const FONT: &str = "sans-serif";
 
 /// Drawing failed (no font, or a backend error), with plotters' message.
 #[derive(Debug, thiserror::Error)]
 #[error("figure {figure}: {message}")]
 pub struct FigureError {
-    figure: &'static str,
-    message: String,
+    pub figure: String,
+    pub message: String,
 }
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // the bytes are a valid TrueType font, so registration cannot fail at run time
@@ -32,7 +32,6 @@ fn register_font() {
 
 /// (file name, PNG bytes) of every figure the outcome has data for.
 pub fn couette_figures(outcome: &Outcome) -> Result<Vec<(&'static str, Vec<u8>)>, FigureError> {
-    register_font();
     let mut figures = Vec::new();
     if !outcome.stress.is_empty() {
         figures.push(("fig_stress.png", draw("fig_stress.png", |area| stress(area, outcome))?));
@@ -49,31 +48,44 @@ pub fn couette_figures(outcome: &Outcome) -> Result<Vec<(&'static str, Vec<u8>)>
     Ok(figures)
 }
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
-type Drawn = Result<(), Box<dyn std::error::Error>>;
+pub(crate) type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+pub(crate) type Drawn = Result<(), Box<dyn std::error::Error>>;
 
-/// Runs `plot` on a white canvas and encodes the result.
 fn draw(figure: &'static str, plot: impl FnOnce(&Area) -> Drawn) -> Result<Vec<u8>, FigureError> {
-    let fail = |message: String| FigureError { figure, message };
-    let mut pixels = vec![255u8; 3 * (SIZE.0 * SIZE.1) as usize];
+    draw_sized(figure, SIZE, plot)
+}
+
+/// Runs `plot` on a white canvas of `size` pixels and encodes the result as PNG.
+pub(crate) fn draw_sized(
+    figure: &str,
+    size: (u32, u32),
+    plot: impl FnOnce(&Area) -> Drawn,
+) -> Result<Vec<u8>, FigureError> {
+    register_font();
+    let fail = |message: String| FigureError { figure: figure.to_string(), message };
+    let mut pixels = vec![255u8; 3 * (size.0 * size.1) as usize];
     {
-        let area = BitMapBackend::with_buffer(&mut pixels, SIZE).into_drawing_area();
+        let area = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
         area.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
         plot(&area).map_err(|e| fail(e.to_string()))?;
         area.present().map_err(|e| fail(e.to_string()))?;
     }
-    super::results::encode_rgb(SIZE.0, SIZE.1, &pixels).map_err(|e| fail(e.to_string()))
+    super::results::encode_rgb(size.0, size.1, &pixels).map_err(|e| fail(e.to_string()))
 }
 
 /// A chart's frame: its caption and room for the tick labels.
-fn frame<'a, 'b>(area: &'a Area<'b>, caption: impl AsRef<str>, size: u32) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
+pub(crate) fn frame<'a, 'b>(
+    area: &'a Area<'b>,
+    caption: impl AsRef<str>,
+    size: u32,
+) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
     let mut builder = ChartBuilder::on(area);
     builder.caption(caption, (FONT, size)).margin(12).x_label_area_size(40).y_label_area_size(70);
     builder
 }
 
 /// The range of some values, widened a little (and made non-empty).
-fn span(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+pub(crate) fn span(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     let (lo, hi) =
         values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     if lo > hi {
@@ -100,7 +112,7 @@ fn stress(area: &Area, o: &Outcome) -> Drawn {
     legend(&mut chart)
 }
 
-fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
 ) -> Drawn
 where

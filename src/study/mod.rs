@@ -1,0 +1,237 @@
+//! Studies: many jobs run together on a pool of threads, each into a folder of result
+//! files `<runs>/<case>/`, then read back and reported as one. A case that starts
+//! from another case's final state runs after it; a case whose files are complete
+//! for the same spec is kept, so a study stopped half way goes on where it stopped.
+
+mod figures;
+pub mod paper;
+pub mod readback;
+
+use std::path::{Path, PathBuf};
+use std::sync::{Condvar, Mutex};
+use std::time::Instant;
+
+use crate::job::{self, Control, Status};
+use crate::spec::{Capacity, InitialSpec, JobSpec};
+use crate::store::results;
+
+/// One job of a study.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Case {
+    pub name: String,
+    pub spec: JobSpec,
+}
+
+impl Case {
+    /// The case this one starts from: a restart path `…/runs/<case>/final_state.xyz`
+    /// names a case of the same study, whatever folder the study runs in.
+    pub fn starts_from(&self) -> Option<String> {
+        let InitialSpec::Restart { path: Some(path), .. } = &self.spec.scene.initial else { return None };
+        let path = Path::new(path);
+        let case = path.parent()?;
+        let named = path.file_name()? == "final_state.xyz" && case.parent()?.file_name()? == "runs";
+        named.then(|| case.file_name()?.to_str().map(str::to_string)).flatten()
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {message}")]
+    Files { path: PathBuf, message: String },
+    #[error("case {case}: {message}")]
+    Case { case: String, message: String },
+    #[error("figure {figure}: {message}")]
+    Figure { figure: String, message: String },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StudyError + '_ {
+    move |source| StudyError::Io { path: path.to_path_buf(), source }
+}
+
+/// How a case ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Finished {
+    pub name: String,
+    pub status: Status,
+    /// the error code of a failed run
+    pub error: Option<String>,
+    pub wall_seconds: f64,
+    /// kept from an earlier run of the study
+    pub kept: bool,
+}
+
+/// The cases' files are there, complete (the summary is written last) and for the
+/// same spec: the case need not run again.
+fn kept(case: &Case, dir: &Path) -> Option<Finished> {
+    let spec = JobSpec::from_json(&std::fs::read_to_string(dir.join("spec.json")).ok()?).ok()?;
+    // a fresh clone has the committed summaries but not the series
+    let complete = ["stress.csv", "final_state.xyz"].iter().all(|f| dir.join(f).exists());
+    if spec != case.spec || !complete {
+        return None;
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
+    let status = match summary["status"].as_str()? {
+        "succeeded" => Status::Succeeded,
+        "canceled" => return None,
+        _ => Status::Failed,
+    };
+    Some(Finished {
+        name: case.name.clone(),
+        status,
+        error: summary["error"]["code"].as_str().map(str::to_string),
+        wall_seconds: summary["wall_seconds"].as_f64().unwrap_or(0.0),
+        kept: true,
+    })
+}
+
+/// How each case ended in an earlier run of the study, without running any.
+pub fn ended_before(cases: &[Case], runs: &Path) -> Ended {
+    cases
+        .iter()
+        .map(|case| {
+            kept(case, &runs.join(&case.name)).ok_or_else(|| StudyError::Case {
+                case: case.name.clone(),
+                message: "has not run with this spec".into(),
+            })
+        })
+        .collect()
+}
+
+/// Runs one case into `runs/<name>/`.
+fn run_case(case: &Case, runs: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<Finished, StudyError> {
+    let dir = runs.join(&case.name);
+    if let Some(done) = kept(case, &dir) {
+        return Ok(done);
+    }
+    let restart = match case.starts_from() {
+        Some(from) => {
+            let path = runs.join(from).join("final_state.xyz");
+            let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+            Some(results::read_extended_xyz(&text).map_err(|message| StudyError::Files { path, message })?)
+        }
+        None => None,
+    };
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    // no summary until the new run has written every file
+    let summary = dir.join("summary.json");
+    if summary.exists() {
+        std::fs::remove_file(&summary).map_err(io(&summary))?;
+    }
+    let spec_json = serde_json::to_vec_pretty(&case.spec)
+        .map_err(|e| StudyError::Case { case: case.name.clone(), message: e.to_string() })?;
+    results::write_atomic(&dir, "spec.json", &spec_json).map_err(io(&dir))?;
+    let mut last_report = Instant::now();
+    let mut progress = |u: &job::Update| {
+        if last_report.elapsed().as_secs() >= 60 {
+            last_report = Instant::now();
+            let p = &u.progress;
+            let eta = p.eta_seconds().map_or("?".into(), |s| format!("{s:.0} s"));
+            log(&format!("{}: {:.0} %, t* = {:.2}, ETA {eta}", case.name, 100.0 * p.fraction, p.t_star.unwrap_or(0.0)));
+        }
+        Control::Continue
+    };
+    let outcome = job::run(&case.spec, Capacity::default(), restart.as_ref(), &mut progress)
+        .map_err(|e| StudyError::Case { case: case.name.clone(), message: e.to_string() })?;
+    results::write(&dir, &outcome).map_err(io(&dir))?;
+    let s = &outcome.summary;
+    Ok(Finished {
+        name: case.name.clone(),
+        status: s.status,
+        error: s.error.as_ref().map(|e| e.code.clone()),
+        wall_seconds: s.wall_seconds,
+        kept: false,
+    })
+}
+
+enum Slot {
+    Waiting,
+    Running,
+    Done(Result<Finished, String>),
+}
+
+/// How each case of a study ended, in the order given.
+pub type Ended = Vec<Result<Finished, StudyError>>;
+
+/// Runs every case on `workers` threads, each after the case it starts from. A case
+/// whose start failed fails too.
+pub fn run(cases: &[Case], runs: &Path, workers: usize, log: &(dyn Fn(&str) + Sync)) -> Result<Ended, StudyError> {
+    let index = |name: &str| cases.iter().position(|c| c.name == name);
+    let mut after = Vec::with_capacity(cases.len());
+    for case in cases {
+        let from = case.starts_from();
+        match from.as_deref().map(index) {
+            Some(None) => {
+                return Err(StudyError::Case {
+                    case: case.name.clone(),
+                    message: format!("starts from {}, which is no case of this study", from.unwrap_or_default()),
+                })
+            }
+            Some(Some(k)) => after.push(Some(k)),
+            None => after.push(None),
+        }
+    }
+    std::fs::create_dir_all(runs).map_err(io(runs))?;
+    let slots = Mutex::new(cases.iter().map(|_| Slot::Waiting).collect::<Vec<_>>());
+    let changed = Condvar::new();
+    let worker = || loop {
+        let mut guard = slots.lock().unwrap_or_else(|p| p.into_inner());
+        let next = loop {
+            let ready = (0..cases.len()).find_map(|k| {
+                if !matches!(guard[k], Slot::Waiting) {
+                    return None;
+                }
+                match after[k].map(|d| &guard[d]) {
+                    None => Some((k, None)),
+                    Some(Slot::Done(Ok(f))) if f.status == Status::Succeeded => Some((k, None)),
+                    Some(Slot::Done(_)) => {
+                        Some((k, Some(format!("its start, case {}, failed", cases[after[k]?].name))))
+                    }
+                    Some(_) => None,
+                }
+            });
+            if let Some(found) = ready {
+                break Some(found);
+            }
+            if !guard.iter().any(|s| matches!(s, Slot::Running)) {
+                break None;
+            }
+            guard = changed.wait(guard).unwrap_or_else(|p| p.into_inner());
+        };
+        let Some((k, blocked)) = next else { return };
+        if let Some(reason) = blocked {
+            guard[k] = Slot::Done(Err(reason));
+            changed.notify_all();
+            continue;
+        }
+        guard[k] = Slot::Running;
+        drop(guard);
+        log(&format!("{}: running", cases[k].name));
+        let result = run_case(&cases[k], runs, log).map_err(|e| e.to_string());
+        match &result {
+            Ok(f) if f.kept => log(&format!("{}: kept from an earlier run", f.name)),
+            Ok(f) => log(&format!("{}: {:?} in {:.0} s", f.name, f.status, f.wall_seconds)),
+            Err(e) => log(&format!("{}: {e}", cases[k].name)),
+        }
+        let mut guard = slots.lock().unwrap_or_else(|p| p.into_inner());
+        guard[k] = Slot::Done(result);
+        changed.notify_all();
+    };
+    std::thread::scope(|scope| {
+        for _ in 0..workers.max(1) {
+            scope.spawn(worker);
+        }
+    });
+    let slots = slots.into_inner().unwrap_or_else(|p| p.into_inner());
+    Ok(cases
+        .iter()
+        .zip(slots)
+        .map(|(case, slot)| match slot {
+            Slot::Done(Ok(f)) => Ok(f),
+            Slot::Done(Err(message)) => Err(StudyError::Case { case: case.name.clone(), message }),
+            _ => Err(StudyError::Case { case: case.name.clone(), message: "never ran".into() }),
+        })
+        .collect())
+}

@@ -1,0 +1,188 @@
+//! A finished Couette run read back from its result files: what a user has, and all
+//! a report needs.
+
+use std::path::Path;
+
+use serde_json::Value;
+
+use super::StudyError;
+use crate::job::{ProfileRow, Q6Row};
+use crate::observe::wall_stress::StressRow;
+use crate::scene::Snapshot;
+use crate::spec::JobSpec;
+use crate::store::results;
+
+/// The files of one run.
+#[derive(Clone, Debug)]
+pub struct Run {
+    pub spec: JobSpec,
+    pub summary: Value,
+    pub stress: Vec<StressRow>,
+    pub q6: Vec<Q6Row>,
+    pub profiles: Vec<ProfileRow>,
+    /// (τ/τm, density)
+    pub free_times: Vec<(f64, f64)>,
+    /// (t, potential energy), J
+    pub potential: Vec<(f64, f64)>,
+    pub final_state: Snapshot,
+}
+
+impl Run {
+    /// A number of `summary.json` by its path of keys, if it is there.
+    pub fn number(&self, path: &[&str]) -> Option<f64> {
+        path.iter().try_fold(&self.summary, |v, key| v.get(key))?.as_f64()
+    }
+
+    pub fn text(&self, path: &[&str]) -> Option<&str> {
+        path.iter().try_fold(&self.summary, |v, key| v.get(key))?.as_str()
+    }
+
+    /// Start of the averaging window (the second half of the run), s.
+    pub fn window_start(&self) -> f64 {
+        self.number(&["averaging", "from_t"]).unwrap_or(0.0)
+    }
+
+    /// The stress rows of the averaging window.
+    pub fn window_stress(&self) -> Vec<StressRow> {
+        let from = self.window_start();
+        self.stress.iter().filter(|r| r.t >= from).copied().collect()
+    }
+
+    /// Q6 values from `from_t_star` on.
+    pub fn q6_from(&self, from_t_star: f64) -> Vec<f64> {
+        self.q6.iter().filter(|r| r.t_star >= from_t_star).filter_map(|r| r.q6).collect()
+    }
+
+    /// The profile snapshot taken nearest `t_star`.
+    pub fn profile_at(&self, t_star: f64) -> Vec<ProfileRow> {
+        let nearest =
+            self.profiles.iter().map(|r| r.t_star).min_by(|a, b| (a - t_star).abs().total_cmp(&(b - t_star).abs()));
+        self.profiles.iter().filter(|r| Some(r.t_star) == nearest).copied().collect()
+    }
+
+    /// The profiles averaged over the snapshots from `from_t_star` on (velocity and
+    /// Q6 over the snapshots that have them).
+    pub fn profile_mean(&self, from_t_star: f64) -> Vec<ProfileRow> {
+        let later: Vec<&ProfileRow> = self.profiles.iter().filter(|r| r.t_star >= from_t_star).collect();
+        let mut layers: Vec<f64> = later.iter().map(|r| r.z_star).collect();
+        layers.sort_by(f64::total_cmp);
+        layers.dedup();
+        let mean = |xs: Vec<f64>| (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64);
+        layers
+            .into_iter()
+            .map(|z| {
+                let rows: Vec<&&ProfileRow> = later.iter().filter(|r| r.z_star == z).collect();
+                ProfileRow {
+                    t_star: from_t_star,
+                    z_star: z,
+                    solid_fraction: mean(rows.iter().map(|r| r.solid_fraction).collect()).unwrap_or(0.0),
+                    vx_star: mean(rows.iter().filter_map(|r| r.vx_star).collect()),
+                    q6: mean(rows.iter().filter_map(|r| r.q6).collect()),
+                }
+            })
+            .collect()
+    }
+}
+
+/// A CSV table of numbers: its header and rows, an empty field as none.
+struct Table {
+    header: Vec<String>,
+    rows: Vec<Vec<Option<f64>>>,
+}
+
+impl Table {
+    fn parse(text: &str) -> Result<Table, String> {
+        let mut lines = text.lines();
+        let header: Vec<String> = lines.next().ok_or("empty file")?.split(',').map(str::to_string).collect();
+        let rows = lines
+            .enumerate()
+            .map(|(k, line)| {
+                line.split(',')
+                    .map(|x| if x.is_empty() { Ok(None) } else { x.parse().map(Some) })
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|e| format!("line {}: {e}", k + 2))
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Table { header, rows })
+    }
+
+    fn column(&self, name: &str) -> Result<usize, String> {
+        self.header.iter().position(|h| h == name).ok_or_else(|| format!("no column {name}"))
+    }
+
+    /// Each row as the named columns.
+    fn select<const N: usize>(&self, names: [&str; N]) -> Result<Vec<[Option<f64>; N]>, String> {
+        let columns = names.map(|n| self.column(n));
+        let mut index = [0; N];
+        for (i, c) in columns.into_iter().enumerate() {
+            index[i] = c?;
+        }
+        Ok(self.rows.iter().map(|row| index.map(|c| row.get(c).copied().flatten())).collect())
+    }
+}
+
+fn read(dir: &Path, name: &str) -> Result<String, StudyError> {
+    let path = dir.join(name);
+    std::fs::read_to_string(&path).map_err(|source| StudyError::Io { path, source })
+}
+
+/// Reads the result files of the Couette run in `dir`.
+pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
+    let bad = |name: &str, message: String| StudyError::Files { path: dir.join(name), message };
+    let table = |name: &str| -> Result<Table, StudyError> { Table::parse(&read(dir, name)?).map_err(|m| bad(name, m)) };
+    let spec = JobSpec::from_json(&read(dir, "spec.json")?).map_err(|e| bad("spec.json", e.to_string()))?;
+    let summary: Value =
+        serde_json::from_str(&read(dir, "summary.json")?).map_err(|e| bad("summary.json", e.to_string()))?;
+    let value = |x: Option<f64>| x.unwrap_or(f64::NAN);
+    let stress = table("stress.csv")?
+        .select(["t", "t_star", "p_top", "p_bottom", "p_star_top", "p_star_bottom"])
+        .map_err(|m| bad("stress.csv", m))?
+        .into_iter()
+        .map(|[t, t_star, p_top, p_bottom, p_star_top, p_star_bottom]| StressRow {
+            t: value(t),
+            t_star: value(t_star),
+            p_top: value(p_top),
+            p_bottom: value(p_bottom),
+            p_star_top: value(p_star_top),
+            p_star_bottom: value(p_star_bottom),
+        })
+        .collect();
+    let q6 = table("q6.csv")?
+        .select(["t_star", "q6", "bonds", "random_reference"])
+        .map_err(|m| bad("q6.csv", m))?
+        .into_iter()
+        .map(|[t_star, q6, bonds, random_reference]| Q6Row {
+            t_star: value(t_star),
+            q6,
+            bonds: bonds.unwrap_or(0.0) as u64,
+            random_reference,
+        })
+        .collect();
+    let profiles = table("profiles.csv")?
+        .select(["t_star", "z_star", "solid_fraction", "vx_star", "q6"])
+        .map_err(|m| bad("profiles.csv", m))?
+        .into_iter()
+        .map(|[t_star, z_star, solid_fraction, vx_star, q6]| ProfileRow {
+            t_star: value(t_star),
+            z_star: value(z_star),
+            solid_fraction: value(solid_fraction),
+            vx_star,
+            q6,
+        })
+        .collect();
+    let free_times = table("free_times.csv")?
+        .select(["tau_over_mean", "density"])
+        .map_err(|m| bad("free_times.csv", m))?
+        .into_iter()
+        .map(|[x, d]| (value(x), value(d)))
+        .collect();
+    let potential = table("energy.csv")?
+        .select(["t", "potential"])
+        .map_err(|m| bad("energy.csv", m))?
+        .into_iter()
+        .map(|[t, u]| (value(t), value(u)))
+        .collect();
+    let final_state =
+        results::read_extended_xyz(&read(dir, "final_state.xyz")?).map_err(|m| bad("final_state.xyz", m))?;
+    Ok(Run { spec, summary, stress, q6, profiles, free_times, potential, final_state })
+}

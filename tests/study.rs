@@ -1,0 +1,56 @@
+//! The paper study's pipeline on its reduced cell (`--quick`): every case runs after
+//! the one it starts from, the report names every statement and draws every figure,
+//! and a second run keeps the finished cases instead of running them again. This
+//! checks the pipeline, not the physics (the full study's numbers are in
+//! docs/paper/README.md).
+
+use granflow::job::Status;
+use granflow::study::{self, paper};
+
+#[test]
+fn quick_paper_study_runs_reports_and_resumes() {
+    let out = std::env::temp_dir().join(format!("granflow-study-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let runs = out.join("runs");
+    let cases = paper::cases(true).unwrap();
+    let ended = study::run(&cases, &runs, 2, &|_| {}).unwrap();
+    assert_eq!(ended.len(), cases.len());
+    for (case, result) in cases.iter().zip(&ended) {
+        let finished = result.as_ref().unwrap_or_else(|e| panic!("{}: {e}", case.name));
+        assert!(!finished.kept, "{}", case.name);
+        // the quick load case may crush its small cell: a typed failure is a result
+        if finished.status != Status::Succeeded {
+            assert!(finished.error.is_some(), "{}: {:?} without an error code", case.name, finished.status);
+        }
+    }
+    paper::report(&runs, &out, &ended, true).unwrap();
+    let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
+    for figure in ["fig1", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12"] {
+        assert!(readme.contains(&format!("(figures/{figure}.png)")), "{figure} missing from the report");
+        let png = std::fs::read(out.join("figures").join(format!("{figure}.png"))).unwrap();
+        let info = png::Decoder::new(std::io::Cursor::new(png)).read_info().unwrap().info().clone();
+        assert!(info.width >= 600 && info.height >= 400, "{figure}: {}×{}", info.width, info.height);
+    }
+    for statement in [
+        "0.5712",
+        "fig. 4a",
+        "fig. 5a–b",
+        "fig. 6",
+        "fig. 7",
+        "fig. 8",
+        "fig. 9",
+        "fig. 10",
+        "fig. 11",
+        "fig. 12",
+        "fig. 1:",
+    ] {
+        assert!(readme.contains(statement), "no row for {statement}");
+    }
+    for case in &cases {
+        assert!(readme.contains(&format!("| {} |", case.name)), "{} missing from the runs table", case.name);
+    }
+    // a second run finds every case complete for the same spec
+    let again = study::run(&cases, &runs, 2, &|_| {}).unwrap();
+    assert!(again.iter().all(|r| r.as_ref().is_ok_and(|f| f.kept)));
+    let _ = std::fs::remove_dir_all(&out);
+}
