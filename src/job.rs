@@ -9,6 +9,7 @@ use serde::Serialize;
 
 use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
 use crate::engine::field::{Field, Gravity, NoGravity};
+use crate::engine::walls::{Couette, Plate};
 use crate::engine::{Engine, Observer, Rough, Smooth, Start, Stop, Surface, WallRecord};
 use crate::observe::bond_order::{for_each_bond, BondOrder};
 use crate::observe::free_times::{FreeTimes, Hertz};
@@ -120,6 +121,18 @@ pub struct Summary {
     pub free_times: Option<FreeTimeSummary>,
     /// couette with load control: the plate's motion and the cost of its updates
     pub load: Option<LoadSummary>,
+    /// couette with `observe.transducer_diameter`: P* on each plate's transducer
+    pub transducer: Option<TransducerSummary>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TransducerSummary {
+    /// m
+    pub diameter: f64,
+    /// hemispheres on the transducer of the bottom and the top plate
+    pub hemispheres: [usize; 2],
+    pub top: PlateStress,
+    pub bottom: PlateStress,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -198,6 +211,7 @@ impl Summary {
             q6: None,
             free_times: None,
             load: None,
+            transducer: None,
         }
     }
 }
@@ -243,6 +257,8 @@ pub struct Outcome {
     pub summary: Summary,
     pub series: Vec<SeriesRow>,
     pub stress: Vec<StressRow>,
+    /// P* on the transducers (`observe.transducer_diameter`), else empty
+    pub transducer: Vec<StressRow>,
     pub stress_analysis: Option<StressAnalysis>,
     pub q6: Vec<Q6Row>,
     pub profiles: Vec<ProfileRow>,
@@ -394,6 +410,37 @@ struct Recorder {
     stats: CollisionStats,
     free: FreeTimes,
     stress: Option<WallStress>,
+    transducer: Option<Transducer>,
+}
+
+/// A stress transducer at the centre of each plate, moving with it: the stress of
+/// the hemispheres whose centres lie on it, over their share of the plate's area.
+struct Transducer {
+    covers: [Vec<bool>; 2],
+    stress: WallStress,
+}
+
+impl Transducer {
+    fn new(walls: &Couette, per_plate: usize, diameter: f64, bin: f64, lengths: [f64; 3]) -> Self {
+        let centre = Vec3::new(0.5 * lengths[0], 0.5 * lengths[1], 0.0);
+        let wrap = |d: f64, l: f64| d - l * (d / l).round();
+        let covers = [Plate::Bottom, Plate::Top].map(|plate| {
+            (0..per_plate)
+                .map(|k| {
+                    // the plate frame is the lab frame at t = 0
+                    let r = walls.sphere_position(plate, k, 0.0);
+                    wrap(r.x - centre.x, lengths[0]).hypot(wrap(r.y - centre.y, lengths[1])) <= 0.5 * diameter
+                })
+                .collect::<Vec<bool>>()
+        });
+        let covered = covers[1].iter().filter(|&&c| c).count().max(1);
+        let share = lengths[0] * lengths[1] / per_plate.max(1) as f64;
+        Transducer { covers, stress: WallStress::new(bin, covered as f64 * share) }
+    }
+
+    fn hemispheres(&self) -> [usize; 2] {
+        self.covers.clone().map(|c| c.iter().filter(|&&x| x).count())
+    }
 }
 
 impl Observer for Recorder {
@@ -413,6 +460,11 @@ impl Observer for Recorder {
         }
         if let Some(s) = &mut self.stress {
             s.add(record.t, record.plate, record.dp_plate.z);
+        }
+        if let Some(t) = &mut self.transducer {
+            if t.covers[record.plate as usize].get(record.sphere as usize) == Some(&true) {
+                t.stress.add(record.t, record.plate, record.dp_plate.z);
+            }
         }
     }
 }
@@ -475,6 +527,13 @@ fn drive<B: Boundary, S: Surface, F: Field>(
         stats: CollisionStats::default(),
         free: FreeTimes::new(hertz),
         stress: couette.then(|| WallStress::new(stress_bin, area)),
+        transducer: match (&scene.geometry, spec.observe.transducer_diameter) {
+            (Geometry::Couette { walls, .. }, Some(d)) => {
+                let per_plate = derived.wall_spheres.unwrap_or(0);
+                Some(Transducer::new(walls, per_plate, d, stress_bin, [derived.lx, derived.ly, derived.lz]))
+            }
+            _ => None,
+        },
     };
     let mut series = Vec::new();
     let mut means = SampleMeans::default();
@@ -490,6 +549,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
                 summary,
                 series,
                 stress: Vec::new(),
+                transducer: Vec::new(),
                 stress_analysis: None,
                 q6: Vec::new(),
                 profiles: Vec::new(),
@@ -659,6 +719,19 @@ fn drive<B: Boundary, S: Surface, F: Field>(
     let window_rows: Vec<StressRow> = stress_rows.iter().filter(|r| r.t >= stats.since).copied().collect();
     let stress_analysis =
         (couette && window_rows.len() >= 2).then(|| wall_stress::analyse(&window_rows, spec.observe.stress_bin_t_star));
+    let transducer_rows =
+        recorder.transducer.as_ref().map(|x| x.stress.rows(t, p_star_scale, t_star_scale)).unwrap_or_default();
+    let transducer = recorder.transducer.as_ref().zip(spec.observe.transducer_diameter).map(|(x, diameter)| {
+        let window: Vec<&StressRow> = transducer_rows.iter().filter(|r| r.t >= stats.since).collect();
+        let plate =
+            |f: fn(&StressRow) -> f64| wall_stress::plate_stress(&window.iter().map(|r| f(r)).collect::<Vec<_>>());
+        TransducerSummary {
+            diameter,
+            hemispheres: x.hemispheres(),
+            top: plate(|r| r.p_star_top),
+            bottom: plate(|r| r.p_star_bottom),
+        }
+    });
     summary = Summary {
         events: c.events(),
         collisions: c.collisions,
@@ -725,6 +798,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
             .mean()
             .zip(recorder.free.fraction_shorter_than_contact())
             .map(|(mean, shorter_than_contact)| FreeTimeSummary { mean, shorter_than_contact }),
+        transducer,
         ..summary
     };
     let p = engine.particles();
@@ -745,6 +819,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
         summary,
         series,
         stress: stress_rows,
+        transducer: transducer_rows,
         stress_analysis,
         q6: snapshots.q6,
         profile_mean: window_mean(

@@ -220,3 +220,34 @@ fn constant_load_sets_the_normal_stress() {
     );
     assert!((ratio - 0.5).abs() < 0.15, "error ratio {ratio}");
 }
+
+/// A stress transducer (paper section 3.1: the experiments measured on a small
+/// transducer). One covering the whole plate, on plates whose hemispheres are closer
+/// than σ (no particle reaches the plane between them), is the plate itself: the
+/// same series bin by bin. One of 2.5 σ measures the same mean stress as the plate
+/// (within 4 standard errors of block means) with larger fluctuations, from fewer
+/// impacts per bin.
+#[test]
+fn a_transducer_measures_the_plate_stress_on_its_hemispheres() {
+    let whole = run(cell(500, 0.45, json!({"scene": {"wall_jitter": 0.0}, "observe": {"transducer_diameter": 1.0}})));
+    assert_eq!(whole.summary.status, Status::Succeeded);
+    let t = whole.summary.transducer.as_ref().unwrap();
+    assert_eq!(t.hemispheres, [100, 100]);
+    assert_eq!(whole.transducer.len(), whole.stress.len());
+    for (a, b) in whole.transducer.iter().zip(&whole.stress) {
+        assert!((a.p_star_top - b.p_star_top).abs() <= 1e-12 * b.p_star_top.abs(), "{a:?} vs {b:?}");
+        assert!((a.p_star_bottom - b.p_star_bottom).abs() <= 1e-12 * b.p_star_bottom.abs(), "{a:?} vs {b:?}");
+    }
+    let small = run(cell(500, 0.45, json!({"observe": {"transducer_diameter": 2.5 * SIGMA}})));
+    let t = small.summary.transducer.as_ref().unwrap();
+    assert!(t.hemispheres.iter().all(|&n| (2..=12).contains(&n)), "{:?}", t.hemispheres);
+    let plate = &small.summary.stress.as_ref().unwrap().top;
+    let from = small.summary.averaging.from_t;
+    let rows: Vec<f64> = small.transducer.iter().filter(|r| r.t >= from).map(|r| r.p_star_top).collect();
+    let blocks: Vec<f64> =
+        rows.chunks(rows.len() / 10).take(10).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect();
+    let (mean, se) = common::mean_se(&blocks);
+    eprintln!("transducer {mean:.3} ± {se:.3}, plate {:.3}; std {:.3} vs {:.3}", plate.mean, t.top.std, plate.std);
+    assert!((mean - plate.mean).abs() < 4.0 * se, "{mean} ± {se} vs {}", plate.mean);
+    assert!(t.top.std > 1.5 * plate.std, "{} vs {}", t.top.std, plate.std);
+}

@@ -106,6 +106,8 @@ pub struct WallRecord {
     pub t: f64,
     pub i: usize,
     pub plate: Plate,
+    /// the hemisphere hit, or `walls::PLANE` for the plate plane
+    pub sphere: u32,
     /// momentum given to the plate (the particle receives the opposite)
     pub dp_plate: Vec3,
     pub energy_loss: f64,
@@ -705,6 +707,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             t: self.t,
             i,
             plate: hit.plate,
+            sphere: hit.sphere,
             dp_plate: -m * kick.dv_i,
             energy_loss: m * kick.loss_per_mass,
             free_time: (last > f64::NEG_INFINITY).then_some(self.t - last),

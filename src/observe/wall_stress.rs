@@ -5,7 +5,7 @@
 
 use serde::Serialize;
 
-use super::distribution::{self, Fits};
+use super::distribution;
 use super::{spectrum, wavelet};
 use crate::engine::walls::Plate;
 
@@ -101,29 +101,29 @@ pub struct StressAnalysis {
     pub ridge: Vec<f64>,
 }
 
-fn plate_stats(p: &[f64]) -> (PlateStress, Option<Fits>) {
+/// Mean, spread, largest over mean and the fits of one plate's P* signal.
+pub fn plate_stress(p: &[f64]) -> PlateStress {
     let n = p.len().max(1) as f64;
     let mean = p.iter().sum::<f64>() / n;
     let std = (p.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
     let max = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let fits = distribution::fit(p);
-    let stats = PlateStress {
+    PlateStress {
         mean,
         std,
         max_over_mean: if mean != 0.0 { max / mean } else { 0.0 },
         best_fit: fits.as_ref().map(|f| f.best_fit),
         gaussian: fits.as_ref().map(|f| f.gaussian),
         exponential: fits.as_ref().map(|f| f.exponential),
-    };
-    (stats, fits)
+    }
 }
 
 /// Fits, spectrum and wavelet transform of `rows` (bins of `dt_star` in t*).
 pub fn analyse(rows: &[StressRow], dt_star: f64) -> StressAnalysis {
     let top: Vec<f64> = rows.iter().map(|r| r.p_star_top).collect();
     let bottom: Vec<f64> = rows.iter().map(|r| r.p_star_bottom).collect();
-    let (top_stats, _) = plate_stats(&top);
-    let (bottom_stats, _) = plate_stats(&bottom);
+    let top_stats = plate_stress(&top);
+    let bottom_stats = plate_stress(&bottom);
     let bins = ((rows.len() as f64).sqrt().ceil() as usize).clamp(5, 100);
     let s_top = spectrum::power_spectrum(&top, dt_star);
     let s_bottom = spectrum::power_spectrum(&bottom, dt_star);

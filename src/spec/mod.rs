@@ -196,6 +196,11 @@ pub struct ObserveSpec {
     pub profiles: ProfilesSpec,
     #[serde(default)]
     pub snapshot_every_t_star: Option<f64>,
+    /// couette: diameter of a stress transducer at the centre of each plate, m. It
+    /// moves with its plate and takes the impulses on the hemispheres whose centres
+    /// lie on it (`stress_transducer.csv`, `summary.transducer`).
+    #[serde(default)]
+    pub transducer_diameter: Option<f64>,
 }
 
 impl Default for ObserveSpec {
@@ -206,6 +211,7 @@ impl Default for ObserveSpec {
             q6: Q6Spec::default(),
             profiles: ProfilesSpec::default(),
             snapshot_every_t_star: None,
+            transducer_diameter: None,
         }
     }
 }
@@ -509,6 +515,13 @@ impl JobSpec {
         c.range("run.overlap_tolerance", r.overlap_tolerance, 0.0, 0.5, true);
         let o = &self.observe;
         c.range("observe.stress_bin_t_star", o.stress_bin_t_star, 0.0, 1e9, true);
+        if let Some(d) = o.transducer_diameter {
+            if s.kind == SceneKind::Couette {
+                c.range("observe.transducer_diameter", d, 0.0, 100.0, true);
+            } else {
+                c.fail("observe.transducer_diameter", d, "null (a transducer needs the plates of kind \"couette\")");
+            }
+        }
         match o.sample_every {
             Some(Until::T(t)) => c.range("observe.sample_every.t", t, 0.0, 1e12, true),
             Some(Until::TStar(t)) => {

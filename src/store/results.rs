@@ -8,6 +8,7 @@ use std::path::Path;
 
 use super::export;
 use crate::job::Outcome;
+use crate::observe::wall_stress::StressRow;
 use crate::physics::Vec3;
 use crate::scene::Snapshot;
 use crate::spec::SceneKind;
@@ -96,20 +97,21 @@ pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     write_atomic(dir, "summary.json", &summary)
 }
 
+/// The columns of `stress.csv` (and of the transducers' series).
+const STRESS_COLUMNS: [Column<StressRow>; 6] = [
+    ("t", |r| r.t),
+    ("t_star", |r| r.t_star),
+    ("p_top", |r| r.p_top),
+    ("p_bottom", |r| r.p_bottom),
+    ("p_star_top", |r| r.p_star_top),
+    ("p_star_bottom", |r| r.p_star_bottom),
+];
+
 fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
-    write_table(
-        dir,
-        "stress",
-        &outcome.stress,
-        &[
-            ("t", |r| r.t),
-            ("t_star", |r| r.t_star),
-            ("p_top", |r| r.p_top),
-            ("p_bottom", |r| r.p_bottom),
-            ("p_star_top", |r| r.p_star_top),
-            ("p_star_bottom", |r| r.p_star_bottom),
-        ],
-    )?;
+    write_table(dir, "stress", &outcome.stress, &STRESS_COLUMNS)?;
+    if !outcome.transducer.is_empty() {
+        write_table(dir, "stress_transducer", &outcome.transducer, &STRESS_COLUMNS)?;
+    }
     let q6 = csv("t_star,q6,bonds,random_reference", &outcome.q6, |o, r| {
         let _ = write!(o, "{:e},{},{},{}", r.t_star, opt(r.q6), r.bonds, opt(r.random_reference));
     });
