@@ -154,7 +154,7 @@ mod tests {
     #[test]
     fn layers_of_an_fcc_crystal_have_the_fcc_order() {
         let (l, sigma) = (0.0786, 0.004);
-        let sites = crate::scene::fcc_slab(l, sigma, 0.01, 0.04);
+        let sites = crate::scene::fcc_slab(l, sigma, 0.01, 0.04).sites;
         let vel = vec![Vec3::zeros(); sites.len()];
         let (bins, lz) = (50, 0.05);
         let p = profile(&sites, &vel, sigma, l * l, Layers { lz, bins }, &slab([l, l, lz]), 1.2 * sigma);

@@ -35,8 +35,9 @@ pub enum Container<'a> {
     Periodic([f64; 3]),
     /// periodic in x and y, between the planes z = 0 and z = Lz that centres keep σ/2
     /// away from, around fixed obstacle spheres (wall hemispheres, a crystal slab);
-    /// no sphere starts with its centre in the z range `avoid`
-    Slab { lengths: [f64; 3], obstacles: &'a [Vec3], avoid: Option<(f64, f64)> },
+    /// spheres start with their centres in the z ranges `starts` (all of the gap
+    /// when empty)
+    Slab { lengths: [f64; 3], obstacles: &'a [Vec3], starts: &'a [(f64, f64)] },
 }
 
 /// `n` non-overlapping spheres of diameter `sigma` in `container`.
@@ -53,12 +54,12 @@ pub fn random_packing(
             let l = lengths.map(|x| x / d);
             relax(n, &Periodic::new(l), &[], None, rng).map(|x| scaled(x, d))
         }
-        Container::Slab { lengths, obstacles, avoid } => {
+        Container::Slab { lengths, obstacles, starts } => {
             let l = lengths.map(|x| x / d);
             let slab = Couette::new(l, 1.0, (0.0, Vec::new()), (0.0, Vec::new()));
             let fixed: Vec<Vec3> = obstacles.iter().map(|o| o / d).collect();
-            let limits = SlabLimits { height: l[2], avoid: avoid.map(|(a, b)| (a / d, b / d)) };
-            relax(n, &slab, &fixed, Some(limits), rng).map(|x| scaled(x, d))
+            let starts = starts.iter().map(|(a, b)| (a / d, b / d)).collect();
+            relax(n, &slab, &fixed, Some(SlabLimits { height: l[2], starts }), rng).map(|x| scaled(x, d))
         }
     }
     .map_err(|(overlap, steps)| {
@@ -74,25 +75,29 @@ fn scaled(x: Vec<Vec3>, d: f64) -> Vec<Vec3> {
     x.into_iter().map(|p| p * d).collect()
 }
 
-/// Planes bounding z, and a z range that no sphere starts in (units of the diameter).
-#[derive(Clone, Copy, Debug)]
+/// Planes bounding z, and the z ranges spheres start in (units of the diameter).
+#[derive(Clone, Debug)]
 struct SlabLimits {
     height: f64,
-    avoid: Option<(f64, f64)>,
+    starts: Vec<(f64, f64)>,
 }
 
 impl SlabLimits {
-    /// A uniform start height in [0.5, height − 0.5] outside `avoid`.
+    /// A start height uniform over the ranges, each within [0.5, height − 0.5].
     fn start_height(&self, rng: &mut ChaCha8Rng) -> f64 {
         let (lo, hi) = (0.5, self.height - 0.5);
-        let (a, b) = self.avoid.map_or((hi, hi), |(a, b)| (a.clamp(lo, hi), b.clamp(lo, hi)));
-        let below = a - lo;
-        let u = rng.gen::<f64>() * (below + hi - b);
-        if u < below {
-            lo + u
-        } else {
-            b + (u - below)
+        let whole = [(lo, hi)];
+        let ranges = if self.starts.is_empty() { &whole[..] } else { &self.starts[..] };
+        let clamped = ranges.iter().map(|&(a, b)| (a.clamp(lo, hi), b.clamp(lo, hi)));
+        let total: f64 = clamped.clone().map(|(a, b)| b - a).sum();
+        let mut u = rng.gen::<f64>() * total;
+        for (a, b) in clamped.clone() {
+            if u < b - a {
+                return a + u;
+            }
+            u -= b - a;
         }
+        clamped.last().map_or(lo, |(_, b)| b)
     }
 }
 
@@ -107,7 +112,7 @@ fn relax(
     rng: &mut ChaCha8Rng,
 ) -> Result<Vec<Vec3>, (f64, usize)> {
     let l = boundary.lengths();
-    let slab_height = slab.map(|s| s.height);
+    let slab_height = slab.as_ref().map(|s| s.height);
     let mut x: Vec<Vec3> = (0..n)
         .map(|_| {
             let (x, y) = (rng.gen::<f64>() * l[0], rng.gen::<f64>() * l[1]);

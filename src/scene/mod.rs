@@ -192,7 +192,8 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
     if let InitialSpec::Layered { solid_z_star } = &s.initial {
         let z = solid_z_star.map(|zs| zs * l + 0.5 * lz);
         let (lo, hi) = (1.01 * sigma, lz - 1.01 * sigma);
-        let sites = fcc_slab(l, sigma, z[0], z[1]).len();
+        let slab = fcc_slab(l, sigma, z[0], z[1]);
+        let sites = slab.sites.len();
         let allowed = |what: &str| FieldError {
             path: "scene.initial.solid_z_star".into(),
             value: serde_json::json!(solid_z_star),
@@ -211,17 +212,23 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
                 s.particles
             ))]);
         }
-        // the fluid and the hemispheres must fit at random in the rest of the gap
+        // the fluid and the hemispheres beside it (half of each in the gap) must fit
+        // at random in the regions beside the crystal that can hold a sphere
         let sphere = std::f64::consts::PI * sigma.powi(3) / 6.0;
-        let hemispheres = (s.wall_spheres_per_side as f64).powi(2) * sphere;
-        let rest = l * l * (lz - (z[1] - z[0]) - 2.0 * sigma).max(0.0);
-        let fluid = ((s.particles - sites as u64) as f64 * sphere + hemispheres) / rest;
+        let regions = slab.fluid_regions(lz, sigma);
+        let hemispheres = regions.len() as f64 * 0.5 * (s.wall_spheres_per_side as f64).powi(2) * sphere;
+        let room = l * l * regions.iter().map(|r| r.height).sum::<f64>();
+        let fluid = ((s.particles - sites as u64) as f64 * sphere + hemispheres) / room;
         if fluid > MAX_RANDOM_SOLID_FRACTION_WITH_WALLS {
+            let heights: Vec<String> = regions.iter().map(|r| format!("{:.1} mm", 1e3 * r.height)).collect();
             return Err(vec![FieldError {
                 path: "scene.solid_fraction".into(),
                 value: s.solid_fraction.into(),
                 allowed: format!(
-                    "less: beside the crystal ({sites} sites) the fluid and hemispheres would fill {fluid:.3} of the gap (at most {MAX_RANDOM_SOLID_FRACTION_WITH_WALLS})"
+                    "less: beside the crystal ({sites} sites, {:.1} mm of the gap) the {} other spheres and the hemispheres would fill {fluid:.3} of the {} of gap that can hold them (a random fluid fills at most {MAX_RANDOM_SOLID_FRACTION_WITH_WALLS})",
+                    1e3 * (slab.top() - slab.bottom() + slab.spacing),
+                    s.particles - sites as u64,
+                    if heights.is_empty() { "none".to_string() } else { heights.join(" + ") }
                 ),
             }]);
         }
@@ -298,12 +305,55 @@ fn wall_lattice(per_side: usize, l: f64, sigma: f64, jitter: f64, rng: &mut ChaC
     placed
 }
 
+/// An fcc crystal filling the plate area between two heights.
+#[derive(Clone, Debug)]
+pub struct FccSlab {
+    pub sites: Vec<Vec3>,
+    /// distance between its close-packed layers
+    pub spacing: f64,
+}
+
+impl FccSlab {
+    /// The height of its last layer.
+    pub fn top(&self) -> f64 {
+        self.sites.iter().map(|s| s.z).fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    pub fn bottom(&self) -> f64 {
+        self.sites.iter().map(|s| s.z).fold(f64::INFINITY, f64::min)
+    }
+
+    /// Where fluid can start beside the crystal in a gap `lz` high: below it and
+    /// above it, each a range of centre heights a layer spacing clear of the crystal
+    /// (where a sphere sits in its hollows) and clear of the plate (σ/2 from the
+    /// plane below, σ under the hemispheres above), with the gap height the range's
+    /// fluid and hemispheres share (the crystal's share ends half a spacing out).
+    pub fn fluid_regions(&self, lz: f64, sigma: f64) -> Vec<FluidRegion> {
+        let h = self.spacing;
+        [
+            FluidRegion { centres: (0.5 * sigma, self.bottom() - h), height: self.bottom() - 0.5 * h },
+            FluidRegion { centres: (self.top() + h, lz - sigma), height: lz - self.top() - 0.5 * h },
+        ]
+        .into_iter()
+        .filter(|r| r.centres.1 > r.centres.0)
+        .collect()
+    }
+}
+
+/// A part of the gap beside a crystal slab that fluid can fill.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FluidRegion {
+    /// lowest and highest centre, box coordinates
+    pub centres: (f64, f64),
+    pub height: f64,
+}
+
 /// The sites of an fcc crystal filling the plate area l × l between the heights z0
 /// and z1 (box coordinates): close-packed (111) layers parallel to the plates,
 /// stacked ABC. The in-plane spacing d ≥ σ is stretched to fit whole rows into the
 /// periodic plate (by a few per cent) and the layers are spaced so that neighbours in
 /// adjacent layers are d apart too: an undistorted crystal, no pair closer than σ.
-pub fn fcc_slab(l: f64, sigma: f64, z0: f64, z1: f64) -> Vec<Vec3> {
+pub fn fcc_slab(l: f64, sigma: f64, z0: f64, z1: f64) -> FccSlab {
     let spaced = sigma * (1.0 + 1e-3);
     let per_row = ((l / spaced).floor() as usize).max(1);
     let d = l / per_row as f64;
@@ -331,7 +381,7 @@ pub fn fcc_slab(l: f64, sigma: f64, z0: f64, z1: f64) -> Vec<Vec3> {
             }
         }
     }
-    sites
+    FccSlab { sites, spacing: h }
 }
 
 fn closest_pair(points: &[[f64; 2]], l: f64) -> f64 {
@@ -378,7 +428,7 @@ fn initial_motion(
     // a crystal slab starts as one block at the streaming velocity of its middle
     if let (InitialSpec::Layered { solid_z_star }, Geometry::Couette { .. }) = (&s.initial, geometry) {
         let z = solid_z_star.map(|zs| zs * derived.lx + 0.5 * derived.lz);
-        let sites = fcc_slab(derived.lx, s.diameter, z[0], z[1]).len();
+        let sites = fcc_slab(derived.lx, s.diameter, z[0], z[1]).sites.len();
         let block = streaming(0.5 * (z[0] + z[1]));
         for (v, r) in velocities.iter_mut().zip(positions).take(sites) {
             *v += block - streaming(r.z);
@@ -456,17 +506,19 @@ pub fn build(spec: &JobSpec, capacity: Capacity, restart: Option<&Snapshot>) -> 
                 .map(|p| Vec3::new(p[0], p[1], 0.0))
                 .chain(top.iter().map(|p| Vec3::new(p[0], p[1], derived.lz)))
                 .collect();
-            let (crystal, avoid) = match &s.initial {
+            let (crystal, starts) = match &s.initial {
                 InitialSpec::Layered { solid_z_star } => {
                     let z = solid_z_star.map(|zs| zs * derived.lx + 0.5 * derived.lz);
-                    // the fluid starts a diameter clear of the crystal, which spans the
-                    // plate: a sphere started in too thin a gap beside it is trapped
-                    (fcc_slab(derived.lx, s.diameter, z[0], z[1]), Some((z[0] - s.diameter, z[1] + s.diameter)))
+                    // the crystal spans the plate: a sphere started inside it or in
+                    // too thin a gap beside it would be trapped
+                    let slab = fcc_slab(derived.lx, s.diameter, z[0], z[1]);
+                    let starts = slab.fluid_regions(derived.lz, s.diameter).iter().map(|r| r.centres).collect();
+                    (slab.sites, starts)
                 }
-                _ => (Vec::new(), None),
+                _ => (Vec::new(), Vec::new()),
             };
             obstacles.extend_from_slice(&crystal);
-            let container = init::Container::Slab { lengths, obstacles: &obstacles, avoid };
+            let container = init::Container::Slab { lengths, obstacles: &obstacles, starts: &starts };
             // the crystal first, then the fluid around it
             let positions = match restart {
                 Some(snap) => snap.positions.iter().map(|r| r + mid_gap).collect(),
@@ -566,7 +618,7 @@ mod tests {
     #[test]
     fn fcc_slab_is_a_dense_fcc_crystal() {
         let (l, sigma) = (0.0786, 0.004);
-        let sites = fcc_slab(l, sigma, 0.01, 0.03);
+        let sites = fcc_slab(l, sigma, 0.01, 0.03).sites;
         let slab = Couette::new([l, l, 0.04], sigma, (0.0, Vec::new()), (0.0, Vec::new()));
         let mut q = BondOrder::new(6);
         let mut closest = f64::INFINITY;
@@ -589,5 +641,30 @@ mod tests {
         // a perfect fcc is 0.7405; stretched by d/σ = 19.66/19 in every direction, 0.669
         assert!((phi - 0.669).abs() < 0.01, "crystal solid fraction {phi}");
         assert!(inner_bonds > 0);
+    }
+
+    /// The paper's cell with an fcc slab in 0.01 ≤ Z* ≤ 0.2: nothing fits between the
+    /// crystal and the top hemispheres, so all fluid must go below it, where at the
+    /// paper's φ = 0.568 it would be denser than a random packing (0.666 of the room
+    /// by volume); at φ = 0.54 it fits.
+    #[test]
+    fn a_layered_start_is_refused_where_its_fluid_cannot_be_random() {
+        let spec = |phi: f64| {
+            JobSpec::from_json(&format!(
+                r#"{{"scene": {{"kind": "couette", "solid_fraction": {phi},
+                    "initial": {{"kind": "layered", "solid_z_star": [0.01, 0.2]}}}}}}"#
+            ))
+            .unwrap()
+        };
+        let errors = derive(&spec(0.568), Capacity::default()).unwrap_err();
+        assert_eq!(errors.len(), 1);
+        assert_eq!(errors[0].path, "scene.solid_fraction");
+        assert!(errors[0].allowed.contains("fill 0.666 of the 19.6 mm"), "{}", errors[0].allowed);
+        let d = derive(&spec(0.54), Capacity::default()).unwrap();
+        let z = [0.01, 0.2].map(|zs| zs * d.lx + 0.5 * d.lz);
+        let slab = fcc_slab(d.lx, d.diameter, z[0], z[1]);
+        let regions = slab.fluid_regions(d.lz, d.diameter);
+        assert_eq!(regions.len(), 1, "{regions:?}");
+        assert!(regions[0].centres.1 < slab.bottom());
     }
 }
