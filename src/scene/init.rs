@@ -97,7 +97,8 @@ impl SlabLimits {
             }
             u -= b - a;
         }
-        clamped.last().map_or(lo, |(_, b)| b)
+        // only roundoff gets here: u was drawn below the total
+        clamped.map(|(_, b)| b).next_back().unwrap_or(lo)
     }
 }
 
