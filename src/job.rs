@@ -113,6 +113,9 @@ pub struct Summary {
     pub temperature: Option<f64>,
     /// ⟨T_rot⟩/⟨T_tr⟩ over the window (rough spheres)
     pub rotational_ratio: Option<f64>,
+    /// rough spheres: of the pair collisions over the window, those that roll
+    /// without slipping (β = β0, paper eq. 6) rather than slide
+    pub sticking_fraction: Option<f64>,
     /// couette: P* of each plate over the window
     pub stress: Option<StressSummary>,
     /// couette: Q6 in the slab of `observe.q6`
@@ -207,6 +210,7 @@ impl Summary {
             stress_tensor: None,
             temperature: None,
             rotational_ratio: None,
+            sticking_fraction: None,
             stress: None,
             q6: None,
             free_times: None,
@@ -248,6 +252,9 @@ pub struct ProfileRow {
     pub solid_fraction: f64,
     /// none for a layer that holds no particle centre
     pub vx_star: Option<f64>,
+    /// velocity variance per component about the layer's mean over U² (none with
+    /// fewer than two centres)
+    pub temperature_star: Option<f64>,
     /// Q6 of the bonds (shorter than `observe.q6.cutoff` σ) with a centre in the layer
     pub q6: Option<f64>,
 }
@@ -484,6 +491,7 @@ fn window_mean(profiles: &[ProfileRow], from_t_star: f64, bins: usize) -> Vec<Pr
             z_star: first[k].z_star,
             solid_fraction: snapshots.iter().map(|s| s[k].solid_fraction).sum::<f64>() / n,
             vx_star: mean_of(snapshots.iter().filter_map(|s| s[k].vx_star).collect()),
+            temperature_star: mean_of(snapshots.iter().filter_map(|s| s[k].temperature_star).collect()),
             q6: mean_of(snapshots.iter().filter_map(|s| s[k].q6).collect()),
         })
         .collect()
@@ -601,6 +609,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
                 z_star: z_star(layer.z),
                 solid_fraction: layer.solid_fraction,
                 vx_star: layer.vx.map(|vx| vx / derived.plate_speed),
+                temperature_star: layer.temperature.map(|t| t / derived.plate_speed.powi(2)),
                 q6: layer.q6,
             })
             .collect::<Vec<_>>()
@@ -772,6 +781,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
         }),
         temperature: (has_window && derived.kind == SceneKind::LeesEdwards).then_some(t_mean),
         rotational_ratio: (S::ROUGH && has_window).then(|| means.t_rot / means.t_tr),
+        sticking_fraction: (S::ROUGH && stats.collisions > 0).then(|| stats.sticking as f64 / stats.collisions as f64),
         stress: stress_analysis.as_ref().map(|a| StressSummary {
             top: a.top.clone(),
             bottom: a.bottom.clone(),

@@ -129,6 +129,8 @@ fn rough_cooling_box_reaches_the_mean_field_spin_ratio() {
             .map(|seed| {
                 let out = run(cooling_box(seed, e, 1e6, beta, 30.0));
                 assert_eq!(out.summary.status, Status::Succeeded);
+                // Coulomb never limits β: every collision rolls without slipping
+                assert!(out.summary.sticking_fraction.unwrap() > 0.999, "{:?}", out.summary.sticking_fraction);
                 let n = out.summary.scene.particles as f64;
                 let late: Vec<f64> = out
                     .series
@@ -143,6 +145,20 @@ fn rough_cooling_box_reaches_the_mean_field_spin_ratio() {
         eprintln!("beta0 {beta}: T_rot/T_tr = {mean:.4} ± {se:.4} (mean field {theory:.4})");
         assert!((mean - theory).abs() < 4.0 * se + 0.03 * theory, "beta0 {beta}: {mean} vs {theory}");
     }
+}
+
+/// Weak friction (μ = 0.01, e = 0.9): a collision rolls without slipping only when
+/// |Vt| < μ(1 + e)(1 + 1/K)|Vn|/(1 + β0) = 0.0665 |Vn| (paper eq. 6), an impact
+/// within 3.8° of head-on; with the rate weighting sin θ cos θ of isotropic impacts
+/// that is sin²(3.8°) = 0.44 % of them (spins widen Vt a little). Smooth spheres
+/// report no such fraction.
+#[test]
+fn weak_friction_rarely_sticks() {
+    let out = run(cooling_box(1, 0.9, 0.01, 0.0, 20.0));
+    let fraction = out.summary.sticking_fraction.unwrap();
+    eprintln!("sticking fraction at mu = 0.01: {fraction:.5}");
+    assert!(fraction > 0.0 && fraction < 0.01, "{fraction}");
+    assert_eq!(run(cooling_box(1, 0.9, 0.0, 0.0, 5.0)).summary.sticking_fraction, None);
 }
 
 /// Uniform shear with e = 0.9: after the transient the temperature stops drifting,

@@ -98,6 +98,8 @@ pub struct CollisionRecord {
     pub free_time_j: Option<f64>,
     /// normal impact speed, m/s
     pub normal_speed: f64,
+    /// rough spheres rolling without slipping at impact: β = β0 (paper eq. 6)
+    pub sticks: bool,
 }
 
 /// One executed collision with a wall sphere or a plate plane.
@@ -774,6 +776,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             free_time_i: free(self.last_collision[i]),
             free_time_j: free(self.last_collision[j]),
             normal_speed: kick.vn,
+            sticks: S::ROUGH && kick.beta == self.law.beta0,
         };
         self.last_collision[i] = self.t;
         self.last_collision[j] = self.t;

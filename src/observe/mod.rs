@@ -21,13 +21,15 @@ pub struct CollisionStats {
     /// Σ r_ij ⊗ Δp_i over collisions (the collisional virial), J·s.
     pub virial: Matrix3<f64>,
     pub collisions: u64,
+    /// pair collisions of rough spheres that roll without slipping (β = β0)
+    pub sticking: u64,
     /// Energy dissipated since the start of the run (never reset), J.
     pub dissipated_total: f64,
 }
 
 impl Default for CollisionStats {
     fn default() -> Self {
-        CollisionStats { since: 0.0, virial: Matrix3::zeros(), collisions: 0, dissipated_total: 0.0 }
+        CollisionStats { since: 0.0, virial: Matrix3::zeros(), collisions: 0, sticking: 0, dissipated_total: 0.0 }
     }
 }
 
@@ -43,6 +45,7 @@ impl Observer for CollisionStats {
     fn collision(&mut self, c: &CollisionRecord) {
         self.virial += c.r_ij * c.dp_i.transpose();
         self.collisions += 1;
+        self.sticking += u64::from(c.sticks);
         self.dissipated_total += c.energy_loss;
     }
 

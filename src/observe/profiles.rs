@@ -14,6 +14,9 @@ pub struct Layer {
     pub solid_fraction: f64,
     /// mean v_x of the centres in the layer; none when no centre lies in it
     pub vx: Option<f64>,
+    /// velocity variance per component about the layer's mean velocity, m²/s²;
+    /// none with fewer than two centres
+    pub temperature: Option<f64>,
     /// Q6 over the bonds of the centres in the layer (their neighbour shells);
     /// none without such bonds
     pub q6: Option<f64>,
@@ -62,15 +65,17 @@ pub fn profile(
     let (h, bins) = (layers.height(), layers.bins);
     let a = 0.5 * sigma;
     let mut volume = vec![0.0; bins];
-    let mut vx = vec![(0.0, 0usize); bins];
+    // Σv, Σ|v|² and the count of the centres in each layer
+    let mut moments = vec![(Vec3::zeros(), 0.0, 0usize); bins];
     for (r, v) in positions.iter().zip(velocities) {
         let (first, last) = (layers.of(r.z - a), layers.of(r.z + a));
         for (k, vol) in volume.iter_mut().enumerate().take(last + 1).skip(first) {
             *vol += slice_volume(a, r.z, k as f64 * h, (k + 1) as f64 * h);
         }
-        let k = layers.of(r.z);
-        vx[k].0 += v.x;
-        vx[k].1 += 1;
+        let m = &mut moments[layers.of(r.z)];
+        m.0 += v;
+        m.1 += v.norm_squared();
+        m.2 += 1;
     }
     // each centre's whole shell counts for its layer, so a bond within a layer
     // counts twice: a crystal layer then weighs its in-plane and its out-of-plane
@@ -82,11 +87,13 @@ pub fn profile(
     });
     (0..bins)
         .map(|k| {
-            let (sum, count) = vx[k];
+            let (sum, squares, count) = moments[k];
+            let n = count as f64;
             Layer {
                 z: (k as f64 + 0.5) * h,
                 solid_fraction: volume[k] / (area * h),
-                vx: (count > 0).then(|| sum / count as f64),
+                vx: (count > 0).then(|| sum.x / n),
+                temperature: (count > 1).then(|| ((squares / n - (sum / n).norm_squared()) / 3.0).max(0.0)),
                 q6: order[k].value(),
             }
         })
@@ -126,6 +133,22 @@ mod tests {
         }
     }
 
+    /// The temperature of a layer is the spread about its own mean motion: a drift
+    /// common to all its centres adds nothing.
+    #[test]
+    fn layer_temperature_is_the_spread_about_the_layer_mean() {
+        let pos: Vec<Vec3> = (0..4).map(|i| Vec3::new(1.5 * i as f64, 0.0, 1.0)).collect();
+        let drift = Vec3::new(5.0, 0.0, 0.0);
+        let vel: Vec<Vec3> =
+            [Vec3::x(), -Vec3::x(), 2.0 * Vec3::y(), -2.0 * Vec3::y()].iter().map(|v| v + drift).collect();
+        let p = profile(&pos, &vel, 1.0, 144.0, Layers { lz: 4.0, bins: 4 }, &slab([12.0, 12.0, 4.0]), 1.6);
+        let layer = p[1];
+        assert_eq!(layer.vx, Some(5.0));
+        // Σ|c|²/n = (1 + 1 + 4 + 4)/4, a third of it per component
+        assert!((layer.temperature.unwrap() - 2.5 / 3.0).abs() < 1e-12, "{layer:?}");
+        assert_eq!(p[0].temperature, None);
+    }
+
     /// A layer without centres has no mean velocity (not zero), and no bonds.
     #[test]
     fn empty_layers_have_no_velocity_and_no_order() {
@@ -145,6 +168,8 @@ mod tests {
             assert_eq!(layer.q6.is_some(), holds_centres, "{layer:?}");
             if holds_centres {
                 assert_eq!(layer.vx, Some(0.5));
+                // every centre moves alike: no spread about the mean
+                assert!(layer.temperature.unwrap().abs() < 1e-15);
             }
         }
     }

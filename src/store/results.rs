@@ -116,12 +116,16 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
         let _ = write!(o, "{:e},{},{},{}", r.t_star, opt(r.q6), r.bonds, opt(r.random_reference));
     });
     write_atomic(dir, "q6.csv", q6.as_bytes())?;
-    let profiles = csv("t_star,z_star,solid_fraction,vx_star,q6", &outcome.profiles, |o, r| {
-        let _ = write!(o, "{:e},{:e},{:e},{},{}", r.t_star, r.z_star, r.solid_fraction, opt(r.vx_star), opt(r.q6));
+    let profiles = csv("t_star,z_star,solid_fraction,vx_star,q6,temperature_star", &outcome.profiles, |o, r| {
+        let (z, phi, vx, q6, temperature) =
+            (r.z_star, r.solid_fraction, opt(r.vx_star), opt(r.q6), opt(r.temperature_star));
+        let _ = write!(o, "{:e},{z:e},{phi:e},{vx},{q6},{temperature}", r.t_star);
     });
     write_atomic(dir, "profiles.csv", profiles.as_bytes())?;
-    let mean = csv("z_star,solid_fraction,vx_star,q6", &outcome.profile_mean, |o, r| {
-        let _ = write!(o, "{:e},{:e},{},{}", r.z_star, r.solid_fraction, opt(r.vx_star), opt(r.q6));
+    let mean = csv("z_star,solid_fraction,vx_star,q6,temperature_star", &outcome.profile_mean, |o, r| {
+        let (z, phi, vx, q6, temperature) =
+            (r.z_star, r.solid_fraction, opt(r.vx_star), opt(r.q6), opt(r.temperature_star));
+        let _ = write!(o, "{z:e},{phi:e},{vx},{q6},{temperature}");
     });
     write_atomic(dir, "profiles_mean.csv", mean.as_bytes())?;
     let Some(a) = &outcome.stress_analysis else { return Ok(()) };

@@ -77,6 +77,7 @@ impl Run {
                     z_star: z,
                     solid_fraction: mean(rows.iter().map(|r| r.solid_fraction).collect()).unwrap_or(0.0),
                     vx_star: mean(rows.iter().filter_map(|r| r.vx_star).collect()),
+                    temperature_star: mean(rows.iter().filter_map(|r| r.temperature_star).collect()),
                     q6: mean(rows.iter().filter_map(|r| r.q6).collect()),
                 }
             })
@@ -106,18 +107,14 @@ impl Table {
         Ok(Table { header, rows })
     }
 
-    fn column(&self, name: &str) -> Result<usize, String> {
-        self.header.iter().position(|h| h == name).ok_or_else(|| format!("no column {name}"))
-    }
-
-    /// Each row as the named columns.
+    /// Each row as the named columns; a column the file lacks (written by an
+    /// earlier version) reads as empty.
     fn select<const N: usize>(&self, names: [&str; N]) -> Result<Vec<[Option<f64>; N]>, String> {
-        let columns = names.map(|n| self.column(n));
-        let mut index = [0; N];
-        for (i, c) in columns.into_iter().enumerate() {
-            index[i] = c?;
+        let index = names.map(|n| self.header.iter().position(|h| h == n));
+        if index.iter().all(Option::is_none) {
+            return Err(format!("none of the columns {names:?}"));
         }
-        Ok(self.rows.iter().map(|row| index.map(|c| row.get(c).copied().flatten())).collect())
+        Ok(self.rows.iter().map(|row| index.map(|c| c.and_then(|c| row.get(c).copied().flatten()))).collect())
     }
 }
 
@@ -159,14 +156,15 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
         })
         .collect();
     let profiles = table("profiles.csv")?
-        .select(["t_star", "z_star", "solid_fraction", "vx_star", "q6"])
+        .select(["t_star", "z_star", "solid_fraction", "vx_star", "q6", "temperature_star"])
         .map_err(|m| bad("profiles.csv", m))?
         .into_iter()
-        .map(|[t_star, z_star, solid_fraction, vx_star, q6]| ProfileRow {
+        .map(|[t_star, z_star, solid_fraction, vx_star, q6, temperature_star]| ProfileRow {
             t_star: value(t_star),
             z_star: value(z_star),
             solid_fraction: value(solid_fraction),
             vx_star,
+            temperature_star,
             q6,
         })
         .collect();
