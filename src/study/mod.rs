@@ -5,6 +5,7 @@
 
 mod figures;
 pub mod paper;
+mod probes;
 pub mod readback;
 
 use std::path::{Path, PathBuf};

@@ -23,8 +23,9 @@ use crate::scene::Snapshot;
 use crate::spec::{InitialSpec, JobSpec, Until};
 use crate::store::results::write_atomic;
 
-/// The cases, in the order they are reported; every one but `order` restarts from
-/// the final state of `order`.
+/// The cases, in the order they are reported and run: the paper's figures, each
+/// restarted from the final state of `order`, then the probes of section "Why ours
+/// differs".
 const SPECS: &[(&str, &str)] = &[
     ("order", include_str!("../../examples/paper/order.json")),
     ("fig4-steel", include_str!("../../examples/paper/fig4-steel.json")),
@@ -40,6 +41,22 @@ const SPECS: &[(&str, &str)] = &[
     ("fig10-gravity-smooth", include_str!("../../examples/paper/fig10-gravity-smooth.json")),
     ("fig11-gravity-rough", include_str!("../../examples/paper/fig11-gravity-rough.json")),
     ("fig12-load-400N", include_str!("../../examples/paper/fig12-load-400N.json")),
+    // probes into why ours differs
+    ("probe-measurement", include_str!("../../examples/paper/probe-measurement.json")),
+    ("probe-v0-0.1U", include_str!("../../examples/paper/probe-v0-0.1U.json")),
+    ("probe-v0-10U", include_str!("../../examples/paper/probe-v0-10U.json")),
+    ("probe-glass-beta0.5", include_str!("../../examples/paper/probe-glass-beta0.5.json")),
+    ("order-phi0.54", include_str!("../../examples/paper/order-phi0.54.json")),
+    ("route-phi0.54", include_str!("../../examples/paper/route-phi0.54.json")),
+    ("layered-phi0.54", include_str!("../../examples/paper/layered-phi0.54.json")),
+    ("contrast-phi0.5-smooth", include_str!("../../examples/paper/contrast-phi0.5-smooth.json")),
+    ("contrast-phi0.5-glass", include_str!("../../examples/paper/contrast-phi0.5-glass.json")),
+    ("probe-gravity-tc2us", include_str!("../../examples/paper/probe-gravity-tc2us.json")),
+    ("probe-gravity-no-tc", include_str!("../../examples/paper/probe-gravity-no-tc.json")),
+    ("probe-load-0.1N", include_str!("../../examples/paper/probe-load-0.1N.json")),
+    ("probe-load-1N", include_str!("../../examples/paper/probe-load-1N.json")),
+    ("probe-load-10N", include_str!("../../examples/paper/probe-load-10N.json")),
+    ("probe-load-100N", include_str!("../../examples/paper/probe-load-100N.json")),
 ];
 
 /// Particles of the reduced cell that `--quick` runs (the pipeline's check in CI).
@@ -70,20 +87,24 @@ fn shrink(spec: &mut JobSpec) {
     if let Some(load) = &mut s.load {
         load.force *= ratio;
     }
-    // a bed under gravity is costly per unit t* (it rests in contact)
-    let until = match (&s.initial, s.gravity > 0.0) {
+    // the small cell packs no fluid beside a crystal as dense as the full one does
+    if let InitialSpec::Layered { .. } = s.initial {
+        s.solid_fraction = s.solid_fraction.min(0.45);
+    }
+    // a bed under gravity or a load is costly per unit t* (it rests in contact)
+    let until = match (&s.initial, s.gravity > 0.0 || s.load.is_some()) {
         (InitialSpec::Random, _) => 6.0,
-        (_, true) => 1.0,
+        (_, true) => 0.5,
         (_, false) => 3.0,
     };
     spec.run.until = Some(Until::TStar(until));
-    spec.run.max_wall_seconds = Some(60.0);
+    spec.run.max_wall_seconds = Some(30.0);
 }
 
 // ---- statistics
 
 /// Mean and standard error of the means of `blocks` equal consecutive blocks.
-fn block_mean(values: &[f64], blocks: usize) -> Option<(f64, f64)> {
+pub(super) fn block_mean(values: &[f64], blocks: usize) -> Option<(f64, f64)> {
     let size = values.len() / blocks;
     if size == 0 || blocks < 2 {
         return None;
@@ -95,15 +116,15 @@ fn block_mean(values: &[f64], blocks: usize) -> Option<(f64, f64)> {
     Some((mean, (var / n).sqrt()))
 }
 
-const BLOCKS: usize = 5;
+pub(super) const BLOCKS: usize = 5;
 
 /// `mean ± se` with the digits the error bar supports.
-fn pm((mean, se): (f64, f64)) -> String {
+pub(super) fn pm((mean, se): (f64, f64)) -> String {
     let digits = if se > 0.0 { (1.0 - se.log10().floor()).clamp(0.0, 6.0) as usize } else { 3 };
     format!("{mean:.digits$} ± {se:.digits$}")
 }
 
-fn fixed(x: f64, digits: usize) -> String {
+pub(super) fn fixed(x: f64, digits: usize) -> String {
     if x.is_finite() {
         format!("{x:.digits$}")
     } else {
@@ -113,7 +134,7 @@ fn fixed(x: f64, digits: usize) -> String {
 
 /// Q6 of the bonds (shorter than 1.2 σ) whose midpoints lie in a Z* range of a
 /// final state, with their count.
-fn slab_q6(state: &Snapshot, sigma: f64, z_star: [f64; 2]) -> (Option<f64>, u64) {
+pub(super) fn slab_q6(state: &Snapshot, sigma: f64, z_star: [f64; 2]) -> (Option<f64>, u64) {
     let (positions, cell, lx) = in_box(state, sigma);
     let mut q = BondOrder::new(6);
     for_each_bond(&positions, &cell, 1.2 * sigma, |bond, mid| {
@@ -187,14 +208,23 @@ struct Statement {
     verdict: String,
 }
 
-struct Report<'a> {
+pub(super) struct Report<'a> {
     runs: &'a BTreeMap<String, Run>,
     rows: Vec<Statement>,
+    /// the probes' tables: title, what it asks, header, rows
+    pub(super) tables: Vec<ProbeTable>,
     figures: Vec<(String, String, Vec<u8>)>,
 }
 
+pub(super) struct ProbeTable {
+    pub title: String,
+    pub question: String,
+    pub header: Vec<&'static str>,
+    pub rows: Vec<Vec<String>>,
+}
+
 impl<'a> Report<'a> {
-    fn run(&self, name: &str) -> Option<&'a Run> {
+    pub(super) fn run(&self, name: &str) -> Option<&'a Run> {
         self.runs.get(name)
     }
 
@@ -210,7 +240,7 @@ impl<'a> Report<'a> {
 }
 
 /// P* of one plate over the averaging window, with its t*.
-fn window_signal(run: &Run, top: bool) -> (Vec<f64>, Vec<f64>) {
+pub(super) fn window_signal(run: &Run, top: bool) -> (Vec<f64>, Vec<f64>) {
     let rows = run.window_stress();
     (
         rows.iter().map(|r| r.t_star).collect(),
@@ -235,7 +265,7 @@ fn stress_panels(run: &Run, top: bool, title: &str) -> [Panel; 2] {
     ]
 }
 
-fn run_half_t_star(run: &Run) -> f64 {
+pub(super) fn run_half_t_star(run: &Run) -> f64 {
     run.window_stress().first().map_or(0.0, |r| r.t_star)
 }
 
@@ -308,13 +338,13 @@ fn q6_series(run: &Run) -> Vec<(f64, f64)> {
 }
 
 /// Q6 plateau over the second half of a run: block mean ± standard error.
-fn q6_plateau(run: &Run) -> Option<(f64, f64)> {
+pub(super) fn q6_plateau(run: &Run) -> Option<(f64, f64)> {
     let half = run.q6.last()?.t_star * 0.5;
     block_mean(&run.q6_from(half), BLOCKS)
 }
 
 /// The largest peak over the mean of one plate's window, and its block spread.
-fn peak_over_mean(signal: &[f64]) -> Option<(f64, f64)> {
+pub(super) fn peak_over_mean(signal: &[f64]) -> Option<(f64, f64)> {
     let size = signal.len() / BLOCKS;
     if size < 2 {
         return None;
@@ -422,7 +452,7 @@ pub fn report(runs_dir: &Path, out: &Path, ended: &Ended, quick: bool) -> Result
             runs.insert(name.to_string(), run);
         }
     }
-    let mut r = Report { runs: &runs, rows: Vec::new(), figures: Vec::new() };
+    let mut r = Report { runs: &runs, rows: Vec::new(), tables: Vec::new(), figures: Vec::new() };
     start(&mut r)?;
     rough(&mut r)?;
     smooth(&mut r)?;
@@ -431,6 +461,7 @@ pub fn report(runs_dir: &Path, out: &Path, ended: &Ended, quick: bool) -> Result
     gravity(&mut r)?;
     load(&mut r)?;
     free_times(&mut r)?;
+    super::probes::all(&mut r);
     let figures = out.join("figures");
     std::fs::create_dir_all(&figures).map_err(super::io(&figures))?;
     for (file, _, png) in &r.figures {
@@ -614,7 +645,7 @@ fn smooth(r: &mut Report) -> Result<(), StudyError> {
 
 /// Width of the widest band of consecutive layers whose mean V*x stays within
 /// ±0.05 of each other (a block moving as one), in layers of the profile.
-fn rigid_band(rows: &[crate::job::ProfileRow]) -> usize {
+pub(super) fn rigid_band(rows: &[crate::job::ProfileRow]) -> usize {
     let values: Vec<f64> = rows.iter().filter_map(|r| r.vx_star).collect();
     let mut best = 0;
     for i in 0..values.len() {
@@ -917,6 +948,17 @@ fn markdown(r: &Report, ended: &Ended, quick: bool, out: &Path) -> String {
         let _ = writeln!(md, "| {} | {} | {} | {} |", s.what, s.paper, s.ours, s.verdict);
     }
     let _ = writeln!(md, "\nError bars: standard error of five block means over the second half of the run.\n");
+    if !r.tables.is_empty() {
+        let _ = writeln!(md, "## Why ours differs: the probes\n");
+    }
+    for t in &r.tables {
+        let _ = writeln!(md, "### {}\n\n{}\n", t.title, t.question);
+        let _ = writeln!(md, "| {} |\n|{}", t.header.join(" | "), "---|".repeat(t.header.len()));
+        for row in &t.rows {
+            let _ = writeln!(md, "| {} |", row.join(" | "));
+        }
+        let _ = writeln!(md);
+    }
     let _ = writeln!(md, "## Runs\n");
     let _ = writeln!(md, "| case | spec | seed | status | t* | collisions | wall s | wall s per unit t* |\n|---|---|---|---|---|---|---|---|");
     for ((name, _), result) in SPECS.iter().zip(ended) {
@@ -968,7 +1010,10 @@ mod tests {
             let cases = cases(quick).unwrap();
             assert_eq!(cases.len(), SPECS.len());
             assert_eq!(cases[0].starts_from(), None);
-            assert!(cases[1..].iter().all(|c| c.starts_from().as_deref() == Some("order")), "{quick}");
+            let figures = cases.iter().filter(|c| c.name.starts_with("fig"));
+            assert!(
+                figures.clone().count() == 13 && figures.clone().all(|c| c.starts_from().as_deref() == Some("order"))
+            );
         }
     }
 

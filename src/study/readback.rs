@@ -18,6 +18,8 @@ pub struct Run {
     pub spec: JobSpec,
     pub summary: Value,
     pub stress: Vec<StressRow>,
+    /// `stress_transducer.csv`, when the run had transducers
+    pub transducer: Vec<StressRow>,
     pub q6: Vec<Q6Row>,
     pub profiles: Vec<ProfileRow>,
     /// (τ/τm, density)
@@ -131,19 +133,24 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
     let summary: Value =
         serde_json::from_str(&read(dir, "summary.json")?).map_err(|e| bad("summary.json", e.to_string()))?;
     let value = |x: Option<f64>| x.unwrap_or(f64::NAN);
-    let stress = table("stress.csv")?
-        .select(["t", "t_star", "p_top", "p_bottom", "p_star_top", "p_star_bottom"])
-        .map_err(|m| bad("stress.csv", m))?
-        .into_iter()
-        .map(|[t, t_star, p_top, p_bottom, p_star_top, p_star_bottom]| StressRow {
-            t: value(t),
-            t_star: value(t_star),
-            p_top: value(p_top),
-            p_bottom: value(p_bottom),
-            p_star_top: value(p_star_top),
-            p_star_bottom: value(p_star_bottom),
-        })
-        .collect();
+    let stress_rows = |name: &str| -> Result<Vec<StressRow>, StudyError> {
+        Ok(table(name)?
+            .select(["t", "t_star", "p_top", "p_bottom", "p_star_top", "p_star_bottom"])
+            .map_err(|m| bad(name, m))?
+            .into_iter()
+            .map(|[t, t_star, p_top, p_bottom, p_star_top, p_star_bottom]| StressRow {
+                t: value(t),
+                t_star: value(t_star),
+                p_top: value(p_top),
+                p_bottom: value(p_bottom),
+                p_star_top: value(p_star_top),
+                p_star_bottom: value(p_star_bottom),
+            })
+            .collect())
+    };
+    let stress = stress_rows("stress.csv")?;
+    let transducer =
+        if dir.join("stress_transducer.csv").exists() { stress_rows("stress_transducer.csv")? } else { Vec::new() };
     let q6 = table("q6.csv")?
         .select(["t_star", "q6", "bonds", "random_reference"])
         .map_err(|m| bad("q6.csv", m))?
@@ -182,5 +189,5 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
         .collect();
     let final_state =
         results::read_extended_xyz(&read(dir, "final_state.xyz")?).map_err(|m| bad("final_state.xyz", m))?;
-    Ok(Run { spec, summary, stress, q6, profiles, free_times, potential, final_state })
+    Ok(Run { spec, summary, stress, transducer, q6, profiles, free_times, potential, final_state })
 }
