@@ -45,6 +45,7 @@ const SPECS: &[(&str, &str)] = &[
     ("probe-measurement", include_str!("../../examples/paper/probe-measurement.json")),
     ("probe-v0-0.1U", include_str!("../../examples/paper/probe-v0-0.1U.json")),
     ("probe-v0-10U", include_str!("../../examples/paper/probe-v0-10U.json")),
+    ("probe-v0-scaled-gamma1.72", include_str!("../../examples/paper/probe-v0-scaled-gamma1.72.json")),
     ("probe-glass-beta0.5", include_str!("../../examples/paper/probe-glass-beta0.5.json")),
     ("order-phi0.54", include_str!("../../examples/paper/order-phi0.54.json")),
     ("route-phi0.54", include_str!("../../examples/paper/route-phi0.54.json")),

@@ -89,6 +89,7 @@ fn restitution(r: &mut Report) {
         ("probe-v0-0.1U", "V0 = 0.1 U"),
         ("fig6-gamma4-e0.93", "V0 = U (default)"),
         ("probe-v0-10U", "V0 = 10 U"),
+        ("probe-v0-scaled-gamma1.72", "V0 = U at γ = 1.72 s⁻¹ (the same dimensionless flow as at γ = 4)"),
         ("fig4-glass", "glass, β0 = 0 (the paper)"),
         ("probe-glass-beta0.5", "glass, β0 = 0.5"),
     ] {
@@ -107,7 +108,7 @@ fn restitution(r: &mut Report) {
     table(
         r,
         "V0 and β0",
-        "The paper gives no V0 for eq. 2 (ours defaults to the plate speed U) and uses β0 = 0. Smooth e0 0.93 at three V0, and rough glass at two β0, γ = 4 s⁻¹ from the ordered start: Q6 plateau, top P* over the second half, energy dissipated per collision in units of m U², and the fraction of collisions that roll without slipping.",
+        "The paper gives no V0 for eq. 2 (ours defaults to the plate speed U) and uses β0 = 0. Smooth e0 0.93 at three V0, and rough glass at two β0, γ = 4 s⁻¹ from the ordered start; and V0 = U at another shear rate, where hard spheres with e(Vn/V0) have no scale of their own, so that t*, V* and P* must repeat γ = 4 s⁻¹ (the figs. 6–7 runs therefore hold V0 at 0.082 m/s, U at 4 s⁻¹): Q6 plateau, top P* over the second half, energy dissipated per collision in units of m U², and the fraction of collisions that roll without slipping.",
         &["case", "run", "Q6 plateau", "mean P*", "max/mean", "best fit", "KS Gaussian", "KS exponential", "dissipated per collision / (m U²)", "sticking"],
         rows,
     );
