@@ -58,6 +58,8 @@ const SPECS: &[(&str, &str)] = &[
     ("probe-load-1N", include_str!("../../examples/paper/probe-load-1N.json")),
     ("probe-load-10N", include_str!("../../examples/paper/probe-load-10N.json")),
     ("probe-load-100N", include_str!("../../examples/paper/probe-load-100N.json")),
+    ("probe-load-400N-fine", include_str!("../../examples/paper/probe-load-400N-fine.json")),
+    ("probe-gravity-load", include_str!("../../examples/paper/probe-gravity-load.json")),
 ];
 
 /// Particles of the reduced cell that `--quick` runs (the pipeline's check in CI).
@@ -837,6 +839,9 @@ fn gravity(r: &mut Report) -> Result<(), StudyError> {
         let sigma = run.spec.scene.diameter;
         let (q6, bonds) = slab_q6(&run.final_state, sigma, [0.1, 0.2]);
         let free = run.number(&["free_times", "shorter_than_contact"]).unwrap_or(f64::NAN);
+        // the bed's top against the lowest point of the top plate's hemispheres
+        let highest = run.final_state.positions.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max) + 0.5 * sigma;
+        let tips = 0.5 * run.final_state.lengths[2] - 0.5 * sigma;
         r.row(
             &format!("fig. {fig}: gravity, top plate at γ = 13 s⁻¹, {label}"),
             if fig == "10" {
@@ -845,8 +850,10 @@ fn gravity(r: &mut Report) -> Result<(), StudyError> {
                 "settles within t* ≈ 2; melting and compaction below 2–3 disordered layers; bottom PDF roughly exponential"
             },
             format!(
-                "90 % of the fall in potential energy by t* = {}; {} mm ({:.1} σ) of the gap with V*x > 0.05; at the end in 0.1 < Z* < 0.2: {} bonds, Q6 {}; bottom PDF {}; {:.0} % of free times shorter than the Hertz contact (t_c = {} s)",
+                "90 % of the fall in potential energy by t* = {}; the bed's top {} mm below the top hemispheres' tips at the end, top-plate P* {} over the second half; {} mm ({:.1} σ) of the gap with V*x > 0.05; at the end in 0.1 < Z* < 0.2: {} bonds, Q6 {}; bottom PDF {}; {:.0} % of free times shorter than the Hertz contact (t_c = {} s)",
                 settling_t_star(run).map_or("–".into(), |t| fixed(t, 2)),
+                fixed(1e3 * (tips - highest), 1),
+                fixed(run.number(&["stress", "top", "mean"]).unwrap_or(f64::NAN), 2),
                 fixed(1e3 * flowing as f64 * layer, 1),
                 flowing as f64 * layer / sigma,
                 bonds,

@@ -211,9 +211,12 @@ fn reach(run: &Run) -> Vec<String> {
 
 fn tc_model(r: &mut Report) {
     let mut rows = Vec::new();
-    for (name, what) in
-        [("probe-gravity-no-tc", "none"), ("probe-gravity-tc2us", "2 µs"), ("fig10-gravity-smooth", "20 µs (fig. 10)")]
-    {
+    for (name, what) in [
+        ("probe-gravity-no-tc", "none"),
+        ("probe-gravity-tc2us", "2 µs"),
+        ("fig10-gravity-smooth", "20 µs (fig. 10)"),
+        ("probe-gravity-load", "20 µs, top plate (10 g) under 0.1 N instead of fixed"),
+    ] {
         let Some(run) = r.run(name) else { continue };
         let mut row = vec![what.to_string(), name.to_string()];
         row.extend(reach(run));
@@ -234,11 +237,21 @@ fn tc_model(r: &mut Report) {
 
 fn loads(r: &mut Report) {
     let mut rows = Vec::new();
-    for name in ["probe-load-0.1N", "probe-load-1N", "probe-load-10N", "probe-load-100N", "fig12-load-400N"] {
+    for name in [
+        "probe-load-0.1N",
+        "probe-load-1N",
+        "probe-load-10N",
+        "probe-load-100N",
+        "fig12-load-400N",
+        "probe-load-400N-fine",
+    ] {
         let Some(run) = r.run(name) else { continue };
-        let load = run.spec.scene.load.as_ref().map_or(f64::NAN, |l| l.force);
+        let load = run.spec.scene.load.as_ref();
+        let force = load.map_or(f64::NAN, |l| l.force);
+        let updates = load.map_or(f64::NAN, |l| l.update_t_star);
         let lz = run.number(&["scene", "lz"]).unwrap_or(f64::NAN);
-        let mut row = vec![format!("{} N", fixed(load, 3)), number(run, &["load", "imposed_p_star"], 1)];
+        let mut row =
+            vec![format!("{} N", fixed(force, 3)), fixed(updates, 4), number(run, &["load", "imposed_p_star"], 1)];
         row.extend(reach(run));
         row.push(fixed(run.number(&["load", "mean_gap"]).unwrap_or(f64::NAN) / lz, 4));
         rows.push(row);
@@ -247,7 +260,7 @@ fn loads(r: &mut Report) {
         r,
         "How much load the hard-sphere model carries",
         "Fig. 12's case (top plate on a spring under a constant load W, bottom fixed, smooth e0 0.84, γ = 4 s⁻¹, t_c = 20 µs, from the ordered start) at five loads; the fixed-volume runs have P* ≈ 13–30. Where most free times are shorter than the Hertz contact duration the particles are in lasting contact and hard spheres do not describe them.",
-        &["W", "imposed P*", "status", "t* reached", "wall s", "t* per wall s", "free times < Hertz contact", "mean free time (s)", "mean gap / Lz"],
+        &["W", "plate update Δt*", "imposed P*", "status", "t* reached", "wall s", "t* per wall s", "free times < Hertz contact", "mean free time (s)", "mean gap / Lz"],
         rows,
     );
 }
