@@ -118,7 +118,8 @@ fn plot(area: &Area, caption: &str, x: &str, y: &str, series: &[Series], log_y: 
 /// A tick label: at most four significant digits, exponent form when tiny or huge.
 fn tick(v: &f64) -> String {
     let a = v.abs();
-    if a == 0.0 {
+    // a linear axis's tick at zero arrives as roundoff
+    if a < 1e-14 {
         "0".into()
     } else if (1e-2..1e4).contains(&a) {
         let text = format!("{v:.3}");
@@ -150,7 +151,8 @@ fn labels<'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, BitMapBackend<'a>, CT>,
     series: &[Series],
 ) -> Drawn {
-    if series.iter().any(|s| !s.label.is_empty()) {
+    // one curve needs no legend: the caption names it
+    if series.iter().filter(|s| !s.label.is_empty()).count() > 1 {
         legend(chart)?;
     }
     Ok(())
@@ -166,8 +168,11 @@ where
     Y: Ranged<ValueType = f64>,
 {
     let colour = s.colour;
+    // plotters joins thick segments with mitres, which shoot out at the sharp
+    // turns of a noisy signal: long series are drawn one pixel wide
+    let width = if points.len() > 300 { 1 } else { 2 };
     let drawn = match s.mark {
-        Mark::Line => chart.draw_series(LineSeries::new(points, colour.stroke_width(2)))?,
+        Mark::Line => chart.draw_series(LineSeries::new(points, colour.stroke_width(width)))?,
         Mark::Dashed => chart.draw_series(DashedLineSeries::new(points, 8, 5, colour.stroke_width(2)))?,
         Mark::Dots => chart.draw_series(points.into_iter().map(|p| Circle::new(p, 2, colour.filled())))?,
     };
