@@ -509,17 +509,23 @@ fn start(r: &mut Report) -> Result<(), StudyError> {
         ),
         "see findings",
     );
-    let initial = r.run("fig6-gamma4-e0.93").map(|run| run.profile_at(0.0)).unwrap_or_default();
+    // the ordering run's last profile is of its final state: every figure's t* = 0
+    let initial = order.profile_at(order.q6.last().map_or(0.0, |q| q.t_star));
     let ordered_layers: Vec<f64> = initial.iter().filter(|l| l.q6.is_some_and(|q| q > 0.4)).map(|l| l.z_star).collect();
+    let (first, last) =
+        (ordered_layers.first().copied().unwrap_or(f64::NAN), ordered_layers.last().copied().unwrap_or(f64::NAN));
+    let ordered = slab_q6(state, sigma, [first, last]);
     r.row(
         "where the order forms",
         "at the upper or the lower plate, depending on the hemisphere arrays",
         format!(
-            "layers (1 mm) with Q6 > 0.4 at t* = 0: {} of {}, from Z* = {} to {}",
+            "layers (1 mm) with Q6 > 0.4 at t* = 0: {} of {}, from Z* = {} to {}; Q6 over that whole range {} ({} bonds)",
             ordered_layers.len(),
             initial.len(),
-            fixed(ordered_layers.first().copied().unwrap_or(f64::NAN), 3),
-            fixed(ordered_layers.last().copied().unwrap_or(f64::NAN), 3)
+            fixed(first, 3),
+            fixed(last, 3),
+            fixed(ordered.0.unwrap_or(f64::NAN), 3),
+            ordered.1
         ),
         "see figure 3",
     );
@@ -563,6 +569,7 @@ fn rough(r: &mut Report) -> Result<(), StudyError> {
             fit_line(run, true),
             &family_verdict(run, true, "gaussian"),
         );
+        r.row(&format!("PDF of bottom P*, rough {material}"), "(not shown)", fit_line(run, false), "–");
     }
     let curves = |f: fn(&Run) -> Vec<crate::job::ProfileRow>| [("steel", f(steel)), ("glass", f(glass))];
     let mean = |run: &Run| run.profile_mean(run_half_t_star(run));
