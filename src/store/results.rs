@@ -213,8 +213,8 @@ pub(crate) fn encode_rgb(width: u32, height: u32, pixels: &[u8]) -> Result<Vec<u
     Ok(out)
 }
 
-/// Piecewise-linear colour map over [0, 1].
-fn colour(x: f64) -> [u8; 3] {
+/// Piecewise-linear colour map over [0, 1]: dark blue, blue, green, yellow, red.
+pub(crate) fn colour(x: f64) -> [u8; 3] {
     const STOPS: [[f64; 3]; 5] =
         [[0.05, 0.03, 0.25], [0.1, 0.35, 0.75], [0.15, 0.7, 0.45], [0.95, 0.85, 0.15], [0.8, 0.1, 0.1]];
     let t = x.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;

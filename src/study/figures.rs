@@ -186,16 +186,10 @@ where
     Ok(())
 }
 
-/// Colour of a modulus relative to the largest: dark blue (0) through green and
-/// yellow to red (1).
+/// Colour of a modulus relative to the largest, as in the jobs' `wavelet.png`.
 fn heat(x: f64) -> RGBColor {
-    const STOPS: [[f64; 3]; 5] =
-        [[0.05, 0.03, 0.25], [0.1, 0.35, 0.75], [0.15, 0.7, 0.45], [0.95, 0.85, 0.15], [0.8, 0.1, 0.1]];
-    let t = x.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;
-    let k = (t.floor() as usize).min(STOPS.len() - 2);
-    let f = t - k as f64;
-    let mix = |i: usize| ((STOPS[k][i] * (1.0 - f) + STOPS[k + 1][i] * f) * 255.0).round() as u8;
-    RGBColor(mix(0), mix(1), mix(2))
+    let [r, g, b] = crate::store::results::colour(x);
+    RGBColor(r, g, b)
 }
 
 /// The wavelet modulus over t* (right) and scale (up, log), max-pooled to at most

@@ -30,6 +30,14 @@ fn number(run: &Run, path: &[&str], digits: usize) -> String {
     fixed(run.number(path).unwrap_or(f64::NAN), digits)
 }
 
+/// Energy dissipated per collision (pairs and walls) over the run, in m U².
+fn dissipated_per_collision(run: &Run) -> f64 {
+    let collisions = run.number(&["collisions"]).unwrap_or(f64::NAN) + run.number(&["wall_collisions"]).unwrap_or(0.0);
+    let mass = run.number(&["scene", "particle_mass"]).unwrap_or(f64::NAN);
+    let u = run.number(&["scene", "plate_speed"]).unwrap_or(f64::NAN);
+    run.number(&["energy", "dissipated"]).unwrap_or(f64::NAN) / collisions / (mass * u * u)
+}
+
 /// Mean, largest over mean and the fits of a signal, as table cells.
 fn shape(signal: &[f64]) -> Vec<String> {
     let s = plate_stress(signal);
@@ -95,10 +103,7 @@ fn restitution(r: &mut Report) {
     ] {
         let Some(run) = r.run(name) else { continue };
         let (_, top) = window_signal(run, true);
-        let collisions = run.number(&["collisions"]).unwrap_or(f64::NAN);
-        let mass = run.number(&["scene", "particle_mass"]).unwrap_or(f64::NAN);
-        let u = run.number(&["scene", "plate_speed"]).unwrap_or(f64::NAN);
-        let per_collision = run.number(&["energy", "dissipated"]).unwrap_or(f64::NAN) / collisions / (mass * u * u);
+        let per_collision = dissipated_per_collision(run);
         let mut row = vec![what.to_string(), name.to_string(), q6_plateau(run).map_or("–".into(), pm)];
         row.extend(shape(&top));
         row.push(format!("{per_collision:.2e}"));
@@ -156,10 +161,7 @@ fn density(r: &mut Report) {
         ("fig4-glass", "φ 0.568, glass e0 0.84 μ 0.41, ordered start"),
     ] {
         let Some(run) = r.run(name) else { continue };
-        let collisions = run.number(&["collisions"]).unwrap_or(f64::NAN);
-        let mass = run.number(&["scene", "particle_mass"]).unwrap_or(f64::NAN);
-        let u = run.number(&["scene", "plate_speed"]).unwrap_or(f64::NAN);
-        let per_collision = run.number(&["energy", "dissipated"]).unwrap_or(f64::NAN) / collisions / (mass * u * u);
+        let per_collision = dissipated_per_collision(run);
         let mean = run.profile_mean(run_half_t_star(run));
         let z = run.spec.observe.q6.z_star;
         let temperatures = |inside: bool| -> Vec<f64> {
