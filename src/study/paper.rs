@@ -43,6 +43,8 @@ const SPECS: &[(&str, &str)] = &[
     ("fig12-load-400N", include_str!("../../examples/paper/fig12-load-400N.json")),
     // probes into why ours differs
     ("probe-measurement", include_str!("../../examples/paper/probe-measurement.json")),
+    ("probe-measurement-steel", include_str!("../../examples/paper/probe-measurement-steel.json")),
+    ("probe-measurement-glass", include_str!("../../examples/paper/probe-measurement-glass.json")),
     ("probe-v0-0.1U", include_str!("../../examples/paper/probe-v0-0.1U.json")),
     ("probe-v0-10U", include_str!("../../examples/paper/probe-v0-10U.json")),
     ("probe-v0-scaled-gamma1.72", include_str!("../../examples/paper/probe-v0-scaled-gamma1.72.json")),

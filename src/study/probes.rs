@@ -30,6 +30,15 @@ fn number(run: &Run, path: &[&str], digits: usize) -> String {
     fixed(run.number(path).unwrap_or(f64::NAN), digits)
 }
 
+/// A number in exponent form, or a dash when there is none.
+fn sci(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.2e}")
+    } else {
+        "–".into()
+    }
+}
+
 /// Energy dissipated per collision (pairs and walls) over the run, in m U².
 fn dissipated_per_collision(run: &Run) -> f64 {
     let collisions = run.number(&["collisions"]).unwrap_or(f64::NAN) + run.number(&["wall_collisions"]).unwrap_or(0.0);
@@ -59,34 +68,42 @@ fn rebinned(rows: &[StressRow], from_t: f64, k: usize) -> Vec<f64> {
 }
 
 fn measurement(r: &mut Report) {
-    let Some(run) = r.run("probe-measurement") else { return };
-    let bin = run.spec.observe.stress_bin_t_star;
-    let t_star = run.number(&["t_star"]).unwrap_or(f64::NAN);
-    // impacts on one plate per unit t*, and the transducer's share of them
-    let per_t_star = run.number(&["wall_collisions"]).unwrap_or(0.0) / 2.0 / t_star;
-    let plate_spheres = run.number(&["scene", "wall_spheres"]).unwrap_or(1.0);
-    let covered = run.summary["transducer"]["hemispheres"][1].as_f64().unwrap_or(0.0);
-    let from = run.window_start();
     let mut rows = Vec::new();
-    for (area, series, share) in
-        [("whole plate", &run.stress, 1.0), ("transducer, 1 cm", &run.transducer, covered / plate_spheres)]
-    {
-        for k in [1, 10, 100] {
-            let signal = rebinned(series, from, k);
-            if signal.len() < 10 {
-                continue;
+    let mut bins = (f64::NAN, f64::NAN);
+    for (name, material) in [
+        ("probe-measurement", "smooth e0 0.93"),
+        ("probe-measurement-steel", "steel"),
+        ("probe-measurement-glass", "glass"),
+    ] {
+        let Some(run) = r.run(name) else { continue };
+        let bin = run.spec.observe.stress_bin_t_star;
+        let t_star = run.number(&["t_star"]).unwrap_or(f64::NAN);
+        // impacts on one plate per unit t*, and the transducer's share of them
+        let per_t_star = run.number(&["wall_collisions"]).unwrap_or(0.0) / 2.0 / t_star;
+        let plate_spheres = run.number(&["scene", "wall_spheres"]).unwrap_or(1.0);
+        let covered = run.summary["transducer"]["hemispheres"][1].as_f64().unwrap_or(0.0);
+        bins = (t_star, covered);
+        let from = run.window_start();
+        let areas = [("whole plate", &run.stress, 1.0), ("transducer", &run.transducer, covered / plate_spheres)];
+        for (area, series, share) in areas {
+            for k in [1, 10, 100] {
+                let signal = rebinned(series, from, k);
+                if signal.len() < 10 {
+                    continue;
+                }
+                let impacts = per_t_star * share * bin * k as f64;
+                let mut row = vec![material.to_string(), area.to_string(), fixed(bin * k as f64, 4), fixed(impacts, 1)];
+                row.extend(shape(&signal));
+                rows.push(row);
             }
-            let mut row =
-                vec![area.to_string(), fixed(bin * k as f64, 4), fixed(per_t_star * share * bin * k as f64, 1)];
-            row.extend(shape(&signal));
-            rows.push(row);
         }
     }
+    let (t_star, covered) = bins;
     table(
         r,
         "How the stress is measured",
-        &format!("Smooth e0 0.93, γ = 4 s⁻¹, from the ordered start (t* = {t_star:.0}; the second half): the top plate's P* over the whole plate and over a transducer of 1 cm ({covered:.0} hemispheres) at its centre, in bins of three widths. The paper does not say how it binned; its exponential PDF with peaks five times the mean comes with few impacts per sample."),
-        &["area", "bin Δt*", "impacts per bin", "mean P*", "max/mean", "best fit", "KS Gaussian", "KS exponential"],
+        &format!("γ = 4 s⁻¹ from the ordered start (t* = {t_star:.0}, the second half): the top plate's P* over the whole plate and over a transducer of 1 cm at its centre ({covered:.0} hemispheres), in bins of three widths, for smooth spheres and both rough materials. The paper does not say over what area or time it sampled its stress."),
+        &["material", "area", "bin Δt*", "impacts per bin", "mean P*", "max/mean", "best fit", "KS Gaussian", "KS exponential"],
         rows,
     );
 }
@@ -106,7 +123,7 @@ fn restitution(r: &mut Report) {
         let per_collision = dissipated_per_collision(run);
         let mut row = vec![what.to_string(), name.to_string(), q6_plateau(run).map_or("–".into(), pm)];
         row.extend(shape(&top));
-        row.push(format!("{per_collision:.2e}"));
+        row.push(sci(per_collision));
         row.push(number(run, &["sticking_fraction"], 3));
         rows.push(row);
     }
@@ -178,10 +195,10 @@ fn density(r: &mut Report) {
             format!("{} → {}", fixed(start, 3), q6_plateau(run).map_or("–".into(), pm)),
             fixed(plate_stress(&top).mean, 2),
             plate_stress(&top).best_fit.map_or("–".into(), |f| format!("{f:?}").to_lowercase()),
-            format!("{per_collision:.2e}"),
+            sci(per_collision),
             number(run, &["sticking_fraction"], 3),
-            format!("{:.2e}", average(temperatures(true))),
-            format!("{:.2e}", average(temperatures(false))),
+            sci(average(temperatures(true))),
+            sci(average(temperatures(false))),
         ]);
     }
     table(
@@ -205,9 +222,9 @@ fn reach(run: &Run) -> Vec<String> {
         status,
         fixed(t_star, 3),
         fixed(wall, 0),
-        format!("{:.2e}", t_star / wall),
+        sci(t_star / wall),
         format!("{:.1} %", 100.0 * run.number(&["free_times", "shorter_than_contact"]).unwrap_or(f64::NAN)),
-        format!("{:.2e}", run.number(&["free_times", "mean"]).unwrap_or(f64::NAN)),
+        sci(run.number(&["free_times", "mean"]).unwrap_or(f64::NAN)),
     ]
 }
 
