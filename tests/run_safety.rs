@@ -189,7 +189,8 @@ fn boxes_too_narrow_for_the_cell_lists_are_refused_and_the_narrowest_allowed_run
 /// refused with the largest force the cell takes.
 #[test]
 fn an_impossible_load_is_refused_with_the_largest_force_the_cell_takes() {
-    let mut s: serde_json::Value = serde_json::from_str(include_str!("../examples/paper/fig12-load-400N.json")).unwrap();
+    let mut s: serde_json::Value =
+        serde_json::from_str(include_str!("../examples/paper/fig12-load-400N.json")).unwrap();
     assert!(scene::derive(&spec(s.clone()), Capacity::default()).is_ok(), "fig. 12's 400 N is allowed");
     s["scene"]["load"]["force"] = json!(1e8);
     let errors = scene::derive(&spec(s), Capacity::default()).unwrap_err();
