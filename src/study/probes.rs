@@ -30,6 +30,16 @@ fn number(run: &Run, path: &[&str], digits: usize) -> String {
     fixed(run.number(path).unwrap_or(f64::NAN), digits)
 }
 
+/// A number to four decimals without trailing zeros (400, 0.1, 0.0163).
+fn significant(x: f64) -> String {
+    let text = fixed(x, 4);
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
+}
+
 /// A number in exponent form, or a dash when there is none.
 fn sci(x: f64) -> String {
     if x.is_finite() {
@@ -270,7 +280,7 @@ fn loads(r: &mut Report) {
         let updates = load.map_or(f64::NAN, |l| l.update_t_star);
         let lz = run.number(&["scene", "lz"]).unwrap_or(f64::NAN);
         let mut row =
-            vec![format!("{} N", fixed(force, 3)), fixed(updates, 4), number(run, &["load", "imposed_p_star"], 1)];
+            vec![format!("{} N", significant(force)), fixed(updates, 4), number(run, &["load", "imposed_p_star"], 1)];
         row.extend(reach(run));
         row.push(fixed(run.number(&["load", "mean_gap"]).unwrap_or(f64::NAN) / lz, 4));
         rows.push(row);
