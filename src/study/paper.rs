@@ -955,7 +955,7 @@ fn markdown(r: &Report, ended: &Ended, quick: bool, out: &Path) -> String {
     let (cpu, runs) = ended.iter().flatten().fold((0.0, 0), |(s, n), f| (s + f.wall_seconds, n + 1));
     let _ = writeln!(
         md,
-        "Regenerate with `cargo run --release -- study paper --out {}` (on this 2-core machine the {runs} runs took {:.0} CPU-minutes, run two at a time; finished runs are kept and not rerun). Every case restarts from the final state of the ordering run (`examples/paper/order.json`), as the paper's section 3.1 does; specs in `examples/paper/`, each run's spec and summary in `runs/`.\n",
+        "Regenerate with `cargo run --release -- study paper --out {}` (on this 2-core machine the {runs} runs took {:.0} CPU-minutes, run two at a time; finished runs are kept and not rerun). Every figure's case restarts from the final state of the ordering run (`examples/paper/order.json`), as the paper's section 3.1 does; each probe's spec says where it starts. Specs in `examples/paper/`, each run's spec and summary in `runs/`.\n",
         out.display(),
         cpu / 60.0
     );

@@ -198,6 +198,12 @@ fn density(r: &mut Report) {
                 .collect()
         };
         let average = |xs: Vec<f64>| if xs.is_empty() { f64::NAN } else { xs.iter().sum::<f64>() / xs.len() as f64 };
+        // the gap's temperature, each layer weighted by the solid it holds
+        let (weight, weighted) = mean
+            .iter()
+            .filter_map(|l| Some((l.solid_fraction, l.solid_fraction * l.temperature_star?)))
+            .fold((0.0, 0.0), |(w, t), (a, b)| (w + a, t + b));
+        let temperature = weighted / weight;
         let (_, top) = window_signal(run, true);
         let start = run.q6.first().and_then(|q| q.q6).unwrap_or(f64::NAN);
         rows.push(vec![
@@ -206,6 +212,7 @@ fn density(r: &mut Report) {
             fixed(plate_stress(&top).mean, 2),
             plate_stress(&top).best_fit.map_or("–".into(), |f| format!("{f:?}").to_lowercase()),
             sci(per_collision),
+            fixed(per_collision / temperature, 2),
             number(run, &["sticking_fraction"], 3),
             sci(average(temperatures(true))),
             sci(average(temperatures(false))),
@@ -214,8 +221,8 @@ fn density(r: &mut Report) {
     table(
         r,
         "The smooth/rough contrast against the density",
-        "Smooth spheres and rough glass at φ = 0.5 from an fcc slab (where the issue that asked for this study saw the smooth ones melt and the rough keep their order, the reverse of the paper's figs. 4–5) and at φ = 0.568 from the ordered start. Energy dissipated per collision (units of m U²), the share of collisions that roll without slipping, and the granular temperature (velocity variance per component over U²) inside and outside the slab of the Q6 measurement, over the second half.",
-        &["case", "Q6 t* = 0 → plateau", "mean top P*", "best fit", "dissipated per collision / (m U²)", "sticking", "T* in the Q6 slab", "T* elsewhere"],
+        "Smooth spheres and rough glass at φ = 0.5 from an fcc slab (where the issue that asked for this study saw the smooth ones melt and the rough keep their order, the reverse of the paper's figs. 4–5) and at φ = 0.568 from the ordered start. Energy dissipated per collision (in m U², and in m T with T the gap's mean granular temperature: the share of the thermal energy a collision takes), the share of collisions that roll without slipping, and the granular temperature T* (velocity variance per component over U²) inside and outside the slab of the Q6 measurement, over the second half.",
+        &["case", "Q6 t* = 0 → plateau", "mean top P*", "best fit", "dissipated per collision / (m U²)", "the same / (m T)", "sticking", "T* in the Q6 slab", "T* elsewhere"],
         rows,
     );
 }
