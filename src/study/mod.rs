@@ -3,10 +3,12 @@
 //! from another case's final state runs after it; a case whose files are complete
 //! for the same spec is kept, so a study stopped half way goes on where it stopped.
 
+mod analysis;
 mod figures;
 pub mod paper;
 mod probes;
 pub mod readback;
+mod report;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Condvar, Mutex};

@@ -9,16 +9,17 @@
 //! independent seeds would all share it.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::Path;
 
-use super::figures::{figure, Mark, Panel, Series, PALETTE};
+use super::analysis::{
+    dominant_frequency, fixed, peak_over_mean, pm, q6_plateau, q6_series, ridge_persistence, rigid_band,
+    run_half_t_star, settling_t_star, slab_q6, structure, window_signal, Spectrum,
+};
+use super::figures::{Mark, Panel, Series, PALETTE};
 use super::readback::{read_run, Run};
+use super::report::{markdown, Report};
 use super::{Case, Ended, StudyError};
-use crate::engine::walls::Couette;
-use crate::observe::bond_order::{for_each_bond, for_each_pair, local_order, BondOrder};
-use crate::observe::{distribution, spectrum, wavelet};
-use crate::physics::Vec3;
+use crate::observe::{distribution, wavelet};
 use crate::scene::Snapshot;
 use crate::spec::{InitialSpec, JobSpec, Until};
 use crate::store::results::write_atomic;
@@ -26,7 +27,7 @@ use crate::store::results::write_atomic;
 /// The cases, in the order they are reported and run: the paper's figures, each
 /// restarted from the final state of `order`, then the probes of section "Why ours
 /// differs".
-const SPECS: &[(&str, &str)] = &[
+pub(super) const SPECS: &[(&str, &str)] = &[
     ("order", include_str!("../../examples/paper/order.json")),
     ("fig4-steel", include_str!("../../examples/paper/fig4-steel.json")),
     ("fig4-glass", include_str!("../../examples/paper/fig4-glass.json")),
@@ -65,7 +66,7 @@ const SPECS: &[(&str, &str)] = &[
 ];
 
 /// Particles of the reduced cell that `--quick` runs (the pipeline's check in CI).
-const QUICK_PARTICLES: u64 = 700;
+pub(super) const QUICK_PARTICLES: u64 = 700;
 
 /// The study's cases; `quick` shrinks every one to a cell of 700 particles and a few
 /// units of t*, to check the pipeline, not the physics.
@@ -106,153 +107,6 @@ fn shrink(spec: &mut JobSpec) {
     spec.run.max_wall_seconds = Some(30.0);
 }
 
-// ---- statistics
-
-/// Mean and standard error of the means of `blocks` equal consecutive blocks.
-pub(super) fn block_mean(values: &[f64], blocks: usize) -> Option<(f64, f64)> {
-    let size = values.len() / blocks;
-    if size == 0 || blocks < 2 {
-        return None;
-    }
-    let means: Vec<f64> = values.chunks(size).take(blocks).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect();
-    let n = means.len() as f64;
-    let mean = means.iter().sum::<f64>() / n;
-    let var = means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    Some((mean, (var / n).sqrt()))
-}
-
-pub(super) const BLOCKS: usize = 5;
-
-/// `mean ± se` with the digits the error bar supports.
-pub(super) fn pm((mean, se): (f64, f64)) -> String {
-    let digits = if se > 0.0 { (1.0 - se.log10().floor()).clamp(0.0, 6.0) as usize } else { 3 };
-    format!("{mean:.digits$} ± {se:.digits$}")
-}
-
-pub(super) fn fixed(x: f64, digits: usize) -> String {
-    if x.is_finite() {
-        format!("{x:.digits$}")
-    } else {
-        "–".into()
-    }
-}
-
-/// Q6 of the bonds (shorter than 1.2 σ) whose midpoints lie in a Z* range of a
-/// final state, with their count.
-pub(super) fn slab_q6(state: &Snapshot, sigma: f64, z_star: [f64; 2]) -> (Option<f64>, u64) {
-    let (positions, cell, lx) = in_box(state, sigma);
-    let mut q = BondOrder::new(6);
-    for_each_bond(&positions, &cell, 1.2 * sigma, |bond, mid| {
-        let z = (mid.z - 0.5 * state.lengths[2]) / lx;
-        if z >= z_star[0] && z <= z_star[1] {
-            q.add(bond);
-        }
-    });
-    (q.value(), q.bonds())
-}
-
-/// The particles of a final state in box coordinates (z from the bottom plate), and
-/// a boundary for their nearest images.
-fn in_box(state: &Snapshot, sigma: f64) -> (Vec<Vec3>, Couette, f64) {
-    let mid = Vec3::new(0.0, 0.0, 0.5 * state.lengths[2]);
-    let positions = state.positions.iter().map(|r| r + mid).collect();
-    (positions, Couette::new(state.lengths, sigma, (0.0, Vec::new()), (0.0, Vec::new())), state.lengths[0])
-}
-
-/// Local structure of the particles whose centres lie in a Z* range: the mean of the
-/// per-particle Steinhardt q4 and q6 over their own bonds (fcc 0.191, 0.575; hcp
-/// 0.097, 0.485), the mean number of bonds shorter than 1.2 σ, and how many of them
-/// lead to the layer above (3 in a close-packed stacking).
-struct Structure {
-    particles: usize,
-    q4: f64,
-    q6: f64,
-    bonds: f64,
-    above: f64,
-    fcc_like: f64,
-    hcp_like: f64,
-}
-
-fn structure(state: &Snapshot, sigma: f64, z_star: [f64; 2]) -> Structure {
-    let (positions, cell, lx) = in_box(state, sigma);
-    let local = local_order(&positions, &cell, 1.2 * sigma);
-    let mut above = vec![0u32; positions.len()];
-    for_each_pair(&positions, &cell, 1.2 * sigma, |i, j, bond| {
-        // a bond that climbs more than a third of σ joins two layers
-        if bond.z.abs() > sigma / 3.0 {
-            above[if bond.z > 0.0 { i } else { j }] += 1;
-        }
-    });
-    let inside: Vec<usize> = (0..positions.len())
-        .filter(|&i| {
-            let z = (positions[i].z - 0.5 * state.lengths[2]) / lx;
-            z >= z_star[0] && z <= z_star[1]
-        })
-        .collect();
-    let n = inside.len().max(1) as f64;
-    let mean = |f: &dyn Fn(usize) -> f64| inside.iter().map(|&i| f(i)).sum::<f64>() / n;
-    let near = |i: usize, q4: f64, q6: f64| (local[i].q4 - q4).hypot(local[i].q6 - q6) < 0.05;
-    Structure {
-        particles: inside.len(),
-        q4: mean(&|i| local[i].q4),
-        q6: mean(&|i| local[i].q6),
-        bonds: mean(&|i| local[i].bonds as f64),
-        above: mean(&|i| above[i] as f64),
-        fcc_like: mean(&|i| f64::from(u8::from(near(i, 0.191, 0.575)))),
-        hcp_like: mean(&|i| f64::from(u8::from(near(i, 0.097, 0.485)))),
-    }
-}
-
-// ---- the report
-
-/// One line of the table: the paper's statement and value, ours, and what follows.
-struct Statement {
-    what: String,
-    paper: String,
-    ours: String,
-    verdict: String,
-}
-
-pub(super) struct Report<'a> {
-    runs: &'a BTreeMap<String, Run>,
-    rows: Vec<Statement>,
-    /// the probes' tables: title, what it asks, header, rows
-    pub(super) tables: Vec<ProbeTable>,
-    figures: Vec<(String, String, Vec<u8>)>,
-}
-
-pub(super) struct ProbeTable {
-    pub title: String,
-    pub question: String,
-    pub header: Vec<&'static str>,
-    pub rows: Vec<Vec<String>>,
-}
-
-impl<'a> Report<'a> {
-    pub(super) fn run(&self, name: &str) -> Option<&'a Run> {
-        self.runs.get(name)
-    }
-
-    fn row(&mut self, what: &str, paper: &str, ours: String, verdict: &str) {
-        self.rows.push(Statement { what: what.into(), paper: paper.into(), ours, verdict: verdict.into() });
-    }
-
-    fn figure(&mut self, file: &str, caption: String, columns: usize, panels: &[Panel]) -> Result<(), StudyError> {
-        let png = figure(file, columns, panels)?;
-        self.figures.push((file.to_string(), caption, png));
-        Ok(())
-    }
-}
-
-/// P* of one plate over the averaging window, with its t*.
-pub(super) fn window_signal(run: &Run, top: bool) -> (Vec<f64>, Vec<f64>) {
-    let rows = run.window_stress();
-    (
-        rows.iter().map(|r| r.t_star).collect(),
-        rows.iter().map(|r| if top { r.p_star_top } else { r.p_star_bottom }).collect(),
-    )
-}
-
 /// The stress series of one plate, and its histogram with the two fits.
 fn stress_panels(run: &Run, top: bool, title: &str) -> [Panel; 2] {
     let plate = if top { "top" } else { "bottom" };
@@ -268,10 +122,6 @@ fn stress_panels(run: &Run, top: bool, title: &str) -> [Panel; 2] {
         ),
         pdf_panel(&window, &format!("{title}: PDF of {plate} P*, t* > {:.0}", run_half_t_star(run))),
     ]
-}
-
-pub(super) fn run_half_t_star(run: &Run) -> f64 {
-    run.window_stress().first().map_or(0.0, |r| r.t_star)
 }
 
 fn pdf_panel(sample: &[f64], caption: &str) -> Panel {
@@ -331,55 +181,13 @@ fn profile_panel(caption: &str, name: &str, value: Column, curves: &[(&str, Vec<
 fn phi(r: &crate::job::ProfileRow) -> Option<f64> {
     Some(r.solid_fraction)
 }
+
 fn vx(r: &crate::job::ProfileRow) -> Option<f64> {
     r.vx_star
 }
+
 fn q6_layer(r: &crate::job::ProfileRow) -> Option<f64> {
     r.q6
-}
-
-fn q6_series(run: &Run) -> Vec<(f64, f64)> {
-    run.q6.iter().filter_map(|r| Some((r.t_star, r.q6?))).collect()
-}
-
-/// Q6 plateau over the second half of a run: block mean ± standard error.
-pub(super) fn q6_plateau(run: &Run) -> Option<(f64, f64)> {
-    let half = run.q6.last()?.t_star * 0.5;
-    block_mean(&run.q6_from(half), BLOCKS)
-}
-
-/// The largest peak over the mean of one plate's window, and its block spread.
-pub(super) fn peak_over_mean(signal: &[f64]) -> Option<(f64, f64)> {
-    let size = signal.len() / BLOCKS;
-    if size < 2 {
-        return None;
-    }
-    let ratios: Vec<f64> = signal
-        .chunks(size)
-        .take(BLOCKS)
-        .map(|c| c.iter().cloned().fold(f64::NEG_INFINITY, f64::max) / (c.iter().sum::<f64>() / c.len() as f64))
-        .collect();
-    block_mean(&ratios, BLOCKS)
-}
-
-/// The spectrum of a window and its strongest line.
-struct Spectrum {
-    /// (f*, power)
-    power: Vec<(f64, f64)>,
-    /// f* of the largest power above three cycles per window
-    dominant: f64,
-    /// that power over the median power
-    prominence: f64,
-}
-
-fn dominant_frequency(signal: &[f64], dt_star: f64) -> Option<Spectrum> {
-    let power = spectrum::power_spectrum(signal, dt_star);
-    let floor = 3.0 / (signal.len() as f64 * dt_star);
-    let (dominant, peak) = power.iter().filter(|x| x.0 >= floor).copied().max_by(|a, b| a.1.total_cmp(&b.1))?;
-    let mut sorted: Vec<f64> = power.iter().map(|x| x.1).collect();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
-    Some(Spectrum { power, dominant, prominence: peak / median })
 }
 
 /// Wavelet modulus of a centred window, 48 log scales from 2 bins to a quarter of it.
@@ -391,19 +199,6 @@ fn scalogram(times: &[f64], signal: &[f64], dt: f64, unit: &str, caption: &str) 
     let modulus = wavelet::modulus(&centred, dt, &scales);
     let ridge = wavelet::ridge(&modulus, &scales);
     (Panel::Scalogram { caption: caption.into(), unit: unit.into(), times: times.to_vec(), scales, modulus }, ridge)
-}
-
-/// How long the ridge keeps one scale: the fraction of times whose ridge lies
-/// within 10 % of its most common scale, and that scale.
-fn ridge_persistence(ridge: &[f64]) -> Option<(f64, f64)> {
-    let mut counts: BTreeMap<u64, usize> = BTreeMap::new();
-    for a in ridge {
-        *counts.entry(a.to_bits()).or_default() += 1;
-    }
-    let (&mode, _) = counts.iter().max_by_key(|(_, &c)| c)?;
-    let mode = f64::from_bits(mode);
-    let near = ridge.iter().filter(|a| (*a / mode - 1.0).abs() < 0.1).count();
-    Some((mode, near as f64 / ridge.len() as f64))
 }
 
 /// A sawtooth whose period steps from 0.02 s to 0.028 s half way (the paper's
@@ -457,7 +252,7 @@ pub fn report(runs_dir: &Path, out: &Path, ended: &Ended, quick: bool) -> Result
             runs.insert(name.to_string(), run);
         }
     }
-    let mut r = Report { runs: &runs, rows: Vec::new(), tables: Vec::new(), figures: Vec::new() };
+    let mut r = Report::new(&runs);
     start(&mut r)?;
     rough(&mut r)?;
     smooth(&mut r)?;
@@ -655,25 +450,6 @@ fn smooth(r: &mut Report) -> Result<(), StudyError> {
     )
 }
 
-/// Width of the widest band of consecutive layers whose mean V*x stays within
-/// ±0.05 of each other (a block moving as one), in layers of the profile.
-pub(super) fn rigid_band(rows: &[crate::job::ProfileRow]) -> usize {
-    let values: Vec<f64> = rows.iter().filter_map(|r| r.vx_star).collect();
-    let mut best = 0;
-    for i in 0..values.len() {
-        let (mut lo, mut hi) = (values[i], values[i]);
-        for (j, v) in values.iter().enumerate().skip(i) {
-            lo = lo.min(*v);
-            hi = hi.max(*v);
-            if hi - lo > 0.1 {
-                break;
-            }
-            best = best.max(j - i + 1);
-        }
-    }
-    best
-}
-
 fn shear_rates(r: &mut Report) -> Result<(), StudyError> {
     let rates = ["0.25", "1.72", "4", "6"];
     let mut pdfs = Vec::new();
@@ -829,14 +605,6 @@ fn periodicity(r: &mut Report) -> Result<(), StudyError> {
     )
 }
 
-/// t* at which a run has made 90 % of its fall in potential energy.
-fn settling_t_star(run: &Run) -> Option<f64> {
-    let (first, last) = (run.potential.first()?.1, run.potential.last()?.1);
-    let target = first - 0.9 * (first - last);
-    let gamma = run.spec.scene.shear_rate;
-    run.potential.iter().find(|(_, u)| *u <= target).map(|(t, _)| 0.5 * t * gamma)
-}
-
 fn gravity(r: &mut Report) -> Result<(), StudyError> {
     for (name, fig, label) in
         [("fig10-gravity-smooth", "10", "smooth e0 0.93"), ("fig11-gravity-rough", "11", "rough e0 0.93, μ 0.123")]
@@ -946,80 +714,9 @@ fn free_times(r: &mut Report) -> Result<(), StudyError> {
     )
 }
 
-fn markdown(r: &Report, ended: &Ended, quick: bool, out: &Path) -> String {
-    let mut md = String::new();
-    let _ = writeln!(md, "# Jalali et al. (2002) from the paper's own start\n");
-    if quick {
-        let _ = writeln!(md, "**Quick run** (`--quick`): {QUICK_PARTICLES} particles, a few units of t*; a check of the pipeline, not of the physics.\n");
-    }
-    let (cpu, runs) = ended.iter().flatten().fold((0.0, 0), |(s, n), f| (s + f.wall_seconds, n + 1));
-    let _ = writeln!(
-        md,
-        "Regenerate with `cargo run --release -- study paper --out {}` (on this 2-core machine the {runs} runs took {:.0} CPU-minutes, run two at a time; finished runs are kept and not rerun). Every figure's case restarts from the final state of the ordering run (`examples/paper/order.json`), as the paper's section 3.1 does; each probe's spec says where it starts. Specs in `examples/paper/`, each run's spec and summary in `runs/`.\n",
-        out.display(),
-        cpu / 60.0
-    );
-    let _ = writeln!(md, "## The paper's statements beside ours\n");
-    let _ = writeln!(md, "| statement | paper | ours | |\n|---|---|---|---|");
-    for s in &r.rows {
-        let _ = writeln!(md, "| {} | {} | {} | {} |", s.what, s.paper, s.ours, s.verdict);
-    }
-    let _ = writeln!(md, "\nError bars: standard error of five block means over the second half of the run.\n");
-    if !r.tables.is_empty() {
-        let _ = writeln!(md, "## Why ours differs: the probes\n");
-    }
-    for t in &r.tables {
-        let _ = writeln!(md, "### {}\n\n{}\n", t.title, t.question);
-        let _ = writeln!(md, "| {} |\n|{}", t.header.join(" | "), "---|".repeat(t.header.len()));
-        for row in &t.rows {
-            let _ = writeln!(md, "| {} |", row.join(" | "));
-        }
-        let _ = writeln!(md);
-    }
-    let _ = writeln!(md, "## Runs\n");
-    let _ = writeln!(md, "| case | spec | seed | status | t* | collisions | wall s | wall s per unit t* |\n|---|---|---|---|---|---|---|---|");
-    for ((name, _), result) in SPECS.iter().zip(ended) {
-        let run = r.run(name);
-        let number = |k: &str| run.and_then(|x| x.number(&[k])).unwrap_or(f64::NAN);
-        let status = match result {
-            Ok(f) => format!("{:?}{}", f.status, f.error.as_ref().map_or(String::new(), |e| format!(" ({e})")))
-                .to_lowercase(),
-            Err(e) => format!("not run: {e}"),
-        };
-        let t_star = number("t_star");
-        let _ = writeln!(
-            md,
-            "| {name} | [spec](../../examples/paper/{name}.json) | {} | {status} | {} | {:.3e} | {} | {} |",
-            run.map_or(0, |x| x.spec.run.seed),
-            fixed(t_star, 2),
-            number("collisions"),
-            fixed(number("wall_seconds"), 0),
-            fixed(number("wall_seconds") / t_star, 2)
-        );
-    }
-    let _ = writeln!(md, "\n## Figures\n");
-    for (file, caption, _) in &r.figures {
-        let _ = writeln!(md, "{caption}\n\n![{file}](figures/{file})\n");
-    }
-    if let Ok(findings) = std::fs::read_to_string(out.join("findings.md")) {
-        let _ = writeln!(md, "{findings}");
-    }
-    md
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn block_means_of_a_ramp() {
-        // blocks of 0..10 in five: means 0.5, 2.5, 4.5, 6.5, 8.5
-        let (mean, se) = block_mean(&(0..10).map(f64::from).collect::<Vec<_>>(), 5).unwrap();
-        assert!((mean - 4.5).abs() < 1e-12);
-        assert!((se - (10.0f64 / 5.0).sqrt()).abs() < 1e-12, "{se}");
-        assert_eq!(block_mean(&[1.0, 2.0], 5), None);
-        assert_eq!(pm((0.43712, 0.0041)), "0.4371 ± 0.0041");
-    }
 
     #[test]
     fn every_case_parses_and_starts_from_the_ordering_run() {
@@ -1032,15 +729,6 @@ mod tests {
                 figures.clone().count() == 13 && figures.clone().all(|c| c.starts_from().as_deref() == Some("order"))
             );
         }
-    }
-
-    /// A ridge held at one scale persists; a ridge that wanders does not.
-    #[test]
-    fn ridge_persistence_tells_a_held_scale_from_a_wandering_one() {
-        let held = vec![0.5; 100];
-        assert_eq!(ridge_persistence(&held), Some((0.5, 1.0)));
-        let wandering: Vec<f64> = (0..100).map(|k| 0.1 * 1.05f64.powi(k)).collect();
-        assert!(ridge_persistence(&wandering).unwrap().1 < 0.1);
     }
 
     #[test]

@@ -2,11 +2,11 @@
 //! that test a cause (the measurement, V0, β0, the start, the density, the TC model,
 //! the load, the run length), each reported as a table.
 
-use super::paper::{
-    block_mean, fixed, peak_over_mean, pm, q6_plateau, rigid_band, run_half_t_star, slab_q6, window_signal, ProbeTable,
-    Report, BLOCKS,
+use super::analysis::{
+    block_mean, fixed, peak_over_mean, pm, q6_plateau, rigid_band, run_half_t_star, slab_q6, window_signal, BLOCKS,
 };
 use super::readback::Run;
+use super::report::{ProbeTable, Report};
 use crate::observe::distribution;
 use crate::observe::wall_stress::{plate_stress, StressRow};
 
