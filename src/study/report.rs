@@ -75,12 +75,31 @@ pub(super) fn markdown(r: &Report, ended: &Ended, quick: bool, out: &Path) -> St
         out.display(),
         cpu / 60.0
     );
+    let _ = writeln!(md, "Contents: [the paper's statements beside ours](#the-papers-statements-beside-ours), [findings](#findings-where-ours-differs-from-the-paper-and-why), [the probes](#why-ours-differs-the-probes), [figures](#figures), [runs](#runs).\n");
+    statements(&mut md, r);
+    // the findings are written by hand from the numbers below, beside the report
+    if let Ok(findings) = std::fs::read_to_string(out.join("findings.md")) {
+        let _ = writeln!(md, "{findings}");
+    }
+    probes(&mut md, r);
+    let _ = writeln!(md, "## Figures\n");
+    for (file, caption, _) in &r.figures {
+        let _ = writeln!(md, "{caption}\n\n![{file}](figures/{file})\n");
+    }
+    runs_table(&mut md, r, ended);
+    md
+}
+
+fn statements(md: &mut String, r: &Report) {
     let _ = writeln!(md, "## The paper's statements beside ours\n");
     let _ = writeln!(md, "| statement | paper | ours | |\n|---|---|---|---|");
     for s in &r.rows {
         let _ = writeln!(md, "| {} | {} | {} | {} |", s.what, s.paper, s.ours, s.verdict);
     }
     let _ = writeln!(md, "\nError bars: standard error of five block means over the second half of the run.\n");
+}
+
+fn probes(md: &mut String, r: &Report) {
     if !r.tables.is_empty() {
         let _ = writeln!(md, "## Why ours differs: the probes\n");
     }
@@ -92,6 +111,9 @@ pub(super) fn markdown(r: &Report, ended: &Ended, quick: bool, out: &Path) -> St
         }
         let _ = writeln!(md);
     }
+}
+
+fn runs_table(md: &mut String, r: &Report, ended: &Ended) {
     let _ = writeln!(md, "## Runs\n");
     let _ = writeln!(md, "| case | spec | seed | status | t* | collisions | wall s | wall s per unit t* |\n|---|---|---|---|---|---|---|---|");
     for ((name, _), result) in SPECS.iter().zip(ended) {
@@ -113,12 +135,4 @@ pub(super) fn markdown(r: &Report, ended: &Ended, quick: bool, out: &Path) -> St
             fixed(number("wall_seconds") / t_star, 2)
         );
     }
-    let _ = writeln!(md, "\n## Figures\n");
-    for (file, caption, _) in &r.figures {
-        let _ = writeln!(md, "{caption}\n\n![{file}](figures/{file})\n");
-    }
-    if let Ok(findings) = std::fs::read_to_string(out.join("findings.md")) {
-        let _ = writeln!(md, "{findings}");
-    }
-    md
 }
