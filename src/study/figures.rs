@@ -116,7 +116,7 @@ fn plot(area: &Area, caption: &str, x: &str, y: &str, series: &[Series], log_y: 
 }
 
 /// A tick label: at most four significant digits, exponent form when tiny or huge.
-fn tick(v: &f64) -> String {
+pub(super) fn tick(v: &f64) -> String {
     let a = v.abs();
     // a linear axis's tick at zero arrives as roundoff
     if a < 1e-14 {
@@ -125,7 +125,10 @@ fn tick(v: &f64) -> String {
         let text = format!("{v:.3}");
         text.trim_end_matches('0').trim_end_matches('.').to_string()
     } else {
-        format!("{v:.0e}")
+        // 1.012e5, 2e-6: the mantissa's needless zeros dropped
+        let text = format!("{v:.3e}");
+        let (mantissa, exponent) = text.split_once('e').unwrap_or((&text, "0"));
+        format!("{}e{exponent}", mantissa.trim_end_matches('0').trim_end_matches('.'))
     }
 }
 

@@ -15,7 +15,7 @@ use super::analysis::{
     dominant_frequency, fixed, peak_over_mean, pm, q6_plateau, q6_series, ridge_persistence, rigid_band,
     run_half_t_star, settling_t_star, slab_q6, structure, window_signal, Spectrum,
 };
-use super::figures::{Mark, Panel, Series, PALETTE};
+use super::figures::{tick, Mark, Panel, Series, PALETTE};
 use super::readback::{read_run, Run};
 use super::report::{markdown, Report};
 use super::{Case, Ended, StudyError};
@@ -120,7 +120,7 @@ fn stress_panels(run: &Run, top: bool, title: &str) -> [Panel; 2] {
             "P*",
             vec![Series::new("", PALETTE[1], Mark::Line, series)],
         ),
-        pdf_panel(&window, &format!("{title}: PDF of {plate} P*, t* > {:.0}", run_half_t_star(run))),
+        pdf_panel(&window, &format!("{title}: PDF of {plate} P*, t* > {}", tick(&run_half_t_star(run)))),
     ]
 }
 
@@ -675,12 +675,19 @@ fn load(r: &mut Report) -> Result<(), StudyError> {
         ),
         if free > 0.5 { "hard spheres do not apply" } else { "see findings" },
     );
-    let [series, pdf] = stress_panels(run, false, "W = 400 N");
+    // the figure's run fails before its first stress bin: draw the run with plate
+    // updates ten times as often, and the load the model carries beside it
+    let mut panels = Vec::new();
+    for (name, title) in [("probe-load-400N-fine", "(a) 400 N"), ("probe-load-0.1N", "(b) 0.1 N")] {
+        if let Some(run) = r.run(name) {
+            panels.extend(stress_panels(run, false, title));
+        }
+    }
     r.figure(
         "fig12.png",
-        "Fig. 12: top plate under a constant load of 400 N on a spring, bottom plate fixed, smooth e0 0.84, γ = 4 s⁻¹: bottom-plate P* and its PDF".into(),
+        "Fig. 12: top plate under a constant load on a spring, bottom plate fixed, smooth e0 0.84, γ = 4 s⁻¹, from the ordered start: bottom-plate P* and its PDF (a) under the paper's 400 N, with plate updates every Δt* = 0.0002 (at the default 0.002 the run fails before its first stress bin), to t* = 1, (b) under 0.1 N, to t* = 5".into(),
         2,
-        &[series, pdf],
+        &panels,
     )
 }
 
