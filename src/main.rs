@@ -4,6 +4,8 @@ use std::future::IntoFuture;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -318,7 +320,20 @@ fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
         ProgressStyle::with_template("{bar:36.cyan/blue} {percent:>3} %  {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    // SIGTERM or SIGINT cancels the run, which then writes its files as `canceled`;
+    // a second one exits at once
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        let registered = signal_hook::flag::register_conditional_shutdown(signal, 1, Arc::clone(&stop))
+            .and_then(|_| signal_hook::flag::register(signal, Arc::clone(&stop)));
+        if let Err(e) = registered {
+            eprintln!("cannot catch signal {signal}: {e}");
+        }
+    }
     let mut report = |u: &job::Update| {
+        if stop.load(Ordering::Relaxed) {
+            return Control::Cancel;
+        }
         let p = &u.progress;
         let eta = p.eta_seconds().map_or("?".into(), |s| format!("{s:.0} s"));
         let when = p.t_star.map_or(format!("t = {:.4e} s", p.t), |ts| format!("t* = {ts:.3}"));
@@ -367,6 +382,9 @@ fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
     );
     if let Some(e) = &s.error {
         eprintln!("failed: {} ({})", e.message, e.code);
+    }
+    if s.status == Status::Canceled {
+        eprintln!("canceled by a signal at t = {:e} s; the files hold the run up to there", s.t);
     }
     if s.status == Status::Succeeded {
         ExitCode::SUCCESS

@@ -184,3 +184,53 @@ fn version_and_help_document_every_flag() {
         }
     }
 }
+
+/// SIGTERM (or SIGINT) stops a run as `canceled`: the process exits with 1 and
+/// writes every result file up to the moment it stopped.
+#[test]
+fn a_signal_cancels_a_run_and_keeps_its_files() {
+    let dir = temp_dir("signal");
+    let spec = dir.join("long.json");
+    std::fs::write(
+        &spec,
+        r#"{"scene": {"kind": "box", "particles": 2000, "solid_fraction": 0.3},
+            "material": {"restitution": {"model": "constant", "e0": 1.0}},
+            "run": {"until": {"collisions_per_particle": 1e7}}}"#,
+    )
+    .unwrap();
+    let out_dir = dir.join("out");
+    let mut child = granflow()
+        .args(["run", "--quiet"])
+        .arg(&spec)
+        .arg("--out")
+        .arg(&out_dir)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // well into the run (the box packs in milliseconds), then the signal
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    // a run that ignored the signal would go on for hours: wait a minute at most
+    let status = (0..600)
+        .find_map(|_| {
+            std::thread::sleep(std::time::Duration::from_millis(100));
+            child.try_wait().unwrap()
+        })
+        .unwrap_or_else(|| {
+            let _ = child.kill();
+            panic!("the run did not stop within a minute of SIGTERM")
+        });
+    assert_eq!(status.code(), Some(1));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "canceled");
+    assert!(summary["collisions"].as_u64().unwrap() > 0);
+    assert!(summary["energy"]["residual"].as_f64().unwrap().abs() < 1e-9);
+    for file in ["energy.csv", "temperature.csv", "final_state.xyz"] {
+        assert!(out_dir.join(file).exists(), "{file} missing");
+    }
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(err.contains("canceled by a signal"), "{err}");
+}
