@@ -36,8 +36,11 @@ fn separation(a: &Snapshot, b: &Snapshot, sigma: f64) -> f64 {
     (sum / a.positions.len() as f64).sqrt() / sigma
 }
 
+/// A mean and its standard error.
+type MeanSe = (f64, f64);
+
 /// Mean and standard error of 10 block means.
-fn blocks(xs: &[f64]) -> (f64, f64) {
+fn blocks(xs: &[f64]) -> MeanSe {
     let size = xs.len() / 10;
     let means: Vec<f64> = xs.chunks(size).take(10).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect();
     let m = means.iter().sum::<f64>() / 10.0;
@@ -70,7 +73,7 @@ fn main() {
         blocks(&o.stress.iter().filter(|r| r.t >= from).map(f).collect::<Vec<_>>())
     };
     let q6 = |o: &Outcome| blocks(&o.q6.iter().filter(|r| r.t_star >= 20.0).filter_map(|r| r.q6).collect::<Vec<_>>());
-    let rows: [(&str, (f64, f64), (f64, f64)); 3] = [
+    let rows: [(&str, MeanSe, MeanSe); 3] = [
         ("mean P*, top plate", window(&a, |r| r.p_star_top), window(&b, |r| r.p_star_top)),
         ("mean P*, bottom plate", window(&a, |r| r.p_star_bottom), window(&b, |r| r.p_star_bottom)),
         ("Q6 in 0.01 ≤ Z* ≤ 0.2", q6(&a), q6(&b)),
