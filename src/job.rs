@@ -255,7 +255,8 @@ pub struct ProfileRow {
     /// velocity variance per component about the layer's mean over U² (none with
     /// fewer than two centres)
     pub temperature_star: Option<f64>,
-    /// Q6 of the bonds (shorter than `observe.q6.cutoff` σ) with a centre in the layer
+    /// Q6 of the neighbour shells (bonds shorter than `observe.q6.cutoff` σ) of the
+    /// layer's centres
     pub q6: Option<f64>,
 }
 
@@ -440,9 +441,10 @@ impl Transducer {
                 })
                 .collect::<Vec<bool>>()
         });
-        let covered = covers[1].iter().filter(|&&c| c).count().max(1);
+        // each plate's transducer covers its own hemispheres (their jitter differs)
         let share = lengths[0] * lengths[1] / per_plate.max(1) as f64;
-        Transducer { covers, stress: WallStress::new(bin, covered as f64 * share) }
+        let area = covers.clone().map(|c| c.iter().filter(|&&x| x).count().max(1) as f64 * share);
+        Transducer { covers, stress: WallStress::with_areas(bin, area) }
     }
 
     fn hemispheres(&self) -> [usize; 2] {

@@ -241,13 +241,24 @@ fn a_transducer_measures_the_plate_stress_on_its_hemispheres() {
     let small = run(cell(500, 0.45, json!({"observe": {"transducer_diameter": 2.5 * SIGMA}})));
     let t = small.summary.transducer.as_ref().unwrap();
     assert!(t.hemispheres.iter().all(|&n| (2..=12).contains(&n)), "{:?}", t.hemispheres);
-    let plate = &small.summary.stress.as_ref().unwrap().top;
+    // each plate's transducer over its own hemispheres' share of the area
+    let plates = small.summary.stress.as_ref().unwrap();
     let from = small.summary.averaging.from_t;
-    let rows: Vec<f64> = small.transducer.iter().filter(|r| r.t >= from).map(|r| r.p_star_top).collect();
-    let blocks: Vec<f64> =
-        rows.chunks(rows.len() / 10).take(10).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect();
-    let (mean, se) = common::mean_se(&blocks);
-    eprintln!("transducer {mean:.3} ± {se:.3}, plate {:.3}; std {:.3} vs {:.3}", plate.mean, t.top.std, plate.std);
-    assert!((mean - plate.mean).abs() < 4.0 * se, "{mean} ± {se} vs {}", plate.mean);
-    assert!(t.top.std > 1.5 * plate.std, "{} vs {}", t.top.std, plate.std);
+    type Side = fn(&granflow::observe::wall_stress::StressRow) -> f64;
+    let top: Side = |r| r.p_star_top;
+    let bottom: Side = |r| r.p_star_bottom;
+    for (name, side, plate, transducer) in
+        [("top", top, &plates.top, &t.top), ("bottom", bottom, &plates.bottom, &t.bottom)]
+    {
+        let rows: Vec<f64> = small.transducer.iter().filter(|r| r.t >= from).map(side).collect();
+        let blocks: Vec<f64> =
+            rows.chunks(rows.len() / 10).take(10).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect();
+        let (mean, se) = common::mean_se(&blocks);
+        eprintln!(
+            "{name}: transducer {mean:.3} ± {se:.3}, plate {:.3}; std {:.3} vs {:.3}",
+            plate.mean, transducer.std, plate.std
+        );
+        assert!((mean - plate.mean).abs() < 4.0 * se, "{name}: {mean} ± {se} vs {}", plate.mean);
+        assert!(transducer.std > 1.5 * plate.std, "{name}: {} vs {}", transducer.std, plate.std);
+    }
 }

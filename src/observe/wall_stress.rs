@@ -13,7 +13,8 @@ use crate::engine::walls::Plate;
 #[derive(Clone, Debug)]
 pub struct WallStress {
     bin: f64,
-    area: f64,
+    /// of the [bottom, top] plate, m²
+    area: [f64; 2],
     /// Σ dp_z into [bottom, top] per bin
     bins: Vec<[f64; 2]>,
 }
@@ -34,6 +35,11 @@ pub struct StressRow {
 impl WallStress {
     /// Bins of `bin` seconds over plates of `area` m².
     pub fn new(bin: f64, area: f64) -> Self {
+        Self::with_areas(bin, [area, area])
+    }
+
+    /// Bins of `bin` seconds over a bottom and a top area of their own (m²).
+    pub fn with_areas(bin: f64, area: [f64; 2]) -> Self {
         WallStress { bin, area, bins: Vec::new() }
     }
 
@@ -57,9 +63,9 @@ impl WallStress {
         (first.min(complete)..complete)
             .map(|k| {
                 let [bottom, top] = self.bins.get(k).copied().unwrap_or([0.0; 2]);
-                let norm = 1.0 / (self.area * self.bin);
+                let [bottom_area, top_area] = self.area;
                 // particles push the bottom plate down (negative dp_z) and the top plate up
-                let (p_bottom, p_top) = (-bottom * norm, top * norm);
+                let (p_bottom, p_top) = (-bottom / (bottom_area * self.bin), top / (top_area * self.bin));
                 let tc = (k as f64 + 0.5) * self.bin;
                 StressRow {
                     t: tc,
