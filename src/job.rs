@@ -13,6 +13,7 @@ use crate::engine::walls::{Couette, Plate};
 use crate::engine::{Engine, Observer, Rough, Smooth, Start, Stop, Surface, WallRecord};
 use crate::observe::bond_order::{for_each_bond, BondOrder};
 use crate::observe::free_times::{FreeTimes, Hertz};
+use crate::observe::progress::{Cluster, ProgressWatch, Window};
 use crate::observe::wall_stress::{self, PlateStress, StressAnalysis, StressRow, WallStress};
 use crate::observe::{profiles, sample, Body, CollisionStats, Sample};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
@@ -126,6 +127,15 @@ pub struct Summary {
     pub load: Option<LoadSummary>,
     /// couette with `observe.transducer_diameter`: P* on each plate's transducer
     pub transducer: Option<TransducerSummary>,
+    /// the time each of the last windows of 16 N collisions advanced, and where the
+    /// collisions of the last one gathered: the evidence of a `stalled` run
+    pub progress: ProgressReport,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ProgressReport {
+    pub windows: Vec<Window>,
+    pub cluster: Option<Cluster>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -216,6 +226,7 @@ impl Summary {
             free_times: None,
             load: None,
             transducer: None,
+            progress: ProgressReport::default(),
         }
     }
 }
@@ -417,6 +428,7 @@ fn next_sample_stop(sampling: Sampling, t: f64, collisions: u64) -> Stop {
 struct Recorder {
     stats: CollisionStats,
     free: FreeTimes,
+    progress: ProgressWatch,
     stress: Option<WallStress>,
     transducer: Option<Transducer>,
 }
@@ -456,17 +468,19 @@ impl Observer for Recorder {
     #[inline]
     fn collision(&mut self, record: &crate::engine::CollisionRecord) {
         self.stats.collision(record);
+        let (mut free, mut short) = (0, 0);
         for tau in [record.free_time_i, record.free_time_j].into_iter().flatten() {
-            self.free.add(tau, record.normal_speed, false);
+            free += 1;
+            short += u64::from(self.free.add(tau, record.normal_speed, false));
         }
+        self.progress.collision(record.t, record.i, Some(record.j), free, short);
     }
 
     #[inline]
     fn wall(&mut self, record: &WallRecord) {
         self.stats.wall(record);
-        if let Some(tau) = record.free_time {
-            self.free.add(tau, record.normal_speed, true);
-        }
+        let short = record.free_time.map(|tau| self.free.add(tau, record.normal_speed, true));
+        self.progress.collision(record.t, record.i, None, u64::from(short.is_some()), u64::from(short == Some(true)));
         if let Some(s) = &mut self.stress {
             s.add(record.t, record.plate, record.dp_plate.z);
         }
@@ -497,6 +511,26 @@ fn window_mean(profiles: &[ProfileRow], from_t_star: f64, bins: usize) -> Vec<Pr
             q6: mean_of(snapshots.iter().filter_map(|s| s[k].q6).collect()),
         })
         .collect()
+}
+
+/// Which bound on a job's output (spec::MAX_*) its series have reached, if any.
+fn output_limit(recorder: &Recorder, snapshots: &Snapshots, samples: usize, t: f64) -> Option<String> {
+    use crate::spec::{MAX_PROFILE_ROWS, MAX_SAMPLES, MAX_SNAPSHOTS, MAX_STRESS_BINS};
+    let stress_full = recorder.stress.as_ref().is_some_and(|s| s.is_full(t))
+        || recorder.transducer.as_ref().is_some_and(|x| x.stress.is_full(t));
+    if stress_full {
+        return Some(format!("more than {MAX_STRESS_BINS:e} stress bins: use wider observe.stress_bin_t_star"));
+    }
+    if snapshots.q6.len() as f64 > MAX_SNAPSHOTS {
+        return Some(format!("more than {MAX_SNAPSHOTS:e} Q6 rows: use a longer observe.q6.every_t_star"));
+    }
+    if snapshots.profiles.len() as f64 > MAX_PROFILE_ROWS {
+        return Some(format!("more than {MAX_PROFILE_ROWS:e} profile rows: use fewer bins or a longer every_t_star"));
+    }
+    if samples as f64 > MAX_SAMPLES {
+        return Some(format!("more than {MAX_SAMPLES:e} samples: use a longer observe.sample_every"));
+    }
+    None
 }
 
 /// Couette observables taken from snapshots: Q6 in a slab and profiles.
@@ -536,6 +570,7 @@ fn drive<B: Boundary, S: Surface, F: Field>(
     let mut recorder = Recorder {
         stats: CollisionStats::default(),
         free: FreeTimes::new(hertz),
+        progress: ProgressWatch::new(scene.positions.len()),
         stress: couette.then(|| WallStress::new(stress_bin, area)),
         transducer: match (&scene.geometry, spec.observe.transducer_diameter) {
             (Geometry::Couette { walls, .. }, Some(d)) => {
@@ -650,6 +685,20 @@ fn drive<B: Boundary, S: Surface, F: Field>(
         if let Err(f) = engine.advance(target, &mut recorder) {
             summary.status = Status::Failed;
             summary.error = Some(ErrorReport { code: f.code().into(), message: f.to_string() });
+            break;
+        }
+        // a run whose length validation could not know (events, collisions) stops
+        // when its series reach their bounds
+        if let Some(message) = output_limit(&recorder, &snapshots, series.len(), engine.time()) {
+            summary.status = Status::Failed;
+            summary.error = Some(ErrorReport { code: "output_limit".into(), message });
+            break;
+        }
+        let remaining = scene.stop.t.is_finite().then(|| scene.stop.t - engine.time());
+        let wall = scene.limits.max_wall_seconds.map(|limit| (started.elapsed().as_secs_f64(), limit));
+        if let Some(message) = recorder.progress.stalled(remaining, wall) {
+            summary.status = Status::Failed;
+            summary.error = Some(ErrorReport { code: "stalled".into(), message });
             break;
         }
         let t = engine.time();
@@ -811,6 +860,10 @@ fn drive<B: Boundary, S: Surface, F: Field>(
             .zip(recorder.free.fraction_shorter_than_contact())
             .map(|(mean, shorter_than_contact)| FreeTimeSummary { mean, shorter_than_contact }),
         transducer,
+        progress: ProgressReport {
+            windows: recorder.progress.windows(),
+            cluster: recorder.progress.cluster(&engine.particles().iter().map(|p| p.r).collect::<Vec<_>>()),
+        },
         ..summary
     };
     let p = engine.particles();

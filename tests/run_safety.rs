@@ -197,3 +197,49 @@ fn an_impossible_load_is_refused_with_the_largest_force_the_cell_takes() {
     assert_eq!(errors[0].path, "scene.load.force");
     assert!(errors[0].allowed.contains("P* = 1e7"), "{}", errors[0].allowed);
 }
+
+/// A run whose length validation cannot know (here a count of events) and whose
+/// stress bins are very fine stops with `output_limit` once its series reach their
+/// bound, instead of filling the memory; what it measured up to then is kept.
+#[test]
+fn a_series_past_its_bound_ends_the_run_with_output_limit() {
+    let out = run(json!({
+        "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
+                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+        "run": {"until": {"events": 1_000_000_000u64}},
+        "observe": {"stress_bin_t_star": 1e-9}
+    }));
+    assert_eq!(out.summary.status, Status::Failed);
+    let error = out.summary.error.as_ref().unwrap();
+    assert_eq!(error.code, "output_limit", "{}", error.message);
+    assert!(error.message.contains("observe.stress_bin_t_star"), "{}", error.message);
+    assert!(out.summary.events > 0 && out.summary.events < 1_000_000_000);
+    assert!(out.summary.energy.residual.abs() < 1e-9);
+}
+
+/// A bed at rest under gravity, sheared slowly at its top, spends its collisions in
+/// lasting contacts at the bottom and advances time so slowly that it could never
+/// reach t* = 150 within its wall-time limit: it fails as `stalled` once a tenth of
+/// the limit is spent, and the summary says where its collisions gather.
+#[test]
+fn a_resting_bed_that_cannot_finish_in_its_budget_is_stalled_early_with_evidence() {
+    let limit = 10.0;
+    let out = run(json!({
+        "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.3, "gap": 0.03,
+                  "wall_spheres_per_side": 10, "shear_rate": 0.5, "drive": "top", "gravity": 9.81,
+                  "temperature": 1e-4},
+        "material": {"restitution": {"model": "constant", "e0": 0.8}},
+        "run": {"max_wall_seconds": limit}
+    }));
+    let s = &out.summary;
+    let error = s.error.as_ref().unwrap();
+    assert_eq!(error.code, "stalled", "{}", error.message);
+    assert!(s.wall_seconds < 0.5 * limit, "{}", s.wall_seconds);
+    assert_eq!(s.progress.windows.len(), 8);
+    let last = s.progress.windows[7];
+    assert!(last.shorter_than_contact > 0.5, "{last:?}");
+    let cluster = s.progress.cluster.unwrap();
+    assert!(cluster.fraction_of_particles < 0.5);
+    assert!(cluster.z_range[1] < 0.5 * s.scene.lz, "{cluster:?}");
+    assert!(s.energy.residual.abs() < 1e-9);
+}

@@ -69,15 +69,16 @@ impl FreeTimes {
         *self = FreeTimes::new(self.hertz);
     }
 
-    /// A free time ended by an impact at normal speed `vn` (with a wall sphere or not).
-    pub fn add(&mut self, tau: f64, vn: f64, wall: bool) {
+    /// A free time ended by an impact at normal speed `vn` (with a wall sphere or
+    /// not); whether it was shorter than the contact duration.
+    pub fn add(&mut self, tau: f64, vn: f64, wall: bool) -> bool {
         let k = (key(tau).saturating_sub(Self::first_key()) as usize).min(self.counts.len() - 1);
         self.counts[k] += 1;
         self.total += 1;
         self.sum += tau;
-        if self.hertz.shorter(tau, vn, wall) {
-            self.shorter_than_contact += 1;
-        }
+        let short = self.hertz.shorter(tau, vn, wall);
+        self.shorter_than_contact += u64::from(short);
+        short
     }
 
     pub fn mean(&self) -> Option<f64> {

@@ -5,6 +5,7 @@ pub mod bond_order;
 pub mod distribution;
 pub mod free_times;
 pub mod profiles;
+pub mod progress;
 pub mod spectrum;
 pub mod wall_stress;
 pub mod wavelet;

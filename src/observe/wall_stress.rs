@@ -19,6 +19,10 @@ pub struct WallStress {
     bins: Vec<[f64; 2]>,
 }
 
+/// Bins one series holds at most (spec::MAX_STRESS_BINS, with room for the bins
+/// that only partly count).
+const MAX_BINS: usize = 2 * crate::spec::MAX_STRESS_BINS as usize;
+
 /// One row of `stress.csv`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct StressRow {
@@ -45,6 +49,9 @@ impl WallStress {
 
     pub fn add(&mut self, t: f64, plate: Plate, dp_z: f64) {
         let k = (t / self.bin).floor().max(0.0) as usize;
+        if k >= MAX_BINS {
+            return; // the run ends at `is_full`
+        }
         if k >= self.bins.len() {
             self.bins.resize(k + 1, [0.0; 2]);
         }
@@ -57,9 +64,14 @@ impl WallStress {
         self.rows_from(0, t, p_star_scale, t_star_scale)
     }
 
-    /// Bins from index `first` on that have ended by time `t`.
+    /// Whether time `t` lies past the last bin a series may hold.
+    pub fn is_full(&self, t: f64) -> bool {
+        t / self.bin >= MAX_BINS as f64
+    }
+
+    /// Bins from index `first` on that have ended by time `t` (at most `MAX_BINS`).
     pub fn rows_from(&self, first: usize, t: f64, p_star_scale: f64, t_star_scale: f64) -> Vec<StressRow> {
-        let complete = (t / self.bin).floor().max(0.0) as usize;
+        let complete = (t / self.bin).floor().clamp(0.0, MAX_BINS as f64) as usize;
         (first.min(complete)..complete)
             .map(|k| {
                 let [bottom, top] = self.bins.get(k).copied().unwrap_or([0.0; 2]);
@@ -100,10 +112,12 @@ pub struct StressAnalysis {
     pub pdf: [Vec<(f64, f64)>; 2],
     /// (f*, power of top, power of bottom); f* in cycles per unit t*
     pub spectrum: Vec<(f64, f64, f64)>,
-    /// top plate: scales (in t*), and |C(a, b)| rows by scale over the bins
+    /// top plate: the times (t*) of the transform's columns, its scales (in t*), and
+    /// |C(a, b)| rows by scale over those columns
+    pub wavelet_t_star: Vec<f64>,
     pub wavelet_scales: Vec<f64>,
     pub wavelet: Vec<Vec<f64>>,
-    /// top plate: dominant scale at each bin
+    /// top plate: dominant scale at each column
     pub ridge: Vec<f64>,
 }
 
@@ -124,6 +138,10 @@ pub fn plate_stress(p: &[f64]) -> PlateStress {
     }
 }
 
+/// Columns of the wavelet transform at most: 48 scales of 2¹⁴ columns cost about
+/// 5 MB and 0.1 s; a million bins unpooled would cost 1 GB and a minute.
+const WAVELET_COLUMNS: usize = 1 << 14;
+
 /// Fits, spectrum and wavelet transform of `rows` (bins of `dt_star` in t*).
 pub fn analyse(rows: &[StressRow], dt_star: f64) -> StressAnalysis {
     let top: Vec<f64> = rows.iter().map(|r| r.p_star_top).collect();
@@ -134,21 +152,57 @@ pub fn analyse(rows: &[StressRow], dt_star: f64) -> StressAnalysis {
     let s_top = spectrum::power_spectrum(&top, dt_star);
     let s_bottom = spectrum::power_spectrum(&bottom, dt_star);
     let spectrum = s_top.iter().zip(&s_bottom).map(|(a, b)| (a.0, a.1, b.1)).collect();
-    // scales from two bins to a quarter of the record, 48 per run
-    let span = rows.len() as f64 * dt_star;
-    let (smallest, largest) = (2.0 * dt_star, (0.25 * span).max(4.0 * dt_star));
-    let scales = wavelet::log_scales(smallest, largest, 48);
+    // a long record is transformed on means of `pool` consecutive bins, so that its
+    // cost stays bounded (the scales below two pooled bins are then left out)
+    let pool = rows.len().div_ceil(WAVELET_COLUMNS);
+    let dt = pool as f64 * dt_star;
     let mean = top_stats.mean;
-    let centred: Vec<f64> = top.iter().map(|x| x - mean).collect();
-    let modulus = wavelet::modulus(&centred, dt_star, &scales);
+    let centred: Vec<f64> = top.chunks(pool).map(|c| c.iter().sum::<f64>() / c.len() as f64 - mean).collect();
+    let times = rows.chunks(pool).map(|c| 0.5 * (c[0].t_star + c[c.len() - 1].t_star)).collect();
+    // scales from two columns to a quarter of the record, 48 per run
+    let span = rows.len() as f64 * dt_star;
+    let (smallest, largest) = (2.0 * dt, (0.25 * span).max(4.0 * dt));
+    let scales = wavelet::log_scales(smallest, largest, 48);
+    let modulus = wavelet::modulus(&centred, dt, &scales);
     let ridge = wavelet::ridge(&modulus, &scales);
     StressAnalysis {
         top: top_stats,
         bottom: bottom_stats,
         pdf: [distribution::density(&top, bins), distribution::density(&bottom, bins)],
         spectrum,
+        wavelet_t_star: times,
         wavelet_scales: scales,
         wavelet: modulus,
         ridge,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A record longer than the transform's columns is pooled: the columns stay
+    /// bounded, cover the record, and the ridge still sits at a sine's scale.
+    #[test]
+    fn a_long_record_is_pooled_and_keeps_its_ridge() {
+        let (n, dt, f0) = (100_000, 0.001, 2.0);
+        let rows: Vec<StressRow> = (0..n)
+            .map(|k| {
+                let t_star = (k as f64 + 0.5) * dt;
+                let p = 1.0 + 0.5 * (2.0 * std::f64::consts::PI * f0 * t_star).sin();
+                StressRow { t: t_star, t_star, p_top: p, p_bottom: p, p_star_top: p, p_star_bottom: p }
+            })
+            .collect();
+        let a = analyse(&rows, dt);
+        let columns = a.wavelet_t_star.len();
+        assert!(columns <= WAVELET_COLUMNS && columns > WAVELET_COLUMNS / 2, "{columns}");
+        assert!(a.wavelet.iter().all(|row| row.len() == columns));
+        assert!(a.wavelet_t_star[0] < 0.01 && a.wavelet_t_star[columns - 1] > n as f64 * dt - 0.01);
+        // away from the edges the ridge lies within one scale step of the sine's
+        let expected = wavelet::ridge_scale(f0);
+        let step = a.wavelet_scales[1] / a.wavelet_scales[0];
+        let middle = &a.ridge[columns / 4..3 * columns / 4];
+        assert!(middle.iter().all(|s| (s / expected).ln().abs() <= step.ln()), "{expected}");
+        assert!((a.top.mean - 1.0).abs() < 1e-3);
     }
 }

@@ -316,6 +316,15 @@ pub mod defaults {
     }
 }
 
+/// Bounds on what one job writes, so that no spec can fill the memory or the disk:
+/// stress bins, Q6 rows and profile snapshots of a sheared run, the rows of all its
+/// profiles, and the samples of the energy series.
+pub const MAX_STRESS_BINS: f64 = 5e5;
+pub const MAX_SNAPSHOTS: f64 = 1e5;
+pub const MAX_PROFILE_ROWS: f64 = 5e6;
+pub const MAX_PROFILE_BINS: u32 = 10_000;
+pub const MAX_SAMPLES: f64 = 1e6;
+
 /// One bad field: where, what it was, what it may be.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FieldError {
@@ -370,6 +379,18 @@ struct Checker {
     errors: Vec<FieldError>,
 }
 
+/// `path` = `every` taken over a run of `length` must not make more than `most`
+/// rows: the least `every` that it may be.
+fn at_most(c: &mut Checker, path: &str, every: f64, length: Option<f64>, most: f64, what: &str) {
+    if let Some(length) = length.filter(|l| l.is_finite() && every > 0.0 && l / every > most) {
+        c.fail(
+            path,
+            every,
+            format!("at least {:.3e}: a run of {length} would make more than {most:e} {what}", length / most),
+        );
+    }
+}
+
 impl Checker {
     fn fail(&mut self, path: &str, value: impl Serialize, allowed: impl Into<String>) {
         let value = serde_json::to_value(value).unwrap_or(serde_json::Value::Null);
@@ -387,6 +408,86 @@ impl Checker {
 }
 
 impl JobSpec {
+    /// The run's length in t*, where the spec fixes it (the default of sheared scenes
+    /// is t* = 150).
+    fn length_t_star(&self) -> Option<f64> {
+        let gamma = self.scene.shear_rate;
+        match self.run.until {
+            Some(Until::TStar(x)) => Some(x),
+            Some(Until::T(t)) if self.scene.kind != SceneKind::Box => Some(0.5 * t * gamma),
+            None if self.scene.kind != SceneKind::Box => Some(150.0),
+            _ => None,
+        }
+    }
+
+    /// The observe fields: each in its range, and none that would make more rows than
+    /// the bounds above over the run's length.
+    fn check_observe(&self, c: &mut Checker) {
+        let (s, o) = (&self.scene, &self.observe);
+        let sheared = s.kind != SceneKind::Box;
+        let t_star = self.length_t_star();
+        c.range("observe.stress_bin_t_star", o.stress_bin_t_star, 0.0, 1e9, true);
+        at_most(c, "observe.stress_bin_t_star", o.stress_bin_t_star, t_star, MAX_STRESS_BINS, "stress bins");
+        c.range("observe.q6.every_t_star", o.q6.every_t_star, 0.0, 1e9, true);
+        at_most(c, "observe.q6.every_t_star", o.q6.every_t_star, t_star, MAX_SNAPSHOTS, "Q6 rows");
+        if o.q6.z_star.iter().any(|z| !z.is_finite()) || o.q6.z_star[0] >= o.q6.z_star[1] {
+            c.fail("observe.q6.z_star", o.q6.z_star, "[low, high] with low < high");
+        }
+        // bonds are found through cells of the cutoff's size, three or more a side
+        c.range("observe.q6.cutoff", o.q6.cutoff, 0.0, 2.0, true);
+        c.range("observe.profiles.every_t_star", o.profiles.every_t_star, 0.0, 1e9, true);
+        at_most(c, "observe.profiles.every_t_star", o.profiles.every_t_star, t_star, MAX_SNAPSHOTS, "profiles");
+        if o.profiles.bins == 0 || o.profiles.bins > MAX_PROFILE_BINS {
+            c.fail("observe.profiles.bins", o.profiles.bins, format!("1 to {MAX_PROFILE_BINS}"));
+        } else {
+            let every = o.profiles.every_t_star / o.profiles.bins as f64;
+            let most = MAX_PROFILE_ROWS;
+            if t_star.is_some_and(|t| o.profiles.every_t_star > 0.0 && t / every > most) {
+                c.fail(
+                    "observe.profiles.bins",
+                    o.profiles.bins,
+                    format!("fewer, or a longer every_t_star: the run would write more than {most:e} profile rows"),
+                );
+            }
+        }
+        if let Some(d) = o.transducer_diameter {
+            if s.kind == SceneKind::Couette {
+                c.range("observe.transducer_diameter", d, 0.0, 100.0, true);
+            } else {
+                c.fail("observe.transducer_diameter", d, "null (a transducer needs the plates of kind \"couette\")");
+            }
+        }
+        let gamma = s.shear_rate;
+        match o.sample_every {
+            Some(Until::T(t)) => {
+                c.range("observe.sample_every.t", t, 0.0, 1e12, true);
+                let length = t_star.filter(|_| gamma > 0.0).map(|x| 2.0 * x / gamma).or(match self.run.until {
+                    Some(Until::T(total)) => Some(total),
+                    _ => None,
+                });
+                at_most(c, "observe.sample_every.t", t, length, MAX_SAMPLES, "samples");
+            }
+            Some(Until::TStar(t)) => {
+                c.range("observe.sample_every.t_star", t, 0.0, 1e12, true);
+                if !sheared || s.shear_rate == 0.0 {
+                    c.fail("observe.sample_every.t_star", t, "only with a shear rate above 0");
+                }
+                at_most(c, "observe.sample_every.t_star", t, t_star, MAX_SAMPLES, "samples");
+            }
+            Some(Until::CollisionsPerParticle(x)) => {
+                c.range("observe.sample_every.collisions_per_particle", x, 0.0, 1e9, true);
+                let length = match self.run.until {
+                    Some(Until::CollisionsPerParticle(total)) => Some(total),
+                    None if s.kind == SceneKind::Box => Some(100.0),
+                    _ => None,
+                };
+                at_most(c, "observe.sample_every.collisions_per_particle", x, length, MAX_SAMPLES, "samples");
+            }
+            Some(Until::Events(n)) => c.fail("observe.sample_every.events", n, "t, t_star or collisions_per_particle"),
+            None => {}
+        }
+    }
+
     /// Every problem of the spec at once (empty when it can run).
     pub fn validate(&self, capacity: Capacity) -> Result<(), Vec<FieldError>> {
         let mut c = Checker { errors: Vec::new() };
@@ -513,33 +614,52 @@ impl JobSpec {
             c.range("run.max_wall_seconds", w, 0.0, 1e9, true);
         }
         c.range("run.overlap_tolerance", r.overlap_tolerance, 0.0, 0.5, true);
-        let o = &self.observe;
-        c.range("observe.stress_bin_t_star", o.stress_bin_t_star, 0.0, 1e9, true);
-        if let Some(d) = o.transducer_diameter {
-            if s.kind == SceneKind::Couette {
-                c.range("observe.transducer_diameter", d, 0.0, 100.0, true);
-            } else {
-                c.fail("observe.transducer_diameter", d, "null (a transducer needs the plates of kind \"couette\")");
-            }
-        }
-        match o.sample_every {
-            Some(Until::T(t)) => c.range("observe.sample_every.t", t, 0.0, 1e12, true),
-            Some(Until::TStar(t)) => {
-                c.range("observe.sample_every.t_star", t, 0.0, 1e12, true);
-                if !sheared || s.shear_rate == 0.0 {
-                    c.fail("observe.sample_every.t_star", t, "only with a shear rate above 0");
-                }
-            }
-            Some(Until::CollisionsPerParticle(x)) => {
-                c.range("observe.sample_every.collisions_per_particle", x, 0.0, 1e9, true)
-            }
-            Some(Until::Events(n)) => c.fail("observe.sample_every.events", n, "t, t_star or collisions_per_particle"),
-            None => {}
-        }
+        self.check_observe(&mut c);
         if c.errors.is_empty() {
             Ok(())
         } else {
             Err(c.errors)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn errors(observe: &str) -> Vec<FieldError> {
+        let spec = JobSpec::from_json(&format!(r#"{{"scene": {{"kind": "couette"}}, "observe": {observe}}}"#)).unwrap();
+        spec.validate(Capacity::default()).err().unwrap_or_default()
+    }
+
+    /// Observe fields that once took a worker down (a panic, a 34 GB allocation, a
+    /// flood of rows) are refused with their path, each alone; the defaults pass.
+    #[test]
+    fn observe_fields_are_bounded() {
+        assert!(errors("{}").is_empty());
+        for (observe, path) in [
+            (r#"{"profiles": {"bins": 0}}"#, "observe.profiles.bins"),
+            (r#"{"profiles": {"bins": 4294967295}}"#, "observe.profiles.bins"),
+            (r#"{"profiles": {"bins": 10000, "every_t_star": 0.1}}"#, "observe.profiles.bins"),
+            (r#"{"profiles": {"every_t_star": 0}}"#, "observe.profiles.every_t_star"),
+            (r#"{"stress_bin_t_star": 1e-300}"#, "observe.stress_bin_t_star"),
+            (r#"{"stress_bin_t_star": 1e-7}"#, "observe.stress_bin_t_star"),
+            (r#"{"q6": {"every_t_star": 0}}"#, "observe.q6.every_t_star"),
+            (r#"{"q6": {"every_t_star": -1}}"#, "observe.q6.every_t_star"),
+            (r#"{"q6": {"cutoff": 50}}"#, "observe.q6.cutoff"),
+            (r#"{"q6": {"z_star": [0.2, 0.1]}}"#, "observe.q6.z_star"),
+            (r#"{"sample_every": {"t": 1e-300}}"#, "observe.sample_every.t"),
+            (r#"{"sample_every": {"t_star": 1e-9}}"#, "observe.sample_every.t_star"),
+        ] {
+            let e = errors(observe);
+            assert_eq!(e.len(), 1, "{observe}: {e:?}");
+            assert_eq!(e[0].path, path, "{observe}");
+        }
+        // the bound follows the run's length: fine bins over a short run are fine
+        let short = JobSpec::from_json(
+            r#"{"scene": {"kind": "couette"}, "run": {"until": {"t_star": 1}}, "observe": {"stress_bin_t_star": 1e-5}}"#,
+        )
+        .unwrap();
+        assert!(short.validate(Capacity::default()).is_ok());
     }
 }

@@ -144,8 +144,7 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     // |C(a, b)| of the top plate, one row per (t*, scale), on at most
     // WAVELET_CSV_TIMES times (max-pooled as in the PNG: a long run would otherwise
     // write hundreds of MB)
-    let t_star: Vec<f64> =
-        outcome.stress.iter().filter(|r| r.t >= outcome.summary.averaging.from_t).map(|r| r.t_star).collect();
+    let t_star = &a.wavelet_t_star;
     let blocks = pooling_blocks(t_star.len(), WAVELET_CSV_TIMES);
     let mut cells = Vec::with_capacity(blocks.len() * a.wavelet_scales.len());
     for (row, &scale) in a.wavelet.iter().zip(&a.wavelet_scales) {
