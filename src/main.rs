@@ -93,6 +93,30 @@ enum StudyKind {
         #[arg(long)]
         report_only: bool,
     },
+    /// A matrix of stiff and extreme cases, and OUT/stability.md: how each ended and
+    /// at what cost.
+    Stability {
+        /// Folder of the report (stability.md); runs go to OUT/stability-runs.
+        #[arg(long, default_value = "docs/studies")]
+        out: PathBuf,
+        /// Runs at once (default: available cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Small cells and short runs: checks the pipeline in seconds, not the physics.
+        #[arg(long)]
+        quick: bool,
+        /// Run nothing: write the report of the runs already in OUT/stability-runs.
+        #[arg(long)]
+        report_only: bool,
+    },
+}
+
+/// What one study is made of: its cases, where its runs go, and its report.
+struct StudyPlan {
+    cases: Result<Vec<study::Case>, study::StudyError>,
+    runs: PathBuf,
+    report: fn(&Path, &Path, &study::Ended, bool) -> Result<(), study::StudyError>,
+    written: PathBuf,
 }
 
 /// Exit codes: 0 success, 1 the run failed or was stopped, 2 bad input.
@@ -106,13 +130,28 @@ fn main() -> ExitCode {
         }
         Command::Health { http } => health(http),
         Command::Study { study: StudyKind::Paper { out, jobs, quick, report_only } } => {
-            paper_study(&out, jobs, quick, report_only)
+            let plan = StudyPlan {
+                cases: study::paper::cases(quick),
+                runs: out.join("runs"),
+                report: study::paper::report,
+                written: out.join("README.md"),
+            };
+            run_study(plan, &out, jobs, quick, report_only)
+        }
+        Command::Study { study: StudyKind::Stability { out, jobs, quick, report_only } } => {
+            let plan = StudyPlan {
+                cases: study::stability::cases(quick),
+                runs: out.join("stability-runs"),
+                report: study::stability::report,
+                written: out.join("stability.md"),
+            };
+            run_study(plan, &out, jobs, quick, report_only)
         }
     }
 }
 
-fn paper_study(out: &Path, jobs: Option<usize>, quick: bool, report_only: bool) -> ExitCode {
-    let cases = match study::paper::cases(quick) {
+fn run_study(plan: StudyPlan, out: &Path, jobs: Option<usize>, quick: bool, report_only: bool) -> ExitCode {
+    let cases = match plan.cases {
         Ok(c) => c,
         Err(e) => {
             eprintln!("{e}");
@@ -120,7 +159,7 @@ fn paper_study(out: &Path, jobs: Option<usize>, quick: bool, report_only: bool) 
         }
     };
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let runs = out.join("runs");
+    let runs = plan.runs;
     let log = |line: &str| eprintln!("{line}");
     let ended = if report_only {
         study::ended_before(&cases, &runs)
@@ -133,12 +172,12 @@ fn paper_study(out: &Path, jobs: Option<usize>, quick: bool, report_only: bool) 
             }
         }
     };
-    if let Err(e) = study::paper::report(&runs, out, &ended, quick) {
+    if let Err(e) = (plan.report)(&runs, out, &ended, quick) {
         eprintln!("cannot write the report: {e}");
         return ExitCode::from(1);
     }
     let failed = ended.iter().filter(|e| e.is_err()).count();
-    eprintln!("report in {} ({failed} of {} cases could not run)", out.join("README.md").display(), ended.len());
+    eprintln!("report in {} ({failed} of {} cases could not run)", plan.written.display(), ended.len());
     if failed == 0 {
         ExitCode::SUCCESS
     } else {

@@ -54,3 +54,38 @@ fn quick_paper_study_runs_reports_and_resumes() {
     assert!(again.iter().all(|r| r.as_ref().is_ok_and(|f| f.kept)));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// The stability matrix, shrunk (`--quick`): every case ends finished or with a typed
+/// failure and finite numbers, the report has a row for each, and every spec the
+/// report lists as refused is refused.
+#[test]
+fn quick_stability_study_ends_every_case_typed_and_finite() {
+    use granflow::study::stability;
+    let out = std::env::temp_dir().join(format!("granflow-stability-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let runs = out.join("stability-runs");
+    let cases = stability::cases(true).unwrap();
+    let ended = study::run(&cases, &runs, 2, &|_| {}).unwrap();
+    for (case, result) in cases.iter().zip(&ended) {
+        let finished = result.as_ref().unwrap_or_else(|e| panic!("{}: {e}", case.name));
+        let text = std::fs::read_to_string(runs.join(&case.name).join("summary.json")).unwrap();
+        let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+        match finished.status {
+            Status::Succeeded => assert!(summary["error"].is_null(), "{}", case.name),
+            _ => assert!(finished.error.is_some(), "{}: {:?} without a code", case.name, finished.status),
+        }
+        for path in ["/t", "/events", "/wall_seconds", "/energy/residual", "/overlap/max_relative"] {
+            let x = summary.pointer(path).and_then(|v| v.as_f64());
+            assert!(x.is_some_and(f64::is_finite), "{}: {path} = {:?}", case.name, summary.pointer(path));
+        }
+        assert!(summary["energy"]["residual"].as_f64().unwrap().abs() < 1e-9, "{}", case.name);
+    }
+    stability::report(&runs, &out, &ended, true).unwrap();
+    let report = std::fs::read_to_string(out.join("stability.md")).unwrap();
+    for case in &cases {
+        assert!(report.contains(&format!("| {} |", case.name)), "{} missing from the report", case.name);
+    }
+    assert!(!report.contains("accepted (the report expects a refusal)"));
+    assert!(!report.contains("could not run"));
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -9,6 +9,7 @@ pub mod paper;
 mod probes;
 pub mod readback;
 mod report;
+pub mod stability;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Condvar, Mutex};
@@ -103,15 +104,29 @@ pub fn ended_before(cases: &[Case], runs: &Path) -> Ended {
         .collect()
 }
 
-/// Runs one case into `runs/<name>/`.
-fn run_case(case: &Case, runs: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<Finished, StudyError> {
+/// The final state a case starts from: another case's of this study, or a file
+/// outside it (a restart path that names no case, read as given).
+fn start_of(case: &Case, cases: &[Case], runs: &Path) -> Option<PathBuf> {
+    let InitialSpec::Restart { path: Some(path), .. } = &case.spec.scene.initial else { return None };
+    Some(match case.starts_from().filter(|from| cases.iter().any(|c| &c.name == from)) {
+        Some(from) => runs.join(from).join("final_state.xyz"),
+        None => PathBuf::from(path),
+    })
+}
+
+/// Runs one case into `runs/<name>/`, from the final state at `start` if given.
+fn run_case(
+    case: &Case,
+    start: Option<PathBuf>,
+    runs: &Path,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<Finished, StudyError> {
     let dir = runs.join(&case.name);
     if let Some(done) = kept(case, &dir) {
         return Ok(done);
     }
-    let restart = match case.starts_from() {
-        Some(from) => {
-            let path = runs.join(from).join("final_state.xyz");
+    let restart = match start {
+        Some(path) => {
             let text = std::fs::read_to_string(&path).map_err(io(&path))?;
             Some(results::read_extended_xyz(&text).map_err(|message| StudyError::Files { path, message })?)
         }
@@ -165,15 +180,18 @@ pub fn run(cases: &[Case], runs: &Path, workers: usize, log: &(dyn Fn(&str) + Sy
     let mut after = Vec::with_capacity(cases.len());
     for case in cases {
         let from = case.starts_from();
-        match from.as_deref().map(index) {
-            Some(None) => {
+        match (from.as_deref().map(index), start_of(case, cases, runs)) {
+            (Some(None), Some(path)) if !path.is_file() => {
                 return Err(StudyError::Case {
                     case: case.name.clone(),
-                    message: format!("starts from {}, which is no case of this study", from.unwrap_or_default()),
+                    message: format!(
+                        "starts from {}, which is no case of this study nor a file",
+                        from.unwrap_or_default()
+                    ),
                 })
             }
-            Some(Some(k)) => after.push(Some(k)),
-            None => after.push(None),
+            (Some(Some(k)), _) => after.push(Some(k)),
+            _ => after.push(None),
         }
     }
     std::fs::create_dir_all(runs).map_err(io(runs))?;
@@ -212,7 +230,8 @@ pub fn run(cases: &[Case], runs: &Path, workers: usize, log: &(dyn Fn(&str) + Sy
         guard[k] = Slot::Running;
         drop(guard);
         log(&format!("{}: running", cases[k].name));
-        let result = run_case(&cases[k], runs, log).map_err(|e| e.to_string());
+        let start = start_of(&cases[k], cases, runs);
+        let result = run_case(&cases[k], start, runs, log).map_err(|e| e.to_string());
         match &result {
             Ok(f) if f.kept => log(&format!("{}: kept from an earlier run", f.name)),
             Ok(f) => log(&format!("{}: {:?} in {:.0} s", f.name, f.status, f.wall_seconds)),

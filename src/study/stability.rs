@@ -1,0 +1,373 @@
+//! The stability study, `granflow study stability`: a matrix of stiff and extreme
+//! cases, each changed in one thing from a small Couette cell, a box or the paper's
+//! ordered start, and a report of how each ended (finished, or its
+//! typed failure) and at what cost (`docs/studies/stability.md`): t* per wall second, events per particle per unit
+//! t*, the largest overlap, the energy residual, hop kicks and the free times inside
+//! a contact. Specs that cannot be built are listed with the errors validation gives.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde_json::{json, Value};
+
+use super::{Case, Ended, StudyError};
+use crate::spec::{Capacity, JobSpec};
+use crate::store::results::write_atomic;
+
+/// The paper's ordered state, made by `granflow study paper` and committed.
+const ORDERED_START: &str = "docs/paper/runs/order/final_state.xyz";
+
+/// Wall-time limit of each case: a case that cannot finish in it is `stalled`
+/// early or ends at the limit, typed either way.
+const CASE_SECONDS: f64 = 90.0;
+
+/// The small Couette cell every Couette row changes one thing of.
+fn couette() -> Value {
+    json!({
+        "scene": {"kind": "couette", "particles": 1000, "solid_fraction": 0.5, "gap": 0.03,
+                  "wall_spheres_per_side": 12, "shear_rate": 10.0, "temperature": 1e-3},
+        "material": {"restitution": {"model": "velocity_dependent", "e0": 0.84}},
+        "run": {"until": {"t_star": 10.0}, "seed": 1, "max_wall_seconds": CASE_SECONDS},
+        "observe": {"q6": {"every_t_star": 0.5}, "profiles": {"every_t_star": 1.0}}
+    })
+}
+
+/// The paper's cell from its ordered state (φ = 0.568, 4296 spheres).
+fn ordered() -> Value {
+    json!({
+        "scene": {"kind": "couette", "particles": 4296, "diameter": 0.004, "density": 2500.0,
+                  "solid_fraction": 0.568, "gap": 0.041, "wall_spheres_per_side": 20, "wall_jitter": 0.25,
+                  "shear_rate": 4.0, "initial": {"kind": "restart", "path": ORDERED_START}},
+        "material": {"restitution": {"model": "velocity_dependent", "e0": 0.93}},
+        "run": {"until": {"t_star": 3.0}, "seed": 1, "max_wall_seconds": CASE_SECONDS},
+        "observe": {"q6": {"every_t_star": 0.5}, "profiles": {"every_t_star": 1.0}}
+    })
+}
+
+/// A periodic box of elastic spheres at φ = 0.45.
+fn periodic_box() -> Value {
+    json!({
+        "scene": {"kind": "box", "particles": 4000, "diameter": 1.0, "density": 1.909859317102744,
+                  "solid_fraction": 0.45, "temperature": 1.0},
+        "material": {"restitution": {"model": "constant", "e0": 1.0}},
+        "run": {"until": {"collisions_per_particle": 50}, "seed": 1, "max_wall_seconds": CASE_SECONDS}
+    })
+}
+
+/// The axis whose rows also get a table of their observables.
+const TC_SWEEP: &str = "TC model: t_c against its error (the Couette cell at e = 0.4, constant)";
+
+/// `patch` merged into `base`: objects field by field, anything else replaced.
+fn merge(base: &mut Value, patch: &Value) {
+    match (base, patch) {
+        (Value::Object(b), Value::Object(p)) => {
+            for (k, v) in p {
+                merge(b.entry(k.clone()).or_insert(Value::Null), v);
+            }
+        }
+        (b, p) => *b = p.clone(),
+    }
+}
+
+/// (axis, case name, base, patch) of every row, in the report's order.
+fn matrix() -> Vec<(&'static str, String, Value, Value)> {
+    let mut rows = Vec::new();
+    let mut add = |axis: &'static str, name: String, base: Value, patch: Value| rows.push((axis, name, base, patch));
+    for phi in [0.3, 0.45, 0.55] {
+        add("φ, random start", format!("phi{phi}"), couette(), json!({"scene": {"solid_fraction": phi}}));
+    }
+    for phi in [0.6, 0.62] {
+        add("φ, random start", format!("box-phi{phi}"), periodic_box(), json!({"scene": {"solid_fraction": phi}}));
+    }
+    add("φ, the paper's ordered start", "ordered".into(), ordered(), json!({}));
+    add("φ, the paper's ordered start", "ordered-gamma13".into(), ordered(), json!({"scene": {"shear_rate": 13.0}}));
+    for e0 in [1.0, 0.7, 0.4, 0.1] {
+        add(
+            "e0, constant",
+            format!("e{e0}-constant"),
+            couette(),
+            json!({"material": {"restitution": {"model": "constant", "e0": e0}}}),
+        );
+    }
+    for e0 in [0.93, 0.5, 0.1] {
+        add(
+            "e0, velocity-dependent",
+            format!("e{e0}-velocity"),
+            couette(),
+            json!({"material": {"restitution": {"e0": e0}}}),
+        );
+    }
+    for mu in [0.1, 0.5, 1.0] {
+        add("μ (β0 = 0)", format!("mu{mu}"), couette(), json!({"material": {"friction": mu}}));
+    }
+    for beta0 in [-1.0, 0.5] {
+        add("β0 (μ = 0.5)", format!("beta{beta0}"), couette(), json!({"material": {"friction": 0.5, "beta0": beta0}}));
+    }
+    for gamma in [0.25, 1.0, 100.0] {
+        add("γ (s⁻¹)", format!("gamma{gamma}"), couette(), json!({"scene": {"shear_rate": gamma}}));
+    }
+    let bed = |tc: Value| {
+        json!({"scene": {"shear_rate": 0.5, "drive": "top", "gravity": 9.81, "solid_fraction": 0.3},
+               "material": {"tc": tc}, "run": {"until": {"t_star": 0.5}}})
+    };
+    add("gravity, a resting bed", "bed-no-tc".into(), couette(), bed(Value::Null));
+    add("gravity, a resting bed", "bed-tc20us".into(), couette(), bed(json!(20e-6)));
+    add("gravity, a resting bed", "bed-tc2us".into(), couette(), bed(json!(2e-6)));
+    for force in [0.01, 0.1, 1.0, 10.0] {
+        add(
+            "load control (N, top plate)",
+            format!("load{force}N"),
+            couette(),
+            json!({"scene": {"drive": "top", "load": {"force": force}}, "run": {"until": {"t_star": 3.0}}}),
+        );
+    }
+    for n in [100u64, 1_000, 10_000, 100_000, 1_000_000] {
+        let per_particle = if n >= 100_000 { 5 } else { 50 };
+        add(
+            "N, elastic box",
+            format!("box-n{n}"),
+            periodic_box(),
+            json!({"scene": {"particles": n}, "run": {"until": {"collisions_per_particle": per_particle}}}),
+        );
+    }
+    for n in [200u64, 4000] {
+        let side = (12.0 * (n as f64 / 1000.0).sqrt()).round() as u32;
+        add(
+            "N, Couette cell",
+            format!("couette-n{n}"),
+            couette(),
+            json!({"scene": {"particles": n, "wall_spheres_per_side": side}}),
+        );
+    }
+    let cooling = |tc: Value| {
+        json!({"material": {"restitution": {"model": "constant", "e0": 0.3}, "tc": tc},
+               "run": {"until": {"collisions_per_particle": 200}}, "scene": {"particles": 2000}})
+    };
+    add("TC model, a cooling box (e = 0.3)", "cooling-no-tc".into(), periodic_box(), cooling(Value::Null));
+    add("TC model, a cooling box (e = 0.3)", "cooling-tc".into(), periodic_box(), cooling(json!(1e-3)));
+    // the Couette cell at e = 0.4 collapses without TC: t_c from below the Hertz
+    // contact duration (≈ 20 µs) to about a mean free time
+    for tc in [2e-6, 2e-5, 2e-4, 2e-3] {
+        add(
+            TC_SWEEP,
+            format!("tc{tc}"),
+            couette(),
+            json!({"material": {"restitution": {"model": "constant", "e0": 0.4}, "tc": tc}}),
+        );
+    }
+    rows
+}
+
+/// Specs no run can be made of: the report lists the errors validation gives.
+fn refused() -> Vec<(&'static str, Value)> {
+    let mut dense = couette();
+    merge(&mut dense, &json!({"scene": {"solid_fraction": 0.6}}));
+    let mut densest = periodic_box();
+    merge(&mut densest, &json!({"scene": {"solid_fraction": 0.64}}));
+    let mut heavy = couette();
+    merge(&mut heavy, &json!({"scene": {"drive": "top", "load": {"force": 1e7}}}));
+    vec![
+        ("φ = 0.6 from random, Couette cell", dense),
+        ("φ = 0.64 from random, box", densest),
+        ("a load of 10⁷ N", heavy),
+    ]
+}
+
+/// The matrix's cases; `quick` shrinks each to a second or so (the pipeline, not
+/// the physics).
+pub fn cases(quick: bool) -> Result<Vec<Case>, StudyError> {
+    matrix()
+        .into_iter()
+        .map(|(_, name, mut spec, patch)| {
+            merge(&mut spec, &patch);
+            if quick {
+                shrink(&mut spec);
+            }
+            let spec = JobSpec::from_json(&spec.to_string())
+                .map_err(|e| StudyError::Case { case: name.clone(), message: e.to_string() })?;
+            Ok(Case { name, spec })
+        })
+        .collect()
+}
+
+fn shrink(spec: &mut Value) {
+    let restart = spec["scene"]["initial"]["kind"] == "restart";
+    let n = spec["scene"]["particles"].as_u64().unwrap_or(1000);
+    if !restart && n > 500 {
+        let ratio = 500.0 / n as f64;
+        let side = spec["scene"]["wall_spheres_per_side"].as_f64().map(|s| (s * ratio.sqrt()).round().max(4.0) as u32);
+        merge(spec, &json!({"scene": {"particles": 500}}));
+        if let Some(side) = side {
+            merge(spec, &json!({"scene": {"wall_spheres_per_side": side}}));
+        }
+    }
+    let until = match spec["scene"]["kind"].as_str() {
+        Some("box") => json!({"collisions_per_particle": 2}),
+        _ if restart => json!({"t_star": 0.05}),
+        _ => json!({"t_star": 0.5}),
+    };
+    merge(spec, &json!({"run": {"until": until, "max_wall_seconds": 10.0}}));
+}
+
+/// One number of a summary, by its path.
+fn number(summary: &Value, path: &[&str]) -> Option<f64> {
+    path.iter().try_fold(summary, |v, k| v.get(k)).and_then(Value::as_f64)
+}
+
+fn sci(x: Option<f64>) -> String {
+    x.map_or("–".into(), |x| format!("{x:.2e}"))
+}
+
+/// One row of the table from a case's summary.
+fn row(name: &str, summary: &Value) -> Vec<String> {
+    let n = number(summary, &["scene", "particles"]).unwrap_or(1.0);
+    let wall = number(summary, &["wall_seconds"]).unwrap_or(0.0).max(1e-9);
+    let t_star = number(summary, &["t_star"]);
+    let events = number(summary, &["events"]).unwrap_or(0.0);
+    let outcome = match summary["status"].as_str() {
+        Some("succeeded") => "finished".to_string(),
+        Some(status) => format!("{status}: `{}`", summary["error"]["code"].as_str().unwrap_or("?")),
+        None => "?".into(),
+    };
+    let reached = match t_star {
+        Some(x) => format!("t* {x:.3}"),
+        None => format!("{:.1} coll./particle", number(summary, &["collisions"]).unwrap_or(0.0) * 2.0 / n),
+    };
+    vec![
+        name.to_string(),
+        outcome,
+        reached,
+        format!("{wall:.1}"),
+        t_star.map_or("–".into(), |x| format!("{:.3}", x / wall)),
+        t_star.filter(|&x| x > 0.0).map_or("–".into(), |x| format!("{:.0}", events / n / x)),
+        sci(number(summary, &["overlap", "max_relative"])),
+        sci(number(summary, &["energy", "residual"]).map(f64::abs)),
+        format!("{:.0}", number(summary, &["overlap", "hop_kicks"]).unwrap_or(0.0)),
+        number(summary, &["free_times", "shorter_than_contact"])
+            .map_or("–".into(), |f| format!("{:.1} %", 100.0 * f)),
+        number(summary, &["progress", "cluster", "fraction_of_particles"])
+            .map_or("–".into(), |f| format!("{:.1} %", 100.0 * f)),
+    ]
+}
+
+const HEADER: [&str; 11] = [
+    "case",
+    "outcome",
+    "reached",
+    "wall s",
+    "t* per wall s",
+    "events per particle per t*",
+    "largest overlap (σ)",
+    "energy residual (abs.)",
+    "hop kicks",
+    "free times < t_contact",
+    "half the collisions on",
+];
+
+/// Writes `out/stability.md` from the runs in `runs/` (and `out/stability-findings.md`,
+/// written by hand, after the tables).
+pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(), StudyError> {
+    let mut md = String::new();
+    let _ = writeln!(md, "# Stability: stiff and extreme cases\n");
+    let _ = writeln!(
+        md,
+        "Made by `granflow study stability --out {}`{}. Each case changes one thing of a small \
+         Couette cell (1000 smooth spheres, φ = 0.5, e0 = 0.84 velocity-dependent, γ = 10 s⁻¹, \
+         t* = 10), of the paper's cell from its ordered state (`{ORDERED_START}`, t* = 3) or of \
+         an elastic box (4000 spheres, φ = 0.45), each with a wall-time limit of {CASE_SECONDS} s. \
+         Columns: how it ended (finished, or the typed failure of README.md's error codes); \
+         what it reached; the events per particle per unit t*; the largest overlap at a \
+         collision; the energy residual (energy in − out − stored, over the initial energy); \
+         hop kicks (resting particles lifted off a floor); the free times shorter than the \
+         Hertz contact duration of the impact that ends them (where this is not small the \
+         hard-sphere model does not apply; paper fig. 1: under 3 %); and the share of \
+         particles that took half of the last window's collisions.\n",
+        out.display(),
+        if quick { " --quick (a reduced matrix: it checks the pipeline, not the physics)" } else { "" }
+    );
+    let mut axis_now = "";
+    for ((axis, name, _, _), result) in matrix().iter().zip(ended) {
+        if *axis != axis_now {
+            axis_now = axis;
+            let _ = writeln!(md, "\n## {axis}\n");
+            let _ = writeln!(md, "| {} |", HEADER.join(" | "));
+            let _ = writeln!(md, "|{}", "---|".repeat(HEADER.len()));
+        }
+        let cells = match result {
+            Ok(_) => {
+                let path = runs.join(name).join("summary.json");
+                let text = std::fs::read_to_string(&path).map_err(super::io(&path))?;
+                let summary: Value = serde_json::from_str(&text)
+                    .map_err(|e| StudyError::Files { path: path.clone(), message: e.to_string() })?;
+                row(name, &summary)
+            }
+            Err(e) => {
+                let why = match e {
+                    StudyError::Case { message, .. } => message.clone(),
+                    e => e.to_string(),
+                };
+                let mut cells = vec![name.clone(), format!("could not run: {why}")];
+                cells.resize(HEADER.len(), "–".into());
+                cells
+            }
+        };
+        let _ = writeln!(md, "| {} |", cells.join(" | "));
+    }
+    let _ = writeln!(md, "\n### The observables against t_c\n");
+    let _ = writeln!(
+        md,
+        "The TC model makes a collision elastic when it comes within t_c of a particle's \
+         previous one; t_c changes the physics, so its cost is read against what it \
+         changes. Means over the second half of each run.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| t_c (s) | outcome | t* per wall s | P* top | P* bottom | Q6 final | PDF best fit | free times < t_contact |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    for ((axis, name, _, patch), result) in matrix().iter().zip(ended) {
+        if *axis != TC_SWEEP || result.is_err() {
+            continue;
+        }
+        let path = runs.join(name).join("summary.json");
+        let text = std::fs::read_to_string(&path).map_err(super::io(&path))?;
+        let summary: Value = serde_json::from_str(&text)
+            .map_err(|e| StudyError::Files { path: path.clone(), message: e.to_string() })?;
+        let cells = row(name, &summary);
+        let fixed = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.4}"));
+        let _ = writeln!(
+            md,
+            "| {:.0e} | {} | {} | {} | {} | {} | {} | {} |",
+            patch["material"]["tc"].as_f64().unwrap_or(0.0),
+            cells[1],
+            cells[4],
+            sci(number(&summary, &["stress", "top", "mean"])),
+            sci(number(&summary, &["stress", "bottom", "mean"])),
+            fixed(number(&summary, &["q6", "final"])),
+            summary["stress"]["top"]["best_fit"].as_str().unwrap_or("–"),
+            cells[9],
+        );
+    }
+    let _ = writeln!(md, "\n## Refused at submission\n");
+    let _ = writeln!(md, "| spec | errors |\n|---|---|");
+    for (what, spec) in refused() {
+        let errors = match JobSpec::from_json(&spec.to_string()) {
+            Ok(s) => match crate::scene::derive(&s, Capacity::default()) {
+                Ok(_) => "accepted (the report expects a refusal)".to_string(),
+                Err(errors) => errors
+                    .iter()
+                    .map(|e| format!("`{}` = {}: {}", e.path, e.value, e.allowed))
+                    .collect::<Vec<_>>()
+                    .join("; "),
+            },
+            Err(e) => e.to_string(),
+        };
+        let _ = writeln!(md, "| {what} | {} |", errors.replace('|', "\\|"));
+    }
+    let findings = out.join("stability-findings.md");
+    if let Ok(text) = std::fs::read_to_string(&findings) {
+        let _ = writeln!(md, "\n{text}");
+    }
+    std::fs::create_dir_all(out).map_err(super::io(out))?;
+    write_atomic(out, "stability.md", md.as_bytes()).map_err(super::io(out))
+}
