@@ -71,7 +71,9 @@ pub struct Finished {
 fn kept(case: &Case, dir: &Path) -> Option<Finished> {
     let spec = JobSpec::from_json(&std::fs::read_to_string(dir.join("spec.json")).ok()?).ok()?;
     // a fresh clone has the committed summaries but not the series
-    let complete = ["stress.csv", "final_state.xyz"].iter().all(|f| dir.join(f).exists());
+    let couette = case.spec.scene.kind == crate::spec::SceneKind::Couette;
+    let series: &[&str] = if couette { &["stress.csv", "final_state.xyz"] } else { &["final_state.xyz"] };
+    let complete = series.iter().all(|f| dir.join(f).exists());
     if spec != case.spec || !complete {
         return None;
     }

@@ -147,7 +147,7 @@ fn matrix() -> Vec<(&'static str, String, Value, Value)> {
     add("TC model, a cooling box (e = 0.3)", "cooling-tc".into(), periodic_box(), cooling(json!(1e-3)));
     // the Couette cell at e = 0.4 collapses without TC: t_c from below the Hertz
     // contact duration (≈ 20 µs) to about a mean free time
-    for tc in [2e-6, 2e-5, 2e-4, 2e-3] {
+    for tc in [2e-7, 2e-6, 2e-5, 2e-4, 2e-3] {
         add(
             TC_SWEEP,
             format!("tc{tc}"),
