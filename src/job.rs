@@ -873,12 +873,8 @@ fn drive<B: Boundary, S: Surface, F: Field>(
         positions: p.iter().map(|p| p.r - mid_gap).collect(),
         velocities: p.iter().map(|p| p.v).collect(),
         spins: engine.spins().to_vec(),
-        walls: match &scene.geometry {
-            Geometry::Couette { walls, .. } => {
-                walls.wall_spheres(t).into_iter().map(|(r, v)| (r - mid_gap, v)).collect()
-            }
-            _ => Vec::new(),
-        },
+        // from the engine's boundary, which ran (a load moves the top plate)
+        walls: engine.boundary().wall_spheres(t).into_iter().map(|(r, v)| (r - mid_gap, v)).collect(),
     };
     Outcome {
         summary,

@@ -131,7 +131,7 @@ fn stiff_and_extreme_cases_end_with_a_result() {
             Status::Failed => {
                 let code = &s.error.as_ref().unwrap().code;
                 assert!(
-                    ["inelastic_collapse", "max_wall_seconds", "max_events"].contains(&code.as_str()),
+                    ["inelastic_collapse", "stalled", "max_wall_seconds", "max_events"].contains(&code.as_str()),
                     "{extra}: {code}"
                 );
             }
@@ -219,6 +219,48 @@ fn constant_load_sets_the_normal_stress() {
         load.spring_impulse_error, finer.spring_impulse_error
     );
     assert!((ratio - 0.5).abs() < 0.15, "error ratio {ratio}");
+}
+
+/// The final state of a loaded run holds the top plate where the load left it (not
+/// where the spec put it), and a restart from it goes on with that plate: it starts
+/// at the gap the first run ended at, and nothing leaks or overlaps. A fixed-gap
+/// restart of that state is refused with the gap named.
+#[test]
+fn a_loaded_plate_is_written_where_it_went_and_a_restart_goes_on_from_there() {
+    let spec =
+        cell(500, 0.45, json!({"scene": {"drive": "top", "load": {"force": 0.06}}, "run": {"until": {"t_star": 5.0}}}));
+    let first = run(spec.clone());
+    assert_eq!(first.summary.status, Status::Succeeded, "{:?}", first.summary.error);
+    let lz = first.summary.scene.lz;
+    let load = first.summary.load.unwrap();
+    let state = &first.final_state;
+    let top: Vec<f64> = state.walls.iter().map(|(r, _)| r.z).filter(|&z| z > 0.0).collect();
+    let gap = top[0] + 0.5 * lz;
+    assert!(top.iter().all(|&z| z == top[0]), "the top hemispheres are not at one height");
+    assert!((gap - lz).abs() > 1e-3 * lz, "the plate is written at the spec's gap {lz}");
+    assert!(gap >= load.gap_min && gap <= load.gap_max, "{gap} outside [{}, {}]", load.gap_min, load.gap_max);
+    // a restart from that state starts its plate there
+    let mut again = spec.clone();
+    again["scene"]["initial"] = json!({"kind": "restart", "path": "first/final_state.xyz"});
+    again["run"]["until"] = json!({"t_star": 0.5});
+    let spec_again = granflow::spec::JobSpec::from_json(&again.to_string()).unwrap();
+    let capacity = granflow::spec::Capacity::default();
+    let second =
+        granflow::job::run(&spec_again, capacity, Some(state), &mut |_| granflow::job::Control::Continue).unwrap();
+    assert_eq!(second.summary.status, Status::Succeeded, "{:?}", second.summary.error);
+    let next = second.summary.load.unwrap();
+    assert!(next.gap_min <= gap && gap <= next.gap_max, "{gap} outside [{}, {}]", next.gap_min, next.gap_max);
+    assert!((next.mean_gap - gap).abs() < 0.1 * SIGMA, "the restarted plate went to {}", next.mean_gap);
+    assert_contained(&second);
+    // without the load the same state does not fit the spec's gap
+    let mut fixed = again.clone();
+    fixed["scene"]["drive"] = json!("both");
+    fixed["scene"].as_object_mut().unwrap().remove("load");
+    let fixed = granflow::spec::JobSpec::from_json(&fixed.to_string()).unwrap();
+    let refused = granflow::job::run(&fixed, capacity, Some(state), &mut |_| granflow::job::Control::Continue);
+    let Err(error) = refused else { panic!("a fixed-gap restart of a moved plate ran") };
+    let message = format!("{error:?}");
+    assert!(message.contains("scene.gap"), "{message}");
 }
 
 /// A stress transducer (paper section 3.1: the experiments measured on a small

@@ -72,6 +72,11 @@ pub trait Boundary {
     /// Momentum `dp` given to a wall at time `t`.
     fn absorb(&mut self, _hit: WallHit, _dp: Vec3, _t: f64) {}
 
+    /// Every wall sphere's lab position and velocity at time `t` (none without walls).
+    fn wall_spheres(&self, _t: f64) -> Vec<(Vec3, Vec3)> {
+        Vec::new()
+    }
+
     /// What a load-controlled plate measured (none without one).
     fn load_report(&self) -> Option<super::walls::LoadReport> {
         None

@@ -224,7 +224,7 @@ impl Couette {
     }
 
     /// Every hemisphere's lab position and velocity at time `t`.
-    pub fn wall_spheres(&self, t: f64) -> Vec<(Vec3, Vec3)> {
+    pub fn hemispheres(&self, t: f64) -> Vec<(Vec3, Vec3)> {
         [Plate::Bottom, Plate::Top]
             .into_iter()
             .flat_map(|plate| {
@@ -262,6 +262,10 @@ impl Couette {
 }
 
 impl Boundary for Couette {
+    fn wall_spheres(&self, t: f64) -> Vec<(Vec3, Vec3)> {
+        self.hemispheres(t)
+    }
+
     /// z is bounded by the plates: 3 cells hold a particle and its neighbours.
     const MIN_CELLS: [usize; 3] = [4, 4, 3];
 

@@ -15,7 +15,9 @@ pub const WINDOWS: usize = 8;
 
 /// A run whose last windows each took less time than the one before, the last under
 /// this fraction of the run's longest, is freezing: each collision buys ever less time.
-pub const FREEZE_RATIO: f64 = 1e-3;
+/// A hot dilute gas settling into a bed at rest speeds its collisions up 10³–10⁴-fold
+/// and then holds (a tested case fell 4·10⁴-fold on the way); a collapse does not hold.
+pub const FREEZE_RATIO: f64 = 1e-6;
 
 /// The share of `run.max_wall_seconds` spent before the rate is judged against it.
 pub const BUDGET_JUDGED_AFTER: f64 = 0.1;
@@ -191,13 +193,16 @@ mod tests {
         w
     }
 
-    /// Windows that shrink 1000-fold and keep shrinking are a freeze; a run that
-    /// slowed as much but holds its rate is not; too few windows never are.
+    /// Windows that shrink a million-fold and keep shrinking are a freeze; a run that
+    /// slowed as much but holds its rate is not, nor one that shrank only 10⁴-fold;
+    /// too few windows never are.
     #[test]
     fn a_freeze_is_a_falling_rate_far_below_the_longest_window() {
-        let falling: Vec<f64> = (0..12).map(|k| 0.3f64.powi(k)).collect();
+        let falling: Vec<f64> = (0..12).map(|k| 0.2f64.powi(k)).collect();
         assert!(watch_with(&falling).stalled(None, None).unwrap().starts_with("freezing"));
-        let held: Vec<f64> = (0..12).map(|k| if k < 4 { 0.3f64.powi(k) } else { 1e-4 }).collect();
+        let settling: Vec<f64> = (0..12).map(|k| 0.4f64.powi(k)).collect();
+        assert_eq!(watch_with(&settling).stalled(None, None), None);
+        let held: Vec<f64> = (0..12).map(|k| if k < 4 { 0.2f64.powi(k) } else { 1e-7 }).collect();
         assert_eq!(watch_with(&held).stalled(None, None), None);
         assert_eq!(watch_with(&falling[..WINDOWS - 1]).stalled(None, None), None);
     }

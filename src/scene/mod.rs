@@ -445,7 +445,7 @@ fn initial_motion(
 }
 
 /// Checks that a restart snapshot fits the scene of the spec.
-fn check_restart(snapshot: Option<&Snapshot>, derived: &Derived) -> Result<(), SceneError> {
+fn check_restart(snapshot: Option<&Snapshot>, derived: &Derived, loaded: bool) -> Result<(), SceneError> {
     let fail = |allowed: String| {
         SceneError::Invalid(vec![FieldError { path: "scene.initial".into(), value: "restart".into(), allowed }])
     };
@@ -460,7 +460,19 @@ fn check_restart(snapshot: Option<&Snapshot>, derived: &Derived) -> Result<(), S
     if derived.kind == SceneKind::Couette && snap.walls.len() != 2 * derived.wall_spheres.unwrap_or(0) {
         return Err(fail(format!("the {} wall spheres of the restart state", snap.walls.len())));
     }
+    // a plate that a load moved can only go on under a load
+    let gap = top_plate_height(snap) + 0.5 * derived.lz;
+    if derived.kind == SceneKind::Couette && !loaded && (gap - derived.lz).abs() > 1e-9 * derived.lz {
+        return Err(fail(format!(
+            "the restart state's top plate at a gap of {gap:e} m: restart it with scene.gap = {gap:e} or under a load"
+        )));
+    }
     Ok(())
+}
+
+/// Height of the top plate's hemispheres from mid-gap in a snapshot (0 without walls).
+fn top_plate_height(snap: &Snapshot) -> f64 {
+    snap.walls.iter().map(|(r, _)| r.z).fold(0.0, f64::max)
 }
 
 /// Builds the initial state of a valid spec; `restart` is the state a `restart`
@@ -473,7 +485,7 @@ pub fn build(spec: &JobSpec, capacity: Capacity, restart: Option<&Snapshot>) -> 
     let mut rng = ChaCha8Rng::seed_from_u64(spec.run.seed);
     let restart = match s.initial {
         InitialSpec::Restart { .. } => {
-            check_restart(restart, &derived)?;
+            check_restart(restart, &derived, s.load.is_some())?;
             restart
         }
         _ => None,
@@ -541,7 +553,9 @@ pub fn build(spec: &JobSpec, capacity: Capacity, restart: Option<&Snapshot>) -> 
                     let mass = load.plate_mass.unwrap_or(n as f64 * derived.particle_mass);
                     let spring = load.spring.unwrap_or(mass * (std::f64::consts::PI * derived.shear_rate).powi(2));
                     let interval = 2.0 * load.update_t_star / derived.shear_rate;
-                    let plate = LoadedPlate::new(load.force, mass, spring, u_top, s.gravity, interval, lengths[2]);
+                    // a restart goes on with the plate where the load left it
+                    let z = restart.map_or(lengths[2], |snap| top_plate_height(snap) + mid_gap.z);
+                    let plate = LoadedPlate::new(load.force, mass, spring, u_top, s.gravity, interval, z);
                     Couette::new(room, s.diameter, (u_bottom, bottom), (u_top, top)).with_load(plate)
                 }
             };
