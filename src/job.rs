@@ -7,9 +7,10 @@ use std::time::Instant;
 use nalgebra::Matrix3;
 use serde::Serialize;
 
+use crate::engine::boundary::Plate;
 use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
 use crate::engine::field::{Field, Gravity, NoGravity};
-use crate::engine::walls::{Couette, Plate};
+use crate::engine::walls::Couette;
 use crate::engine::{Engine, Observer, Rough, Smooth, Start, Stop, Surface, WallRecord};
 use crate::observe::bond_order::{for_each_bond, BondOrder};
 use crate::observe::free_times::{FreeTimes, Hertz};

@@ -2,7 +2,6 @@
 //! happens when a particle leaves the box, and which cells neighbour a cell.
 
 use super::cells::CellGrid;
-use super::walls::WallHit;
 use crate::physics::Vec3;
 
 /// The largest neighbourhood any boundary visits (3×3 cells in two layers plus 4×3
@@ -24,6 +23,42 @@ pub struct WallQuery {
     pub g: f64,
     /// only events within this time matter
     pub horizon: f64,
+}
+
+// What a wall contact names and a loaded plate reports: the types of the trait's
+// walled implementors, kept beside the trait so that it names none of them.
+
+/// Which obstacle of which plate a particle meets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WallHit {
+    pub plate: Plate,
+    /// index of the wall sphere, or `PLANE`
+    pub sphere: u32,
+}
+
+pub const PLANE: u32 = u32::MAX;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Plate {
+    Bottom = 0,
+    Top = 1,
+}
+
+/// What a load-controlled run measured about its plate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct LoadReport {
+    pub updates: u64,
+    /// time integrals of the gap and of the spring force, for their means
+    pub gap_time: f64,
+    pub time: f64,
+    /// Σ |∫ (F_spring(t) − F_held) dt| over intervals and Σ |∫ F_spring dt|, N s
+    pub spring_impulse_error: f64,
+    pub spring_impulse: f64,
+    /// Σ |J|/M × (delay until applied), m
+    pub delayed_displacement: f64,
+    /// lowest and highest plate plane heights (box coordinates), m
+    pub z_min: f64,
+    pub z_max: f64,
 }
 
 pub trait Boundary {
@@ -78,7 +113,7 @@ pub trait Boundary {
     }
 
     /// What a load-controlled plate measured (none without one).
-    fn load_report(&self) -> Option<super::walls::LoadReport> {
+    fn load_report(&self) -> Option<LoadReport> {
         None
     }
 

@@ -15,10 +15,10 @@ use std::marker::PhantomData;
 use std::time::Instant;
 
 use boundary::{Boundary, WallQuery, MAX_NEIGHBOUR_CELLS};
+use boundary::{Plate, WallHit};
 use cells::{CellGrid, Member};
 use field::{Field, NoGravity};
 use queue::EventQueue;
-use walls::{Plate, WallHit};
 
 use crate::physics::collision::{contact_velocity, Partner};
 use crate::physics::contact::{earliest_contact, PairBatch, LANES};
@@ -108,7 +108,7 @@ pub struct WallRecord {
     pub t: f64,
     pub i: usize,
     pub plate: Plate,
-    /// the hemisphere hit, or `walls::PLANE` for the plate plane
+    /// the hemisphere hit, or `boundary::PLANE` for the plate plane
     pub sphere: u32,
     /// momentum given to the plate (the particle receives the opposite)
     pub dp_plate: Vec3,

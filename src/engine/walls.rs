@@ -8,26 +8,12 @@
 //! one cell, the neighbourhoods of the particles next to it change: the engine
 //! rescans them every `epoch_duration` (the same mechanism as Lees–Edwards).
 
-use super::boundary::{column_neighbourhood, wrap_index, Boundary, WallQuery, MAX_NEIGHBOUR_CELLS};
+use super::boundary::{
+    column_neighbourhood, wrap_index, Boundary, LoadReport, Plate, WallHit, WallQuery, MAX_NEIGHBOUR_CELLS, PLANE,
+};
 use super::cells::CellGrid;
 use crate::physics::contact::{quadratic_contact, quartic_contact};
 use crate::physics::Vec3;
-
-/// Which obstacle of which plate a particle meets.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct WallHit {
-    pub plate: Plate,
-    /// index of the wall sphere, or `PLANE`
-    pub sphere: u32,
-}
-
-pub const PLANE: u32 = u32::MAX;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Plate {
-    Bottom = 0,
-    Top = 1,
-}
 
 /// One plate: its speed along x and its hemispheres in the plate frame.
 #[derive(Clone, Debug)]
@@ -67,23 +53,6 @@ pub struct LoadedPlate {
     u: f64,
     impulse: Vec3,
     pub report: LoadReport,
-}
-
-/// What a load-controlled run measured about its plate.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct LoadReport {
-    pub updates: u64,
-    /// time integrals of the gap and of the spring force, for their means
-    pub gap_time: f64,
-    pub time: f64,
-    /// Σ |∫ (F_spring(t) − F_held) dt| over intervals and Σ |∫ F_spring dt|, N s
-    pub spring_impulse_error: f64,
-    pub spring_impulse: f64,
-    /// Σ |J|/M × (delay until applied), m
-    pub delayed_displacement: f64,
-    /// lowest and highest plate plane heights (box coordinates), m
-    pub z_min: f64,
-    pub z_max: f64,
 }
 
 impl LoadedPlate {

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::distribution;
 use super::{spectrum, wavelet};
-use crate::engine::walls::Plate;
+use crate::engine::boundary::Plate;
 
 /// Momentum into each plate per time bin.
 #[derive(Clone, Debug)]

@@ -70,7 +70,7 @@ pub(crate) fn draw_sized(
         plot(&area).map_err(|e| fail(e.to_string()))?;
         area.present().map_err(|e| fail(e.to_string()))?;
     }
-    super::results::encode_rgb(size.0, size.1, &pixels).map_err(|e| fail(e.to_string()))
+    encode_rgb(size.0, size.1, &pixels).map_err(|e| fail(e.to_string()))
 }
 
 /// A chart's frame: its caption and room for the tick labels.
@@ -202,10 +202,69 @@ fn profiles(area: &Area, o: &Outcome) -> Drawn {
     Ok(())
 }
 
+/// `n` samples cut into at most `columns` consecutive, non-empty blocks.
+pub(crate) fn pooling_blocks(n: usize, columns: usize) -> Vec<std::ops::Range<usize>> {
+    let columns = n.min(columns);
+    (0..columns).map(|c| c * n / columns..(c + 1) * n / columns).collect()
+}
+
+pub(crate) fn pooled_max(row: &[f64], block: std::ops::Range<usize>) -> f64 {
+    row.get(block).unwrap_or_default().iter().cloned().fold(0.0, f64::max)
+}
+
+/// The wavelet modulus as a picture: time to the right, scale upward (small scales
+/// at the bottom), colour from dark blue (0) through green to yellow and red (the
+/// largest modulus). At most 1200 columns (max-pooled) and 4 pixels per scale.
+pub fn scalogram_png(modulus: &[Vec<f64>]) -> Result<Vec<u8>, png::EncodingError> {
+    let scales = modulus.len().max(1);
+    let blocks = pooling_blocks(modulus.first().map_or(0, |r| r.len()).max(1), 1200);
+    let columns = blocks.len();
+    let rows_per_scale = 4;
+    let height = scales * rows_per_scale;
+    let peak = modulus.iter().flatten().cloned().fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+    let mut pixels = vec![0u8; 3 * columns * height];
+    for (si, row) in modulus.iter().enumerate() {
+        for (c, block) in blocks.iter().enumerate() {
+            let rgb = colour(pooled_max(row, block.clone()) / peak);
+            for k in 0..rows_per_scale {
+                let y = height - 1 - (si * rows_per_scale + k);
+                pixels[3 * (y * columns + c)..3 * (y * columns + c) + 3].copy_from_slice(&rgb);
+            }
+        }
+    }
+    encode_rgb(columns as u32, height as u32, &pixels)
+}
+
+/// 8-bit RGB pixels, row by row from the top, as PNG.
+pub(crate) fn encode_rgb(width: u32, height: u32, pixels: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    // figures are mostly flat colour: the best deflate with adaptive filters makes
+    // them several times smaller than the default
+    encoder.set_compression(png::Compression::Best);
+    encoder.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+    encoder.write_header()?.write_image_data(pixels)?;
+    Ok(out)
+}
+
+/// Piecewise-linear colour map over [0, 1]: dark blue, blue, green, yellow, red.
+pub(crate) fn colour(x: f64) -> [u8; 3] {
+    const STOPS: [[f64; 3]; 5] =
+        [[0.05, 0.03, 0.25], [0.1, 0.35, 0.75], [0.15, 0.7, 0.45], [0.95, 0.85, 0.15], [0.8, 0.1, 0.1]];
+    let t = x.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;
+    let k = (t.floor() as usize).min(STOPS.len() - 2);
+    let f = t - k as f64;
+    let mix = |i: usize| ((STOPS[k][i] * (1.0 - f) + STOPS[k + 1][i] * f) * 255.0).round() as u8;
+    [mix(0), mix(1), mix(2)]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::job::{self, Control};
+    use crate::observe::wavelet;
     use crate::spec::{Capacity, JobSpec};
 
     /// A short Couette run gives all four figures, each a PNG of the set size with
@@ -242,5 +301,42 @@ mod tests {
             let text = band.chunks(3).filter(|p| p.iter().all(|&c| c < 100)).count();
             assert!(text > 300, "{name}: no caption drawn ({text} dark pixels)");
         }
+    }
+
+    /// Pooling blocks cover every sample once, in order, none empty.
+    #[test]
+    fn pooling_blocks_partition_the_samples() {
+        for (n, columns) in [(0, 10), (1, 10), (7, 10), (10, 10), (2001, 2000), (150_000, 2000), (150_001, 1200)] {
+            let blocks = pooling_blocks(n, columns);
+            assert_eq!(blocks.len(), n.min(columns));
+            assert!(blocks.iter().all(|b| !b.is_empty()));
+            assert!(blocks.windows(2).all(|w| w[0].end == w[1].start));
+            assert_eq!((blocks.first().map_or(0, |b| b.start), blocks.last().map_or(0, |b| b.end)), (0, n));
+        }
+        assert_eq!(pooled_max(&[0.5, 3.0, 1.0, 2.0], 2..4), 2.0);
+    }
+
+    /// The scalogram of a sine decodes to the expected size, its reddest row at the
+    /// ridge scale.
+    #[test]
+    fn scalogram_shows_the_ridge_of_a_sine() {
+        let (dt, f0) = (0.01, 2.0);
+        let signal: Vec<f64> = (0..2000).map(|k| (2.0 * std::f64::consts::PI * f0 * k as f64 * dt).sin()).collect();
+        let scales = wavelet::log_scales(0.05, 2.0, 40);
+        let png_bytes = scalogram_png(&wavelet::modulus(&signal, dt, &scales)).unwrap();
+        let decoder = png::Decoder::new(std::io::Cursor::new(png_bytes));
+        let mut reader = decoder.read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        assert_eq!((info.width, info.height), (1200, 160));
+        // the column in the middle: find the row whose red channel is largest
+        let column = 600;
+        let red_row = (0..info.height as usize).max_by_key(|&y| {
+            let p = 3 * (y * info.width as usize + column);
+            (buf[p] as i32) - (buf[p + 1] as i32)
+        });
+        let scale_index = (info.height as usize - 1 - red_row.unwrap()) / 4;
+        let expect = scales.iter().position(|&a| a >= wavelet::ridge_scale(f0)).unwrap();
+        assert!((scale_index as i64 - expect as i64).abs() <= 1, "{scale_index} vs {expect}");
     }
 }

@@ -191,7 +191,7 @@ where
 
 /// Colour of a modulus relative to the largest, as in the jobs' `wavelet.png`.
 fn heat(x: f64) -> RGBColor {
-    let [r, g, b] = crate::store::results::colour(x);
+    let [r, g, b] = crate::store::figures::colour(x);
     RGBColor(r, g, b)
 }
 
