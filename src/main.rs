@@ -1,6 +1,5 @@
 //! `granflow run SPEC --out DIR` and `granflow validate SPEC`.
 
-use std::future::IntoFuture;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -229,39 +228,22 @@ fn serve(addrs: [SocketAddr; 2], data: &Path, workers: Option<usize>, token_file
                 return ExitCode::from(1);
             }
         };
-        let routes = match service::grpc::routes(service.clone(), token.clone()).await {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("cannot build the gRPC services: {e}");
-                return ExitCode::from(1);
-            }
-        };
+        // the bound addresses (a port of 0 is chosen by the system)
+        let bound = |l: &tokio::net::TcpListener, asked: SocketAddr| l.local_addr().unwrap_or(asked);
+        let (http, grpc) = (bound(&http_listener, http), bound(&grpc_listener, grpc));
         eprintln!("granflow serving HTTP on http://{http}, gRPC on {grpc} (data in {})", data.display());
-        let (stop, stopped) = tokio::sync::watch::channel(false);
-        let until_stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
-            let _ = rx.wait_for(|s| *s).await;
-        };
-        let http_server = axum::serve(http_listener, service::http::router(service.clone(), token))
-            .with_graceful_shutdown(until_stopped(stopped.clone()));
-        let grpc_server = service::grpc::serve(routes, grpc_listener, until_stopped(stopped));
-        // ctrl-c or SIGTERM: the service stops its solvers and streams (interrupted
-        // jobs are queued again), then both servers finish their requests and return
-        let on_signal = async move {
+        let listeners = service::server::Listeners { http: http_listener, grpc: grpc_listener };
+        let on_signal = async {
             shutdown_signal().await;
             eprintln!("stopping: interrupted jobs go back on the queue");
-            let _ = tokio::task::spawn_blocking(move || service.shutdown()).await;
-            let _ = stop.send(true);
         };
-        let (http_result, grpc_result, ()) = tokio::join!(http_server.into_future(), grpc_server, on_signal);
-        if let Err(e) = http_result {
-            eprintln!("HTTP server error: {e}");
-            return ExitCode::from(1);
+        match service::server::serve(listeners, service, token, on_signal).await {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("{e}");
+                ExitCode::from(1)
+            }
         }
-        if let Err(e) = grpc_result {
-            eprintln!("gRPC server error: {e}");
-            return ExitCode::from(1);
-        }
-        ExitCode::SUCCESS
     })
 }
 

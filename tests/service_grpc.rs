@@ -253,3 +253,37 @@ async fn a_token_guards_simulations_but_not_health_and_reflection_lists_the_serv
         "{names:?}"
     );
 }
+
+/// The server as a library (`service::server::serve`): both doors on ports the
+/// system picks answer, and completing the shutdown future ends it cleanly.
+#[tokio::test]
+async fn the_library_server_serves_both_doors_and_stops_on_shutdown() {
+    use granflow::service::server::{serve, Listeners};
+    use tonic_health::pb::{health_check_response::ServingStatus, health_client::HealthClient, HealthCheckRequest};
+    let data = std::env::temp_dir().join(format!("granflow-grpc-{}-library", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    let service = Service::start(&data, one_worker()).expect("store opens");
+    let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let (http_addr, grpc_addr) = (http.local_addr().unwrap(), grpc.local_addr().unwrap());
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(serve(Listeners { http, grpc }, service, None, async {
+        let _ = stopped.await;
+    }));
+    let health = reqwest::get(format!("http://{http_addr}/healthz")).await.unwrap();
+    assert_eq!(health.status(), 200);
+    let channel = Channel::from_shared(format!("http://{grpc_addr}")).unwrap().connect().await.unwrap();
+    let status = HealthClient::new(channel.clone())
+        .check(HealthCheckRequest { service: String::new() })
+        .await
+        .unwrap()
+        .into_inner()
+        .status();
+    assert_eq!(status, ServingStatus::Serving);
+    let mut simulations = SimulationsClient::new(channel);
+    assert!(simulations.list_jobs(proto::ListJobsRequest::default()).await.unwrap().into_inner().jobs.is_empty());
+    stop.send(()).unwrap();
+    let ended = tokio::time::timeout(Duration::from_secs(20), server).await.expect("the server stops");
+    ended.expect("the server task ends").expect("the server ends without error");
+    let _ = std::fs::remove_dir_all(&data);
+}

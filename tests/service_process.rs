@@ -7,26 +7,31 @@ use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
-
-fn serve(data: &std::path::Path, port: u16) -> Child {
-    let grpc = format!("127.0.0.1:{}", free_port());
-    Command::new(env!("CARGO_BIN_EXE_granflow"))
-        .args(["serve", "--workers", "1", "--http", &format!("127.0.0.1:{port}"), "--grpc", &grpc, "--data"])
+/// The server on ports the system picks, over `data`, once it answers; with its base
+/// URL, read from the address it prints (no port is guessed, so none is raced for).
+async fn serve_up(client: &reqwest::Client, data: &std::path::Path) -> (Child, String) {
+    let mut server = Command::new(env!("CARGO_BIN_EXE_granflow"))
+        .args(["serve", "--workers", "1", "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0", "--data"])
         .arg(data)
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()
-        .expect("server starts")
-}
-
-/// The server on a fresh port over `data`, once it answers; with its base URL.
-async fn serve_up(client: &reqwest::Client, data: &std::path::Path) -> (Child, String) {
-    let port = free_port();
-    let base = format!("http://127.0.0.1:{port}");
-    let server = serve(data, port);
+        .expect("server starts");
+    let stderr = server.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    // the first line names the addresses; the rest is drained so the server never blocks on it
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let line = rx.recv_timeout(Duration::from_secs(20)).expect("the server prints its addresses");
+    let base = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .map(|w| w.trim_end_matches(',').to_string())
+        .unwrap_or_else(|| panic!("no address in {line:?}"));
     let start = Instant::now();
     while client.get(format!("{base}/healthz")).send().await.is_err() {
         assert!(start.elapsed() < Duration::from_secs(20), "server did not come up");

@@ -1,10 +1,11 @@
 //! The simulation service: jobs on a bounded queue, run by a pool of blocking worker
 //! threads, recorded in the store; HTTP in `http` (with the page of `dashboard`),
-//! gRPC in `grpc`.
+//! gRPC in `grpc`, both served together by `server`.
 
 pub mod dashboard;
 pub mod grpc;
 pub mod http;
+pub mod server;
 
 use std::collections::HashMap;
 use std::path::Path;
