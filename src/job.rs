@@ -32,7 +32,8 @@ pub enum Status {
     Canceled,
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize)]
+/// Why a job failed: a stable code (README's error codes) and a message.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct ErrorReport {
     pub code: String,
     pub message: String,

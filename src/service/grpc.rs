@@ -9,7 +9,8 @@ use serde_json::Value;
 use tokio_stream::{Stream, StreamExt};
 use tonic::{Request, Response, Status};
 
-use super::{blocking, Service, ServiceError};
+use super::{blocking, ErrorCode, Service, ServiceError};
+use crate::job::ErrorReport;
 use crate::store::jobs::{JobRecord, JobStatus, StoredEvent};
 
 /// The generated messages, client and server.
@@ -26,18 +27,15 @@ const CHUNK: usize = 1 << 20;
 
 impl From<ServiceError> for Status {
     fn from(e: ServiceError) -> Self {
-        let message = e.to_string();
-        match e {
-            ServiceError::Malformed(p) => Status::invalid_argument(format!("{message} (at {})", p.path)),
+        let message = match &e {
+            ServiceError::Malformed(p) => format!("{e} (at {})", p.path),
             ServiceError::Invalid(errors) => {
                 let each: Vec<String> = errors.iter().map(ToString::to_string).collect();
-                Status::invalid_argument(format!("{message}: {}", each.join("; ")))
+                format!("{e}: {}", each.join("; "))
             }
-            ServiceError::NotFound(_) => Status::not_found(message),
-            ServiceError::QueueFull(_) => Status::resource_exhausted(message),
-            ServiceError::Conflict(..) => Status::failed_precondition(message),
-            ServiceError::Store(_) | ServiceError::Internal(_) => Status::internal(message),
-        }
+            _ => e.to_string(),
+        };
+        Status::new(e.code().grpc_code(), message)
     }
 }
 
@@ -57,7 +55,7 @@ pub async fn routes(service: Arc<Service>, token: Option<String>) -> Result<toni
         if super::bearer_matches(given, expected) {
             Ok(request)
         } else {
-            Err(Status::unauthenticated("a bearer token is required"))
+            Err(Status::new(ErrorCode::Unauthorized.grpc_code(), "a bearer token is required"))
         }
     });
     let mut routes = tonic::service::RoutesBuilder::default();
@@ -202,9 +200,8 @@ fn progress(v: &Value) -> proto::Progress {
     }
 }
 
-fn error(v: &Value) -> proto::JobError {
-    let text = |name| v.get(name).and_then(Value::as_str).unwrap_or("").to_owned();
-    proto::JobError { code: text("code"), message: text("message") }
+fn error(e: &ErrorReport) -> proto::JobError {
+    proto::JobError { code: e.code.clone(), message: e.message.clone() }
 }
 
 /// A stored event as a message; None for a kind this protocol does not know.
@@ -228,7 +225,11 @@ fn event(stored: &StoredEvent) -> Option<proto::JobEvent> {
             let status = data.get("status").and_then(Value::as_str).and_then(JobStatus::parse);
             Payload::Status(proto::StatusChange {
                 status: status.map_or(proto::JobStatus::Unspecified, to_proto_status).into(),
-                error: data.get("error").filter(|e| !e.is_null()).map(error),
+                error: data
+                    .get("error")
+                    .and_then(|e| serde_json::from_value::<ErrorReport>(e.clone()).ok())
+                    .as_ref()
+                    .map(error),
             })
         }
         "done" => Payload::Done(proto::Done {}),

@@ -14,35 +14,23 @@ use serde_json::json;
 use std::convert::Infallible;
 use tokio_stream::StreamExt;
 
-use super::{bearer_matches, blocking, content_type, Service, ServiceError};
+use super::{bearer_matches, blocking, content_type, ErrorCode, Service, ServiceError};
 use crate::store::jobs::JobStatus;
 
 impl IntoResponse for ServiceError {
     fn into_response(self) -> Response {
-        let message = self.to_string();
-        let (status, body) = match self {
-            ServiceError::Malformed(e) => {
-                (StatusCode::BAD_REQUEST, json!({"error": "malformed", "path": e.path, "message": e.message}))
-            }
-            ServiceError::Invalid(errors) => {
-                (StatusCode::UNPROCESSABLE_ENTITY, json!({"error": "invalid", "message": message, "errors": errors}))
-            }
-            ServiceError::NotFound(_) => (StatusCode::NOT_FOUND, json!({"error": "not_found", "message": message})),
-            ServiceError::QueueFull(_) => {
-                let mut r = (StatusCode::TOO_MANY_REQUESTS, Json(json!({"error": "queue_full", "message": message})))
-                    .into_response();
-                r.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from_static("5"));
-                return r;
-            }
-            ServiceError::Conflict(..) => (StatusCode::CONFLICT, json!({"error": "conflict", "message": message})),
-            ServiceError::Store(_) => {
-                (StatusCode::INTERNAL_SERVER_ERROR, json!({"error": "store", "message": message}))
-            }
-            ServiceError::Internal(_) => {
-                (StatusCode::INTERNAL_SERVER_ERROR, json!({"error": "internal", "message": message}))
-            }
-        };
-        (status, Json(body)).into_response()
+        let code = self.code();
+        let mut body = json!({"error": code.as_str(), "message": self.to_string()});
+        match self {
+            ServiceError::Malformed(e) => body["path"] = json!(e.path),
+            ServiceError::Invalid(errors) => body["errors"] = json!(errors),
+            _ => {}
+        }
+        let mut r = (code.http_status(), Json(body)).into_response();
+        if code == ErrorCode::QueueFull {
+            r.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from_static("5"));
+        }
+        r
     }
 }
 
@@ -68,8 +56,9 @@ pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
                 if let Some(expected) = token.as_deref() {
                     let given = request.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok());
                     if !bearer_matches(given, expected) {
-                        let body = Json(json!({"error": "unauthorized", "message": "a bearer token is required"}));
-                        return (StatusCode::UNAUTHORIZED, body).into_response();
+                        let code = ErrorCode::Unauthorized;
+                        let body = Json(json!({"error": code.as_str(), "message": "a bearer token is required"}));
+                        return (code.http_status(), body).into_response();
                     }
                 }
                 next.run(request).await

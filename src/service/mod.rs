@@ -3,6 +3,7 @@
 //! gRPC in `grpc`, both served together by `server`.
 
 pub mod dashboard;
+mod error_code;
 pub mod grpc;
 pub mod http;
 pub mod server;
@@ -15,12 +16,14 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::job::{self, Control};
+pub use error_code::ErrorCode;
+
+use crate::job::{self, Control, ErrorReport};
 use crate::spec::{Capacity, FieldError, InitialSpec, JobSpec, ParseError};
 use crate::store::jobs::{JobRecord, JobStatus, JobStore, StoreError, StoredEvent};
 use crate::store::results;
 
-/// Every way a request can fail; `http` maps each to one status code.
+/// Every way a request can fail; each has one code of `ErrorCode`'s table.
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceError {
     #[error("malformed spec: {0}")]
@@ -38,6 +41,21 @@ pub enum ServiceError {
     /// a bug, not the request's fault (a worker task that panicked, say)
     #[error("internal error: {0}")]
     Internal(String),
+}
+
+impl ServiceError {
+    /// Its row of the one table of codes (HTTP status, gRPC code).
+    pub fn code(&self) -> ErrorCode {
+        match self {
+            ServiceError::Malformed(_) => ErrorCode::Malformed,
+            ServiceError::Invalid(_) => ErrorCode::Invalid,
+            ServiceError::NotFound(_) => ErrorCode::NotFound,
+            ServiceError::QueueFull(_) => ErrorCode::QueueFull,
+            ServiceError::Conflict(..) => ErrorCode::Conflict,
+            ServiceError::Store(_) => ErrorCode::Store,
+            ServiceError::Internal(_) => ErrorCode::Internal,
+        }
+    }
 }
 
 /// Sizes of the service.
@@ -374,7 +392,7 @@ impl Pool {
 fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: &AtomicBool, capacity: Capacity) {
     let id = &record.id;
     let fail = |code: &str, message: String| {
-        let error = serde_json::json!({"code": code, "message": message});
+        let error = ErrorReport { code: code.into(), message };
         let _ = store.set_status(id, JobStatus::Failed, Some(&error));
     };
     let spec: JobSpec = match serde_json::from_value(record.spec.clone()) {
@@ -443,7 +461,7 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
         job::Status::Failed => JobStatus::Failed,
         job::Status::Canceled => JobStatus::Canceled,
     };
-    let error = outcome.summary.error.as_ref().map(|e| serde_json::json!({"code": e.code, "message": e.message}));
+    let error = outcome.summary.error.clone();
     // the last word on progress is the run's own
     let s = &outcome.summary;
     let done = s.status == job::Status::Succeeded;

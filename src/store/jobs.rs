@@ -8,6 +8,8 @@ use std::sync::Mutex;
 use rusqlite::{params, Connection, OptionalExtension};
 use serde::Serialize;
 
+use crate::job::ErrorReport;
+
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
     #[error("store database: {0}")]
@@ -55,7 +57,7 @@ pub struct JobRecord {
     pub status: JobStatus,
     pub spec: serde_json::Value,
     pub progress: Option<serde_json::Value>,
-    pub error: Option<serde_json::Value>,
+    pub error: Option<ErrorReport>,
 }
 
 /// One event of a job's stream: its number, kind (`progress`, `stress`, `q6`,
@@ -162,10 +164,10 @@ impl JobStore {
         Ok(ids)
     }
 
-    pub fn set_status(&self, id: &str, status: JobStatus, error: Option<&serde_json::Value>) -> Result<(), StoreError> {
+    pub fn set_status(&self, id: &str, status: JobStatus, error: Option<&ErrorReport>) -> Result<(), StoreError> {
         self.conn().execute(
             "UPDATE jobs SET status = ?2, error = ?3 WHERE id = ?1",
-            params![id, status.as_str(), error.map(|e| e.to_string())],
+            params![id, status.as_str(), error.and_then(|e| serde_json::to_string(e).ok())],
         )?;
         Ok(())
     }
@@ -223,7 +225,9 @@ impl JobStore {
 }
 
 fn record(r: &rusqlite::Row) -> rusqlite::Result<JobRecord> {
-    let json = |s: Option<String>| s.and_then(|s| serde_json::from_str(&s).ok());
+    fn json<T: serde::de::DeserializeOwned>(s: Option<String>) -> Option<T> {
+        s.and_then(|s| serde_json::from_str(&s).ok())
+    }
     let status: String = r.get(1)?;
     Ok(JobRecord {
         id: r.get(0)?,
