@@ -160,6 +160,8 @@ function watch(id) {
   if (state.stream) state.stream.abort();
   Object.assign(state, { job: id, stress: [[], [], []], q6: [[], []], dirty: true, done: false });
   $("job-id").textContent = id;
+  // the job's own address: a link to /#job-… opens it with its plots
+  if (location.hash !== "#" + id) history.replaceState(null, "", "#" + id);
   $("final").hidden = true;
   $("cancel").disabled = false;
   setStatus("");
@@ -315,3 +317,6 @@ setInterval(draw, 250);
 setInterval(refreshJobs, 2000);
 loadPresets();
 refreshJobs();
+const linked = () => /^#job-[0-9]+$/.test(location.hash) && location.hash.slice(1) !== state.job;
+window.addEventListener("hashchange", () => linked() && watch(location.hash.slice(1)));
+if (linked()) watch(location.hash.slice(1));
