@@ -288,21 +288,16 @@ impl Service {
     /// Prometheus text: jobs by status, events/s of the running jobs, open streams.
     pub fn metrics(&self) -> Result<String, ServiceError> {
         use std::fmt::Write;
-        let jobs = self.store.list(&[], usize::MAX, None)?;
+        let (counts, rate) = self.store.counts()?;
+        let count = |status: JobStatus| counts.iter().find(|(s, _)| *s == status).map_or(0, |(_, n)| *n);
         let mut out = String::from("# HELP granflow_jobs Jobs by status.\n# TYPE granflow_jobs gauge\n");
         for status in
             [JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded, JobStatus::Failed, JobStatus::Canceled]
         {
-            let n = jobs.iter().filter(|j| j.status == status).count();
-            let _ = writeln!(out, "granflow_jobs{{status=\"{}\"}} {n}", status.as_str());
+            let _ = writeln!(out, "granflow_jobs{{status=\"{}\"}} {}", status.as_str(), count(status));
         }
-        let rate: f64 = jobs
-            .iter()
-            .filter(|j| j.status == JobStatus::Running)
-            .filter_map(|j| j.progress.as_ref()?.get("events_per_second")?.as_f64())
-            .fold(0.0, |a, b| a + b);
         let _ = writeln!(out, "# HELP granflow_events_per_second Events per second of the running jobs.\n# TYPE granflow_events_per_second gauge\ngranflow_events_per_second {rate}");
-        let queued = jobs.iter().filter(|j| j.status == JobStatus::Queued).count();
+        let queued = count(JobStatus::Queued);
         let _ = writeln!(out, "# HELP granflow_queue_length Jobs waiting for a worker.\n# TYPE granflow_queue_length gauge\ngranflow_queue_length {queued}");
         let subscribers = self.subscribers();
         let _ = writeln!(out, "# HELP granflow_stream_subscribers Open event streams.\n# TYPE granflow_stream_subscribers gauge\ngranflow_stream_subscribers {subscribers}");

@@ -139,6 +139,27 @@ impl JobStore {
     }
 
     /// Jobs in id order after `from` (exclusive), with one of `statuses` (all if empty).
+    /// How many jobs each status has, and the events per second of the running
+    /// ones together: counted by the database, no job read.
+    pub fn counts(&self) -> Result<(Vec<(JobStatus, u64)>, f64), StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare("SELECT status, COUNT(*) FROM jobs GROUP BY status")?;
+        let rows = stmt.query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, u64>(1)?)))?;
+        let mut counts = Vec::new();
+        for row in rows {
+            let (status, n) = row?;
+            if let Some(status) = JobStatus::parse(&status) {
+                counts.push((status, n));
+            }
+        }
+        let rate: Option<f64> = conn.query_row(
+            "SELECT SUM(json_extract(progress, '$.events_per_second')) FROM jobs WHERE status = 'running'",
+            [],
+            |r| r.get(0),
+        )?;
+        Ok((counts, rate.unwrap_or(0.0)))
+    }
+
     pub fn list(&self, statuses: &[JobStatus], limit: usize, from: Option<&str>) -> Result<Vec<JobRecord>, StoreError> {
         let conn = self.conn();
         let mut stmt = conn.prepare("SELECT id, status, spec, progress, error FROM jobs WHERE id > ?1 ORDER BY id")?;
@@ -259,5 +280,26 @@ mod tests {
         assert_eq!(store.queued().unwrap(), vec![a.id.clone()]);
         assert_eq!(store.list(&[JobStatus::Succeeded], 10, None).unwrap().len(), 1);
         assert!(store.get("job-missing").unwrap().is_none());
+    }
+
+    /// The database counts jobs by status and sums the running jobs' rates; a
+    /// finished job's last rate does not count.
+    #[test]
+    fn counts_come_from_the_database() {
+        let dir = std::env::temp_dir().join(format!("granflow-store-counts-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store = JobStore::open(&dir).unwrap();
+        let spec = serde_json::json!({"scene": {"kind": "box"}});
+        let ids: Vec<String> = (0..4).map(|_| store.insert(&spec, None).unwrap().id).collect();
+        for (id, rate) in ids.iter().zip([1.5e5, 2.5e5, 7.0e5]) {
+            store.set_status(id, JobStatus::Running, None).unwrap();
+            store.set_progress(id, &serde_json::json!({"events_per_second": rate})).unwrap();
+        }
+        store.set_status(&ids[2], JobStatus::Succeeded, None).unwrap();
+        let (counts, rate) = store.counts().unwrap();
+        let count = |status| counts.iter().find(|(s, _)| *s == status).map_or(0, |(_, n)| *n);
+        assert_eq!([count(JobStatus::Queued), count(JobStatus::Running), count(JobStatus::Succeeded)], [1, 2, 1]);
+        assert_eq!(rate, 4.0e5);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
