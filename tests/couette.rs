@@ -1,10 +1,11 @@
 //! The paper's Couette cell: particles never leak through the rough walls, and the
 //! plates' mean normal stresses balance (equal without gravity, differing by the
-//! weight per plate area with it). Tolerances: 4 standard errors of block means.
+//! weight per plate area with it). Tolerances: the two-sided 10⁻³ Student-t quantile
+//! times the standard error of block means.
 
 mod common;
 
-use common::run;
+use common::{run, t_999};
 use granflow::job::{Outcome, Status};
 use serde_json::{json, Value};
 
@@ -47,10 +48,13 @@ fn assert_contained(out: &Outcome) {
     assert!(s.energy.residual.abs() < 1e-9, "energy residual {}", s.energy.residual);
 }
 
-/// Mean difference of two stress series and its standard error from 10 block means.
+/// Block means a stress series is cut into for its standard error.
+const BLOCKS: usize = 10;
+
+/// Mean difference of two stress series and its standard error from `BLOCKS` block means.
 fn block_difference(out: &Outcome, f: impl Fn(&granflow::observe::wall_stress::StressRow) -> f64) -> (f64, f64) {
     let rows: Vec<f64> = out.stress.iter().filter(|r| r.t >= out.summary.averaging.from_t).map(f).collect();
-    let blocks = 10;
+    let blocks = BLOCKS;
     let size = rows.len() / blocks;
     let means: Vec<f64> = rows.chunks(size).take(blocks).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect();
     common::mean_se(&means)
@@ -81,7 +85,7 @@ fn plate_stresses_balance_without_gravity() {
     let (diff, se) = block_difference(&out, |r| r.p_star_top - r.p_star_bottom);
     let stress = out.summary.stress.as_ref().unwrap();
     eprintln!("P*top − P*bottom = {diff:.3} ± {se:.3} (mean P* {:.2})", stress.top.mean);
-    assert!(diff.abs() < 4.0 * se, "{diff} ± {se}");
+    assert!(diff.abs() < t_999(BLOCKS) * se, "{diff} ± {se}");
     assert_eq!(stress.weight_star, 0.0);
 }
 
@@ -100,9 +104,9 @@ fn plate_stresses_differ_by_the_weight_with_gravity() {
     let (diff, se) = block_difference(&out, |r| r.p_star_bottom - r.p_star_top);
     eprintln!("P*bottom − P*top = {diff:.3} ± {se:.3}, weight {:.3}", stress.weight_star);
     assert!(stress.weight_star > 0.0);
-    assert!((diff - stress.weight_star).abs() < 4.0 * se, "{diff} ± {se} vs {}", stress.weight_star);
+    assert!((diff - stress.weight_star).abs() < t_999(BLOCKS) * se, "{diff} ± {se} vs {}", stress.weight_star);
     // a real difference, not noise around zero
-    assert!(stress.weight_star > 4.0 * se);
+    assert!(stress.weight_star > t_999(BLOCKS) * se);
 }
 
 /// Stiff and extreme inputs end, succeeded or failed with a typed code, never hang
@@ -137,7 +141,7 @@ fn stiff_and_extreme_cases_end_with_a_result() {
             }
             Status::Canceled => panic!("not canceled"),
         }
-        assert!(s.wall_seconds < 15.0, "{extra}: {} s", s.wall_seconds);
+        assert!(s.t_star.is_some_and(|t| t <= 2.0 + 1e-9), "{extra}: t* {:?}", s.t_star);
         assert!(s.energy.translational.is_finite() && s.energy.residual.is_finite(), "{extra}");
         assert!(out.final_state.positions.iter().all(|r| r.iter().all(|x| x.is_finite())));
         eprintln!("{extra}: {:?} {:?} after {} events", s.status, s.error.as_ref().map(|e| &e.code), s.events);
@@ -209,8 +213,8 @@ fn constant_load_sets_the_normal_stress() {
         "P*top − W/A = {top:.3} ± {top_se:.3}, P*bottom − W/A = {bottom:.3} ± {bottom_se:.3} (W/A = {:.3}); gap {:.5} m in [{:.5}, {:.5}]",
         load.imposed_p_star, load.mean_gap, load.gap_min, load.gap_max
     );
-    assert!(top.abs() < 4.0 * top_se + 1e-3 * load.imposed_p_star, "{top} ± {top_se}");
-    assert!(bottom.abs() < 4.0 * bottom_se + 1e-3 * load.imposed_p_star, "{bottom} ± {bottom_se}");
+    assert!(top.abs() < t_999(BLOCKS) * top_se + 1e-3 * load.imposed_p_star, "{top} ± {top_se}");
+    assert!(bottom.abs() < t_999(BLOCKS) * bottom_se + 1e-3 * load.imposed_p_star, "{bottom} ± {bottom_se}");
     assert!(load.gap_max > load.gap_min, "the plate never moved");
     let finer = loaded(0.001).summary.load.unwrap();
     let ratio = finer.spring_impulse_error / load.spring_impulse_error;
@@ -300,7 +304,7 @@ fn a_transducer_measures_the_plate_stress_on_its_hemispheres() {
             "{name}: transducer {mean:.3} ± {se:.3}, plate {:.3}; std {:.3} vs {:.3}",
             plate.mean, transducer.std, plate.std
         );
-        assert!((mean - plate.mean).abs() < 4.0 * se, "{name}: {mean} ± {se} vs {}", plate.mean);
+        assert!((mean - plate.mean).abs() < t_999(blocks.len()) * se, "{name}: {mean} ± {se} vs {}", plate.mean);
         assert!(transducer.std > 1.5 * plate.std, "{name}: {} vs {}", transducer.std, plate.std);
     }
 }

@@ -1,11 +1,12 @@
 //! The engine against the hard-sphere and granular-gas literature
 //! (../shared/REFERENCES.md). Every tolerance is the statistical error of the runs
-//! (standard error over independent seeds) times 4, plus the stated accuracy of the
+//! (standard error over independent seeds) times the two-sided 10⁻³ Student-t
+//! quantile for their number (`common::t_999`), plus the stated accuracy of the
 //! reference where it is not exact.
 
 mod common;
 
-use common::{mean_se, run, slope, UNIT_DENSITY};
+use common::{mean_se, run, slope, t_999, UNIT_DENSITY};
 use granflow::job::Status;
 use granflow::scene::enskog_rate;
 use serde_json::json;
@@ -35,7 +36,7 @@ fn elastic_box_pressure_follows_carnahan_starling() {
         let err = (mean - z_cs).abs();
         eprintln!("phi {phi}: Z = {mean:.4} ± {se:.4} (CS {z_cs}), {:.3} %", 100.0 * err / z_cs);
         assert!(err < 0.01 * z_cs, "phi {phi}: Z = {mean} vs CS {z_cs}: more than 1 %");
-        assert!(err < 4.0 * se + 0.003 * z_cs, "phi {phi}: Z = {mean} ± {se} vs CS {z_cs}");
+        assert!(err < t_999(z.len()) * se + 0.003 * z_cs, "phi {phi}: Z = {mean} ± {se} vs CS {z_cs}");
     }
 }
 
@@ -104,10 +105,10 @@ fn inelastic_box_cools_by_haffs_law() {
     }
     let (k, k_se) = mean_se(&per_collision);
     eprintln!("cooling per collision {k:.5} ± {k_se:.5} (theory {rate_per_collision:.5})");
-    assert!((k - rate_per_collision).abs() < 4.0 * k_se + 0.002 * rate_per_collision);
+    assert!((k - rate_per_collision).abs() < t_999(per_collision.len()) * k_se + 0.002 * rate_per_collision);
     let (inv_tau, inv_tau_se) = mean_se(&per_time);
     eprintln!("1/tau {inv_tau:.5} ± {inv_tau_se:.5} (Enskog {enskog_inverse_tau:.5})");
-    assert!((inv_tau - enskog_inverse_tau).abs() < 4.0 * inv_tau_se + 0.03 * enskog_inverse_tau);
+    assert!((inv_tau - enskog_inverse_tau).abs() < t_999(per_time.len()) * inv_tau_se + 0.03 * enskog_inverse_tau);
 }
 
 /// Rough spheres with constant β (μ so large that Coulomb never limits β): the
@@ -143,7 +144,7 @@ fn rough_cooling_box_reaches_the_mean_field_spin_ratio() {
             .collect();
         let (mean, se) = mean_se(&ratios);
         eprintln!("beta0 {beta}: T_rot/T_tr = {mean:.4} ± {se:.4} (mean field {theory:.4})");
-        assert!((mean - theory).abs() < 4.0 * se + 0.03 * theory, "beta0 {beta}: {mean} vs {theory}");
+        assert!((mean - theory).abs() < t_999(ratios.len()) * se + 0.03 * theory, "beta0 {beta}: {mean} vs {theory}");
     }
 }
 
@@ -196,9 +197,12 @@ fn sheared_inelastic_flow_reaches_a_balanced_steady_state() {
     let (drift, drift_se) = mean_se(&t_late_drift);
     let (imbalance, imbalance_se) = mean_se(&balance);
     eprintln!("late temperature drift {drift:.4} ± {drift_se:.4}; heating/dissipation − 1 = {imbalance:.4} ± {imbalance_se:.4}");
-    assert!(drift.abs() < 4.0 * drift_se + 1e-3, "temperature still drifts: {drift} ± {drift_se}");
     assert!(
-        imbalance.abs() < 4.0 * imbalance_se + 2e-3,
+        drift.abs() < t_999(t_late_drift.len()) * drift_se + 1e-3,
+        "temperature still drifts: {drift} ± {drift_se}"
+    );
+    assert!(
+        imbalance.abs() < t_999(balance.len()) * imbalance_se + 2e-3,
         "heating and dissipation differ: {imbalance} ± {imbalance_se}"
     );
 }

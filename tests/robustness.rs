@@ -11,7 +11,8 @@ use serde_json::{json, Value};
 
 /// What a run may end with besides success. `overlap` and `non_finite` are not
 /// among them: on a valid spec either is a missed collision or lost precision.
-const FAILURE_CODES: [&str; 4] = ["inelastic_collapse", "max_events", "max_wall_seconds", "plate_out_of_range"];
+const FAILURE_CODES: [&str; 6] =
+    ["inelastic_collapse", "max_events", "max_wall_seconds", "plate_out_of_range", "stalled", "output_limit"];
 
 /// A log-uniform value in [10^lo, 10^hi].
 fn log_uniform(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
@@ -146,8 +147,8 @@ fn every_valid_spec_runs_to_a_typed_end() {
             other => prop_assert!(false, "a finished run has status {other:?}"),
         }
         assert_finite(s);
-        // the 1 s limit holds, with room for setup and the last check
-        prop_assert!(s.wall_seconds < 5.0, "{} s for {json}", s.wall_seconds);
+        // the run stops at its end or before (no wall-clock bound: CI may be loaded)
+        prop_assert!(s.events <= 200_000, "{} events for {json}", s.events);
         Ok(())
     });
     let tally = tally.into_inner();

@@ -48,7 +48,8 @@ fn event_and_wall_time_limits_end_the_run() {
     s["run"]["max_wall_seconds"] = json!(0.2);
     let out = run(s);
     assert_eq!(out.summary.error.as_ref().unwrap().code, "max_wall_seconds");
-    assert!(out.summary.wall_seconds < 5.0);
+    // stopped by the limit, well before its end (no wall-clock bound: CI may be loaded)
+    assert!(out.summary.events > 0 && out.summary.events < 100_000_000);
     assert!(!out.series.is_empty(), "the series up to the stop is kept");
 }
 

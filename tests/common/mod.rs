@@ -23,6 +23,19 @@ pub fn mean_se(xs: &[f64]) -> (f64, f64) {
     (mean, (var / n).sqrt())
 }
 
+/// The two-sided 10⁻³ quantile of Student's t for the mean of `samples` values
+/// (samples − 1 degrees of freedom): a bound of this many standard errors fails a
+/// correct result once in a thousand runs. (4 standard errors over 4 seeds would
+/// fail 2.8 % of them.)
+pub fn t_999(samples: usize) -> f64 {
+    const QUANTILES: [f64; 10] = [636.6, 31.60, 12.92, 8.610, 6.869, 5.959, 5.408, 5.041, 4.781, 4.587];
+    match samples {
+        0 | 1 => f64::INFINITY,
+        // past 10 degrees of freedom the tenth's quantile bounds the rest (normal: 3.29)
+        n => QUANTILES.get(n - 2).copied().unwrap_or(QUANTILES[9]),
+    }
+}
+
 /// Least-squares slope of y against x.
 pub fn slope(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len() as f64;
