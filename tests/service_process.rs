@@ -133,12 +133,16 @@ async fn sigterm_ends_streams_and_requeues_the_running_job() {
     let stopped_at = Instant::now();
     let killed = Command::new("kill").args(["-TERM", &server.id().to_string()]).status().unwrap();
     assert!(killed.success());
-    // the open stream ends, and the server exits cleanly, well within a second or two
-    while let Some(_chunk) = tokio::time::timeout(Duration::from_secs(10), stream.chunk())
+    // the open stream tells why it stops, then ends, and the server exits cleanly
+    let mut live = String::new();
+    while let Some(chunk) = tokio::time::timeout(Duration::from_secs(10), stream.chunk())
         .await
         .expect("the stream ends on shutdown")
         .unwrap_or(None)
-    {}
+    {
+        live.push_str(&String::from_utf8_lossy(&chunk));
+    }
+    assert!(live.contains("server stopped"), "the live stream ended without the re-queue: {live}");
     let exit = loop {
         if let Some(status) = server.try_wait().unwrap() {
             break status;

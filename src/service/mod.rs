@@ -81,13 +81,22 @@ pub struct Service {
     queue_size: usize,
     capacity: Capacity,
     cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
-    /// set by `shutdown`: workers put their jobs back on the queue, streams end
+    /// set by `shutdown`: workers put their jobs back on the queue
     stopping: Arc<AtomicBool>,
+    /// set once they have: streams send what was stored up to then, and end
+    stopped: AtomicBool,
     workers: Mutex<Vec<JoinHandle<()>>>,
 }
 
-/// How often an idle stream looks for new events, and a worker for shutdown.
+/// How often a worker looks for shutdown.
 const POLL: Duration = Duration::from_millis(100);
+
+/// Events a stream reads at once.
+const BATCH: usize = 500;
+
+/// How long an idle stream waits for an append before it checks that its reader is
+/// still there.
+const IDLE: Duration = Duration::from_secs(1);
 
 impl Service {
     /// Opens the store in `data`, queues what it holds queued, starts the workers.
@@ -103,6 +112,7 @@ impl Service {
             capacity: config.capacity,
             cancels: Arc::default(),
             stopping: Arc::default(),
+            stopped: AtomicBool::new(false),
             workers: Mutex::default(),
         });
         for id in pending {
@@ -133,10 +143,9 @@ impl Service {
         for handle in handles {
             let _ = handle.join();
         }
-    }
-
-    pub fn stopping(&self) -> bool {
-        self.stopping.load(Ordering::Relaxed)
+        // streams wake, send the re-queued jobs' last events and end
+        self.stopped.store(true, Ordering::SeqCst);
+        self.store.wake();
     }
 
     /// Validates and queues a spec given as JSON text. With an idempotency key, the
@@ -261,17 +270,26 @@ impl Service {
         }
         let (tx, rx) = tokio::sync::mpsc::channel(64);
         let open = Subscriber::new(s.clone());
+        // subscribed before the first read, so no append between a read and the
+        // wait is missed
+        let mut appended = s.store.subscribe();
         tokio::spawn(async move {
             let _open = open;
-            while !s.stopping() {
+            loop {
+                // read before the batch, so that the batch holds what a stopped
+                // server stored last (the `queued` of its interrupted jobs)
+                let stopped = s.stopped.load(Ordering::SeqCst);
+                appended.borrow_and_update();
                 let (s2, id2) = (s.clone(), id.clone());
-                let Ok(batch) = blocking(move || Ok(s2.store.events_after(&id2, after, 500)?)).await else { return };
-                if batch.is_empty() {
+                let Ok(batch) = blocking(move || Ok(s2.store.events_after(&id2, after, BATCH)?)).await else { return };
+                let full = batch.len() == BATCH;
+                if batch.is_empty() && !stopped {
                     // a reader that left while nothing happened ends its stream here
                     if tx.is_closed() {
                         return;
                     }
-                    tokio::time::sleep(POLL).await;
+                    // woken by the next append; the timeout notices a reader gone
+                    let _ = tokio::time::timeout(IDLE, appended.changed()).await;
                 }
                 for event in batch {
                     after = event.seq;
@@ -279,6 +297,9 @@ impl Service {
                     if tx.send(event).await.is_err() || done {
                         return;
                     }
+                }
+                if stopped && !full {
+                    return;
                 }
             }
         });

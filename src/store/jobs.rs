@@ -72,6 +72,8 @@ pub struct StoredEvent {
 pub struct JobStore {
     conn: Mutex<Connection>,
     dir: PathBuf,
+    /// bumped after every append: streams wait on it instead of polling
+    appended: tokio::sync::watch::Sender<u64>,
 }
 
 impl JobStore {
@@ -100,7 +102,7 @@ impl JobStore {
             );
             UPDATE jobs SET status = 'queued', progress = NULL WHERE status = 'running';",
         )?;
-        Ok(JobStore { conn: Mutex::new(conn), dir: dir.to_path_buf() })
+        Ok(JobStore { conn: Mutex::new(conn), dir: dir.to_path_buf(), appended: tokio::sync::watch::Sender::new(0) })
     }
 
     fn conn(&self) -> std::sync::MutexGuard<'_, Connection> {
@@ -215,7 +217,19 @@ impl JobStore {
             )?;
         }
         tx.commit()?;
+        drop(conn);
+        self.wake();
         Ok(())
+    }
+
+    /// A receiver that changes after every append (and every `wake`).
+    pub fn subscribe(&self) -> tokio::sync::watch::Receiver<u64> {
+        self.appended.subscribe()
+    }
+
+    /// Wakes every subscriber (an append does; so does a shutdown).
+    pub fn wake(&self) {
+        self.appended.send_modify(|n| *n = n.wrapping_add(1));
     }
 
     /// Stream events of a job after sequence number `after`, oldest first.
