@@ -438,3 +438,87 @@ impl Boundary for Couette {
         Some((k, u))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SIGMA: f64 = 1.0;
+    const L: [f64; 3] = [4.0, 4.0, 6.0];
+
+    /// A cell of plates `bottom` and `top` (hemisphere centres), the bottom moving at `u`.
+    fn cell(bottom: Vec<[f64; 2]>, top: Vec<[f64; 2]>, u: f64) -> Couette {
+        Couette::new(L, SIGMA, (u, bottom), (0.0, top))
+    }
+
+    fn query(walls: &Couette, r: Vec3, v: Vec3, g: f64) -> Option<(f64, WallHit)> {
+        let grid = CellGrid::new(L, SIGMA, 0);
+        let cell = grid.coords(grid.cell_of(&r));
+        let q = WallQuery {
+            r,
+            v,
+            cell,
+            n_z: grid.n[2],
+            cell_height: grid.width[2],
+            t: 0.0,
+            epoch: 0,
+            g,
+            horizon: f64::INFINITY,
+        };
+        walls.predict_wall(&q)
+    }
+
+    /// The plane of each plate stops a centre σ/2 from it: falling at 1 m/s from
+    /// z = 0.9 reaches the bottom's at 0.4 s; rising to the top's the same way; from
+    /// rest under gravity at sqrt(2 h/g).
+    #[test]
+    fn a_centre_meets_each_plate_plane_half_a_diameter_away() {
+        let walls = cell(Vec::new(), Vec::new(), 0.0);
+        let (t, hit) = query(&walls, Vec3::new(1.3, 1.7, 0.9), Vec3::new(0.2, 0.0, -1.0), 0.0).unwrap();
+        assert_eq!(hit, WallHit { plate: Plate::Bottom, sphere: PLANE });
+        assert!((t - 0.4).abs() < 1e-12, "{t}");
+        let (t, hit) = query(&walls, Vec3::new(1.3, 1.7, 5.1), Vec3::new(0.0, 0.0, 0.5), 0.0).unwrap();
+        assert_eq!(hit, WallHit { plate: Plate::Top, sphere: PLANE });
+        assert!((t - 0.8).abs() < 1e-12, "{t}");
+        let (t, _) = query(&walls, Vec3::new(1.3, 1.7, 0.9), Vec3::zeros(), 9.81).unwrap();
+        assert!((t - (2.0 * 0.4 / 9.81f64).sqrt()).abs() < 1e-12, "{t}");
+        // moving away from both, in the middle layers: nothing to meet
+        assert!(query(&walls, Vec3::new(1.3, 1.7, 0.9), Vec3::new(0.0, 0.0, 1.0), 0.0).is_none());
+        assert!(query(&walls, Vec3::new(1.3, 1.7, 3.0), Vec3::new(0.0, 0.0, -1.0), 0.0).is_none());
+    }
+
+    /// A hemisphere beside a falling centre (0.6σ off its axis) is met when they are
+    /// σ apart, 0.8σ above its plate, before the plane; on the top plate the same
+    /// from below, with the normal from the centre to the hemisphere.
+    #[test]
+    fn a_hemisphere_is_met_at_one_diameter() {
+        let walls = cell(vec![[1.5, 1.5]], vec![[2.5, 2.5]], 0.0);
+        let (t, hit) = query(&walls, Vec3::new(2.1, 1.5, 0.95), Vec3::new(0.0, 0.0, -2.0), 0.0).unwrap();
+        assert_eq!(hit, WallHit { plate: Plate::Bottom, sphere: 0 });
+        assert!((t - 0.075).abs() < 1e-12, "{t}");
+        let (t, hit) = query(&walls, Vec3::new(3.1, 2.5, 5.05), Vec3::new(0.0, 0.0, 1.0), 0.0).unwrap();
+        assert_eq!(hit, WallHit { plate: Plate::Top, sphere: 0 });
+        assert!((t - 0.15).abs() < 1e-12, "{t}");
+        let (k, u) = walls.wall_contact(hit, &Vec3::new(3.1, 2.5, 5.2), t).unwrap();
+        assert!((k - Vec3::new(-0.6, 0.0, 0.8)).norm() < 1e-12, "{k:?}");
+        assert_eq!(u, Vec3::zeros());
+    }
+
+    /// A plate sliding at u brings its hemisphere to a resting centre 0.8σ above the
+    /// plane: they touch when the horizontal distance is 0.6σ, after (1.8 − 0.6)σ/u;
+    /// across the periodic x boundary too; the hemisphere's position moves with it.
+    #[test]
+    fn a_sliding_plate_brings_its_hemispheres_along() {
+        let u = 0.5;
+        let walls = cell(vec![[0.5, 1.5]], Vec::new(), u);
+        let (t, hit) = query(&walls, Vec3::new(2.3, 1.5, 0.8), Vec3::zeros(), 0.0).unwrap();
+        assert_eq!(hit, WallHit { plate: Plate::Bottom, sphere: 0 });
+        assert!((t - 1.2 / u).abs() < 1e-12, "{t}");
+        // the same meeting through the boundary: the centre at x = 0.3, behind by 0.2 + 4 − 2.3
+        let walls = cell(vec![[2.5, 1.5]], Vec::new(), u);
+        let (t, _) = query(&walls, Vec3::new(0.3, 1.5, 0.8), Vec3::zeros(), 0.0).unwrap();
+        assert!((t - 1.2 / u).abs() < 1e-12, "{t}");
+        assert!((walls.sphere_position(Plate::Bottom, 0, 4.0) - Vec3::new(0.5, 1.5, 0.0)).norm() < 1e-12);
+        assert_eq!(walls.hemispheres(0.0), vec![(Vec3::new(2.5, 1.5, 0.0), Vec3::new(u, 0.0, 0.0))]);
+    }
+}
