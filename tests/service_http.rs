@@ -369,3 +369,60 @@ async fn a_token_guards_everything_but_health() {
     assert_eq!(client.get(&jobs).bearer_auth("s3cret").send().await.unwrap().status(), 200);
     assert_eq!(client.post(&jobs).json(&small_box(1.0)).send().await.unwrap().status(), 401);
 }
+
+/// Submit and validate are one check: a spec that validation refuses is refused at
+/// submit with the same errors (the geometric checks of the scene included), a
+/// restart that names a file or a foreign id is refused by both, trailing text
+/// after the spec is malformed, and a parse error names a field or a position,
+/// never `.` or `?`.
+#[tokio::test]
+async fn both_doors_refuse_the_same_specs_with_the_same_errors() {
+    let server = start(&data_dir("doors"), 1).await;
+    let client = reqwest::Client::new();
+    let (jobs, validate) = (format!("{}/v1/jobs", server.base), format!("{}/v1/jobs:validate", server.base));
+    let couette = |extra: Value| {
+        let mut spec = json!({"scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
+                                        "wall_spheres_per_side": 10, "shear_rate": 10.0},
+                              "run": {"until": {"t_star": 1.0}}});
+        for (k, v) in extra.as_object().unwrap() {
+            for (field, value) in v.as_object().unwrap() {
+                spec[k][field] = value.clone();
+            }
+        }
+        spec
+    };
+    for (spec, path) in [
+        // checks that need the scene's geometry
+        (couette(json!({"scene": {"gap": 0.008}})), "scene.gap"),
+        (couette(json!({"scene": {"drive": "top", "load": {"force": 1e9}}})), "scene.load.force"),
+        // a restart names a finished job of this server, never a file
+        (couette(json!({"scene": {"initial": {"kind": "restart", "path": "/etc/passwd"}}})), "scene.initial"),
+        (couette(json!({"scene": {"initial": {"kind": "restart", "job": "../x"}}})), "scene.initial"),
+    ] {
+        let mut answers = Vec::new();
+        for door in [&jobs, &validate] {
+            let r = client.post(door).json(&spec).send().await.unwrap();
+            assert_eq!(r.status(), 422, "{door}: {spec}");
+            let body: Value = r.json().await.unwrap();
+            assert_eq!(body["errors"][0]["path"], path, "{door}: {body}");
+            answers.push(body["errors"].clone());
+        }
+        assert_eq!(answers[0], answers[1], "the doors disagree on {spec}");
+    }
+    let valid = couette(json!({}));
+    for text in [format!("{valid} }}garbage"), format!("{valid}{valid}")] {
+        for door in [&jobs, &validate] {
+            let r =
+                client.post(door).header("content-type", "application/json").body(text.clone()).send().await.unwrap();
+            assert_eq!(r.status(), 400, "{door}: {text}");
+        }
+    }
+    for text in [r#"{"scene": {"kind": "box",}}"#, r#"{"scene": {"kind": "box"},}"#, "[]", "{"] {
+        let r = client.post(&jobs).header("content-type", "application/json").body(text).send().await.unwrap();
+        assert_eq!(r.status(), 400, "{text}");
+        let path = r.json::<Value>().await.unwrap()["path"].as_str().unwrap().to_string();
+        assert!(!path.is_empty() && path != "." && !path.contains('?'), "{text}: path {path:?}");
+    }
+    let list: Value = client.get(&jobs).send().await.unwrap().json().await.unwrap();
+    assert!(list["results"].as_array().unwrap().is_empty(), "nothing was queued");
+}

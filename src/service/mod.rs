@@ -152,9 +152,7 @@ impl Service {
     /// same key and spec give back the job already made; the same key with another
     /// spec is a conflict.
     pub fn submit(&self, body: &str, idempotency_key: Option<&str>) -> Result<JobRecord, ServiceError> {
-        let spec = JobSpec::from_json(body)?;
-        spec.validate(self.capacity).map_err(ServiceError::Invalid)?;
-        self.check_restart(&spec)?;
+        let (spec, _) = self.checked(body)?;
         let value = serde_json::to_value(&spec).unwrap_or(serde_json::Value::Null);
         if let Some(key) = idempotency_key {
             if let Some(existing) = self.store.by_idempotency_key(key)? {
@@ -202,8 +200,17 @@ impl Service {
 
     /// The derived scene of a spec, or every error.
     pub fn validate(&self, body: &str) -> Result<crate::scene::Derived, ServiceError> {
+        Ok(self.checked(body)?.1)
+    }
+
+    /// The one check of a spec for every door (submit and validate, HTTP and gRPC):
+    /// it parses, every value is in range, the scene can be built from it, and a
+    /// restart names a finished job of this server.
+    fn checked(&self, body: &str) -> Result<(JobSpec, crate::scene::Derived), ServiceError> {
         let spec = JobSpec::from_json(body)?;
-        crate::scene::derive(&spec, self.capacity).map_err(ServiceError::Invalid)
+        let derived = crate::scene::derive(&spec, self.capacity).map_err(ServiceError::Invalid)?;
+        self.check_restart(&spec)?;
+        Ok((spec, derived))
     }
 
     pub fn get(&self, id: &str) -> Result<JobRecord, ServiceError> {

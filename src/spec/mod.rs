@@ -352,9 +352,21 @@ impl JobSpec {
     /// Parses JSON text, naming the field path of the first problem.
     pub fn from_json(text: &str) -> Result<JobSpec, ParseError> {
         let de = &mut serde_json::Deserializer::from_str(text);
-        serde_path_to_error::deserialize(de)
-            .map_err(|e| ParseError { path: e.path().to_string(), message: e.inner().to_string() })
+        let spec =
+            serde_path_to_error::deserialize(&mut *de).map_err(|e| parse_error(&e.path().to_string(), e.inner()))?;
+        // nothing may follow the spec
+        de.end().map_err(|e| parse_error("", &e))?;
+        Ok(spec)
     }
+}
+
+/// A parse error at the nearest field the parser had reached, or, where it had
+/// reached none (the top level, or between fields), at its line and column.
+fn parse_error(path: &str, inner: &serde_json::Error) -> ParseError {
+    let known: Vec<&str> = path.split('.').take_while(|s| !s.is_empty() && *s != "?").collect();
+    let path =
+        if known.is_empty() { format!("line {} column {}", inner.line(), inner.column()) } else { known.join(".") };
+    ParseError { path, message: inner.to_string() }
 }
 
 /// Limits of the installation, not of the physics.
