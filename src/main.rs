@@ -59,6 +59,13 @@ enum Command {
         /// Worker threads running jobs (default: available cores).
         #[arg(long)]
         workers: Option<usize>,
+        /// The most particles a job may have.
+        #[arg(long, default_value_t = 2_000_000)]
+        max_particles: u64,
+        /// The longest wall time a job may take, s: a spec may ask less, one that
+        /// names none gets this (default: no limit).
+        #[arg(long)]
+        max_job_seconds: Option<f64>,
     },
     /// Run a study: many jobs on a pool of threads, then a report of them all.
     Study {
@@ -124,8 +131,9 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Validate { spec } => validate(&spec),
         Command::Run { spec, out, quiet } => run(&spec, &out, quiet),
-        Command::Serve { http, grpc, data, workers, token_file } => {
-            serve([http, grpc], &data, workers, token_file.as_deref())
+        Command::Serve { http, grpc, data, workers, token_file, max_particles, max_job_seconds } => {
+            let capacity = Capacity { max_particles, max_job_seconds };
+            serve([http, grpc], &data, workers, capacity, token_file.as_deref())
         }
         Command::Health { http } => health(http),
         Command::Study { study: StudyKind::Paper { out, jobs, quick, report_only } } => {
@@ -184,7 +192,13 @@ fn run_study(plan: StudyPlan, out: &Path, jobs: Option<usize>, quick: bool, repo
     }
 }
 
-fn serve(addrs: [SocketAddr; 2], data: &Path, workers: Option<usize>, token_file: Option<&Path>) -> ExitCode {
+fn serve(
+    addrs: [SocketAddr; 2],
+    data: &Path,
+    workers: Option<usize>,
+    capacity: Capacity,
+    token_file: Option<&Path>,
+) -> ExitCode {
     let token = match token_file {
         Some(f) => match std::fs::read_to_string(f) {
             Ok(t) => Some(t.trim().to_string()),
@@ -200,7 +214,11 @@ fn serve(addrs: [SocketAddr; 2], data: &Path, workers: Option<usize>, token_file
         eprintln!("{addr}: a non-loopback address needs a token (GRANFLOW_TOKEN or --token-file)");
         return ExitCode::from(2);
     }
-    let mut config = service::Config::default();
+    if let Some(limit) = capacity.max_job_seconds.filter(|s| !(s.is_finite() && *s > 0.0)) {
+        eprintln!("--max-job-seconds {limit}: a number of seconds above 0");
+        return ExitCode::from(2);
+    }
+    let mut config = service::Config { capacity, ..service::Config::default() };
     if let Some(w) = workers {
         config.workers = w.max(1);
     }

@@ -130,7 +130,7 @@ fn validation_names_every_bad_field() {
         "material": {"restitution": {"model": "constant", "e0": 1.5}, "beta0": 2.0, "friction": -0.1},
         "run": {"until": {"t_star": 5.0}}
     }));
-    let errors = bad.validate(Capacity { max_particles: 1000 }).unwrap_err();
+    let errors = bad.validate(Capacity { max_particles: 1000, ..Capacity::default() }).unwrap_err();
     let paths: Vec<&str> = errors.iter().map(|e| e.path.as_str()).collect();
     for p in [
         "scene.particles",
@@ -147,7 +147,7 @@ fn validation_names_every_bad_field() {
     assert_eq!(e.value, json!(0.7));
     assert!(e.allowed.contains("0.62"), "{}", e.allowed);
     let too_many = spec(box_spec(0.3, 5000, 1.0, json!({"events": 10})));
-    let errors = too_many.validate(Capacity { max_particles: 1000 }).unwrap_err();
+    let errors = too_many.validate(Capacity { max_particles: 1000, ..Capacity::default() }).unwrap_err();
     assert_eq!(errors[0].path, "scene.particles");
     assert!(errors[0].allowed.contains("1000"));
 }

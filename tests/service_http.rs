@@ -19,7 +19,11 @@ async fn start(data: &std::path::Path, workers: usize) -> Server {
 }
 
 async fn start_with(data: &std::path::Path, workers: usize, token: Option<&str>) -> Server {
-    let service: Arc<Service> = Service::start(data, Config { workers, ..Config::default() }).expect("store opens");
+    start_config(data, Config { workers, ..Config::default() }, token).await
+}
+
+async fn start_config(data: &std::path::Path, config: Config, token: Option<&str>) -> Server {
+    let service: Arc<Service> = Service::start(data, config).expect("store opens");
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let base = format!("http://{}", listener.local_addr().unwrap());
     let token = token.map(str::to_owned);
@@ -425,4 +429,28 @@ async fn both_doors_refuse_the_same_specs_with_the_same_errors() {
     }
     let list: Value = client.get(&jobs).send().await.unwrap().json().await.unwrap();
     assert!(list["results"].as_array().unwrap().is_empty(), "nothing was queued");
+}
+
+/// Operator limits (`serve --max-particles`, `--max-job-seconds`): a spec over them
+/// is refused at submit with the limit named; one that names no wall-time limit
+/// runs under the server's.
+#[tokio::test]
+async fn operator_limits_are_named_at_submit_and_applied() {
+    let capacity = granflow::spec::Capacity { max_particles: 1000, max_job_seconds: Some(5.0) };
+    let server = start_config(&data_dir("limits"), Config { workers: 1, capacity, ..Config::default() }, None).await;
+    let client = reqwest::Client::new();
+    let jobs = format!("{}/v1/jobs", server.base);
+    let mut big = small_box(1.0);
+    big["scene"]["particles"] = json!(2000);
+    big["run"]["max_wall_seconds"] = json!(60.0);
+    let r = client.post(&jobs).json(&big).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    let errors = r.json::<Value>().await.unwrap()["errors"].clone();
+    let named = |path: &str, limit: &str| {
+        errors.as_array().unwrap().iter().any(|e| e["path"] == path && e["allowed"].as_str().unwrap().contains(limit))
+    };
+    assert!(named("scene.particles", "1000"), "{errors}");
+    assert!(named("run.max_wall_seconds", "--max-job-seconds"), "{errors}");
+    let job: Value = client.post(&jobs).json(&small_box(1.0)).send().await.unwrap().json().await.unwrap();
+    assert_eq!(job["spec"]["run"]["max_wall_seconds"], 5.0, "{job}");
 }

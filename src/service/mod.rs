@@ -207,9 +207,13 @@ impl Service {
     /// it parses, every value is in range, the scene can be built from it, and a
     /// restart names a finished job of this server.
     fn checked(&self, body: &str) -> Result<(JobSpec, crate::scene::Derived), ServiceError> {
-        let spec = JobSpec::from_json(body)?;
+        let mut spec = JobSpec::from_json(body)?;
         let derived = crate::scene::derive(&spec, self.capacity).map_err(ServiceError::Invalid)?;
         self.check_restart(&spec)?;
+        // a job that names no wall-time limit runs under the server's
+        if spec.run.max_wall_seconds.is_none() {
+            spec.run.max_wall_seconds = self.capacity.max_job_seconds;
+        }
         Ok((spec, derived))
     }
 

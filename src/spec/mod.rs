@@ -369,15 +369,19 @@ fn parse_error(path: &str, inner: &serde_json::Error) -> ParseError {
     ParseError { path, message: inner.to_string() }
 }
 
-/// Limits of the installation, not of the physics.
+/// Limits of the installation, not of the physics (`serve --max-particles`,
+/// `--max-job-seconds`).
 #[derive(Clone, Copy, Debug)]
 pub struct Capacity {
     pub max_particles: u64,
+    /// the longest wall time a job may take: a spec may ask less, and one that names
+    /// none gets this (none: no limit)
+    pub max_job_seconds: Option<f64>,
 }
 
 impl Default for Capacity {
     fn default() -> Self {
-        Capacity { max_particles: 2_000_000 }
+        Capacity { max_particles: 2_000_000, max_job_seconds: None }
     }
 }
 
@@ -624,6 +628,9 @@ impl JobSpec {
         }
         if let Some(w) = r.max_wall_seconds {
             c.range("run.max_wall_seconds", w, 0.0, 1e9, true);
+            if let Some(limit) = capacity.max_job_seconds.filter(|&limit| w > limit) {
+                c.fail("run.max_wall_seconds", w, format!("at most {limit} s: this server's --max-job-seconds"));
+            }
         }
         c.range("run.overlap_tolerance", r.overlap_tolerance, 0.0, 0.5, true);
         self.check_observe(&mut c);
