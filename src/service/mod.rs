@@ -154,19 +154,17 @@ impl Service {
     pub fn submit(&self, body: &str, idempotency_key: Option<&str>) -> Result<JobRecord, ServiceError> {
         let (spec, _) = self.checked(body)?;
         let value = serde_json::to_value(&spec).unwrap_or(serde_json::Value::Null);
-        if let Some(key) = idempotency_key {
-            if let Some(existing) = self.store.by_idempotency_key(key)? {
-                if existing.spec == value {
-                    return Ok(existing);
-                }
-                return Err(ServiceError::Conflict(
-                    existing.id,
-                    existing.status.as_str(),
-                    "that Idempotency-Key came with another spec",
-                ));
+        let (record, new) = self.store.insert(&value, idempotency_key)?;
+        if !new {
+            if record.spec == value {
+                return Ok(record);
             }
+            return Err(ServiceError::Conflict(
+                record.id,
+                record.status.as_str(),
+                "that Idempotency-Key came with another spec",
+            ));
         }
-        let record = self.store.insert(&value, idempotency_key)?;
         self.cancels
             .lock()
             .unwrap_or_else(|e| e.into_inner())
@@ -409,11 +407,30 @@ impl Pool {
                 continue;
             }
             let flag = self.cancels.lock().unwrap_or_else(|e| e.into_inner()).entry(id.clone()).or_default().clone();
-            run_one(&self.store, &record, &flag, &self.stopping, self.capacity);
+            let run = || run_one(&self.store, &record, &flag, &self.stopping, self.capacity);
+            if let Err(panic) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
+                fail_panicked(&self.store, &id, panic.as_ref());
+            }
             // a finished job needs no cancel flag: keep the map to the live jobs
             self.cancels.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
         }
     }
+}
+
+/// A job whose run panicked (a bug) fails with `internal` and the panic's message;
+/// its worker goes on with the next.
+fn fail_panicked(store: &JobStore, id: &str, panic: &(dyn std::any::Any + Send)) {
+    let what = panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into());
+    let error = ErrorReport { code: ErrorCode::Internal.as_str().into(), message: format!("the run panicked: {what}") };
+    let _ = store.set_status(id, JobStatus::Failed, Some(&error));
+    let _ = store.append_events(
+        id,
+        &[("status", serde_json::json!({"status": "failed", "error": error})), ("done", serde_json::json!({}))],
+    );
 }
 
 fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: &AtomicBool, capacity: Capacity) {
@@ -520,4 +537,29 @@ fn record_fraction(store: &JobStore, id: &str) -> f64 {
 fn stress_batch(rows: &[crate::observe::wall_stress::StressRow]) -> serde_json::Value {
     let rows: Vec<[f64; 3]> = rows.iter().map(|r| [r.t_star, r.p_star_top, r.p_star_bottom]).collect();
     serde_json::json!({"columns": ["t_star", "p_star_top", "p_star_bottom"], "rows": rows})
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A panicking run fails its job with `internal` and the panic's message, and its
+    /// stream ends.
+    #[test]
+    fn a_panicked_run_fails_its_job_as_internal() {
+        let dir = std::env::temp_dir().join(format!("granflow-panic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store = JobStore::open(&dir).unwrap();
+        let id = store.insert(&serde_json::json!({}), None).unwrap().0.id;
+        store.set_status(&id, JobStatus::Running, None).unwrap();
+        let panic = std::panic::catch_unwind(|| panic!("bins of {} s", 0.0)).unwrap_err();
+        fail_panicked(&store, &id, panic.as_ref());
+        let record = store.get(&id).unwrap().unwrap();
+        assert_eq!(record.status, JobStatus::Failed);
+        let error = record.error.unwrap();
+        assert_eq!((error.code.as_str(), error.message.as_str()), ("internal", "the run panicked: bins of 0 s"));
+        let events = store.events_after(&id, 0, 10).unwrap();
+        assert_eq!(events.last().map(|e| e.kind.as_str()), Some("done"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

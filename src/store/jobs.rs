@@ -76,8 +76,13 @@ pub struct JobStore {
     appended: tokio::sync::watch::Sender<u64>,
 }
 
+/// Crashes of the server a job may be running at before it is failed instead of
+/// run again.
+pub const MAX_CRASHES: u32 = 3;
+
 impl JobStore {
-    /// Opens (or creates) the store in `dir`; running jobs go back to the queue.
+    /// Opens (or creates) the store in `dir`; running jobs go back to the queue (or
+    /// fail, at their `MAX_CRASHES`th crash).
     pub fn open(dir: &Path) -> Result<Self, StoreError> {
         std::fs::create_dir_all(dir.join("jobs"))?;
         let conn = Connection::open(dir.join("granflow.sqlite"))?;
@@ -99,9 +104,43 @@ impl JobStore {
                 kind TEXT NOT NULL,
                 data TEXT NOT NULL,
                 PRIMARY KEY (job, seq)
-            );
-            UPDATE jobs SET status = 'queued', progress = NULL WHERE status = 'running';",
+            );",
         )?;
+        // the crash count came after the first stores: add it where it is missing
+        let has_crashes = conn.prepare("SELECT crashes FROM jobs LIMIT 0").is_ok();
+        if !has_crashes {
+            conn.execute_batch("ALTER TABLE jobs ADD COLUMN crashes INTEGER NOT NULL DEFAULT 0;")?;
+        }
+        // a job running now was interrupted by a crash: it runs again, unless it was
+        // running at each of the last MAX_CRASHES crashes (it may be their cause)
+        let error = ErrorReport {
+            code: "internal".into(),
+            message: format!("the job was running at {MAX_CRASHES} crashes of the server: it is not run again"),
+        };
+        let error = serde_json::to_string(&error).unwrap_or_default();
+        let tx = conn.unchecked_transaction()?;
+        tx.execute("UPDATE jobs SET crashes = crashes + 1 WHERE status = 'running'", [])?;
+        let failed: Vec<String> = {
+            let mut stmt = tx.prepare("SELECT id FROM jobs WHERE status = 'running' AND crashes >= ?1")?;
+            let rows = stmt.query_map([MAX_CRASHES], |r| r.get(0))?;
+            rows.collect::<Result<_, _>>()?
+        };
+        for id in &failed {
+            tx.execute("UPDATE jobs SET status = 'failed', error = ?2 WHERE id = ?1", params![id, error])?;
+            let last: i64 =
+                tx.query_row("SELECT COALESCE(MAX(seq), 0) FROM events WHERE job = ?1", [id], |r| r.get(0))?;
+            let status = format!(r#"{{"status": "failed", "error": {error}}}"#);
+            tx.execute(
+                "INSERT INTO events (job, seq, kind, data) VALUES (?1, ?2, 'status', ?3)",
+                params![id, last + 1, status],
+            )?;
+            tx.execute(
+                "INSERT INTO events (job, seq, kind, data) VALUES (?1, ?2, 'done', '{}')",
+                params![id, last + 2],
+            )?;
+        }
+        tx.execute("UPDATE jobs SET status = 'queued', progress = NULL WHERE status = 'running'", [])?;
+        tx.commit()?;
         Ok(JobStore { conn: Mutex::new(conn), dir: dir.to_path_buf(), appended: tokio::sync::watch::Sender::new(0) })
     }
 
@@ -109,27 +148,36 @@ impl JobStore {
         self.conn.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// Adds a queued job and returns its record.
-    pub fn insert(&self, spec: &serde_json::Value, idempotency_key: Option<&str>) -> Result<JobRecord, StoreError> {
+    /// Adds a queued job and returns its record, and true; or, when a job already
+    /// holds `idempotency_key`, returns that one, and false. One step under the
+    /// connection's lock, so concurrent submits with one key make one job. Ids
+    /// count up from the highest ever given (SQLite's AUTOINCREMENT sequence), so a
+    /// deleted job's id is never given again.
+    pub fn insert(
+        &self,
+        spec: &serde_json::Value,
+        idempotency_key: Option<&str>,
+    ) -> Result<(JobRecord, bool), StoreError> {
         let conn = self.conn();
+        if let Some(key) = idempotency_key {
+            let sql = "SELECT id, status, spec, progress, error FROM jobs WHERE idempotency_key = ?1";
+            if let Some(existing) = conn.query_row(sql, [key], record).optional()? {
+                return Ok((existing, false));
+            }
+        }
         let tx = conn.unchecked_transaction()?;
-        let next: i64 = tx.query_row("SELECT COALESCE(MAX(seq), 0) + 1 FROM jobs", [], |r| r.get(0))?;
+        let next: i64 = tx.query_row(
+            "SELECT MAX(COALESCE((SELECT seq FROM sqlite_sequence WHERE name = 'jobs'), 0), COALESCE(MAX(seq), 0)) + 1 FROM jobs",
+            [],
+            |r| r.get(0),
+        )?;
         let id = format!("job-{next:08}");
         tx.execute(
-            "INSERT INTO jobs (id, status, spec, idempotency_key) VALUES (?1, 'queued', ?2, ?3)",
-            params![id, spec.to_string(), idempotency_key],
+            "INSERT INTO jobs (seq, id, status, spec, idempotency_key) VALUES (?1, ?2, 'queued', ?3, ?4)",
+            params![next, id, spec.to_string(), idempotency_key],
         )?;
         tx.commit()?;
-        Ok(JobRecord { id, status: JobStatus::Queued, spec: spec.clone(), progress: None, error: None })
-    }
-
-    /// The job submitted with an idempotency key, if any.
-    pub fn by_idempotency_key(&self, key: &str) -> Result<Option<JobRecord>, StoreError> {
-        let conn = self.conn();
-        let row = conn
-            .query_row("SELECT id, status, spec, progress, error FROM jobs WHERE idempotency_key = ?1", [key], record)
-            .optional()?;
-        Ok(row)
+        Ok((JobRecord { id, status: JobStatus::Queued, spec: spec.clone(), progress: None, error: None }, true))
     }
 
     pub fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
@@ -282,8 +330,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("granflow-store-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let store = JobStore::open(&dir).unwrap();
-        let a = store.insert(&serde_json::json!({"scene": {"kind": "box"}}), None).unwrap();
-        let b = store.insert(&serde_json::json!({"scene": {"kind": "box"}}), None).unwrap();
+        let a = store.insert(&serde_json::json!({"scene": {"kind": "box"}}), None).unwrap().0;
+        let b = store.insert(&serde_json::json!({"scene": {"kind": "box"}}), None).unwrap().0;
         assert!(b.id > a.id);
         store.set_status(&a.id, JobStatus::Running, None).unwrap();
         store.set_status(&b.id, JobStatus::Succeeded, None).unwrap();
@@ -304,7 +352,7 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         let store = JobStore::open(&dir).unwrap();
         let spec = serde_json::json!({"scene": {"kind": "box"}});
-        let ids: Vec<String> = (0..4).map(|_| store.insert(&spec, None).unwrap().id).collect();
+        let ids: Vec<String> = (0..4).map(|_| store.insert(&spec, None).unwrap().0.id).collect();
         for (id, rate) in ids.iter().zip([1.5e5, 2.5e5, 7.0e5]) {
             store.set_status(id, JobStatus::Running, None).unwrap();
             store.set_progress(id, &serde_json::json!({"events_per_second": rate})).unwrap();
@@ -314,6 +362,65 @@ mod tests {
         let count = |status| counts.iter().find(|(s, _)| *s == status).map_or(0, |(_, n)| *n);
         assert_eq!([count(JobStatus::Queued), count(JobStatus::Running), count(JobStatus::Succeeded)], [1, 2, 1]);
         assert_eq!(rate, 4.0e5);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Ids count up from the highest ever given: a deleted newest job's id is not
+    /// given again.
+    #[test]
+    fn ids_are_never_reused() {
+        let dir = std::env::temp_dir().join(format!("granflow-store-ids-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store = JobStore::open(&dir).unwrap();
+        let spec = serde_json::json!({});
+        let a = store.insert(&spec, None).unwrap().0.id;
+        store.delete(&a).unwrap();
+        let b = store.insert(&spec, None).unwrap().0.id;
+        assert!(b > a, "{a} then {b}");
+        drop(store);
+        let store = JobStore::open(&dir).unwrap();
+        store.delete(&b).unwrap();
+        assert!(store.insert(&spec, None).unwrap().0.id > b);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Concurrent inserts with one idempotency key make one job.
+    #[test]
+    fn one_idempotency_key_makes_one_job() {
+        let dir = std::env::temp_dir().join(format!("granflow-store-key-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store = std::sync::Arc::new(JobStore::open(&dir).unwrap());
+        let threads: Vec<_> = (0..16)
+            .map(|_| {
+                let store = store.clone();
+                std::thread::spawn(move || store.insert(&serde_json::json!({"a": 1}), Some("k")).unwrap())
+            })
+            .collect();
+        let results: Vec<(JobRecord, bool)> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+        assert_eq!(results.iter().filter(|(_, new)| *new).count(), 1);
+        assert!(results.iter().all(|(r, _)| r.id == results[0].0.id));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A job running at each of MAX_CRASHES crashes fails with `internal` and its
+    /// stream ends, instead of running again at every start.
+    #[test]
+    fn a_job_running_at_every_crash_is_failed_not_rerun() {
+        let dir = std::env::temp_dir().join(format!("granflow-store-crash-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let id = JobStore::open(&dir).unwrap().insert(&serde_json::json!({}), None).unwrap().0.id;
+        for crash in 1..=MAX_CRASHES {
+            let store = JobStore::open(&dir).unwrap();
+            let status = store.get(&id).unwrap().unwrap().status;
+            assert_eq!(status, JobStatus::Queued, "before crash {crash}");
+            store.set_status(&id, JobStatus::Running, None).unwrap();
+        }
+        let store = JobStore::open(&dir).unwrap();
+        let record = store.get(&id).unwrap().unwrap();
+        assert_eq!(record.status, JobStatus::Failed);
+        assert_eq!(record.error.unwrap().code, "internal");
+        assert_eq!(store.events_after(&id, 0, 10).unwrap().last().unwrap().kind, "done");
+        assert!(store.queued().unwrap().is_empty());
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
