@@ -208,8 +208,12 @@ fn serve(
             }
         },
         None => std::env::var("GRANFLOW_TOKEN").ok().map(|t| t.trim().to_string()),
+    };
+    // a token given but blank would silently turn authentication off
+    if token.as_deref() == Some("") {
+        eprintln!("the token (GRANFLOW_TOKEN or --token-file) is blank: give one, or none for loopback without auth");
+        return ExitCode::from(2);
     }
-    .filter(|t| !t.is_empty());
     if let Some(addr) = addrs.iter().find(|a| !a.ip().is_loopback()).filter(|_| token.is_none()) {
         eprintln!("{addr}: a non-loopback address needs a token (GRANFLOW_TOKEN or --token-file)");
         return ExitCode::from(2);

@@ -234,3 +234,17 @@ fn a_signal_cancels_a_run_and_keeps_its_files() {
     std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
     assert!(err.contains("canceled by a signal"), "{err}");
 }
+
+/// A token given but blank is refused (it would have turned authentication off
+/// without a word).
+#[test]
+fn a_blank_token_is_refused() {
+    let out = granflow()
+        .args(["serve", "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0", "--data"])
+        .arg(std::env::temp_dir().join(format!("granflow-blank-token-{}", std::process::id())))
+        .env("GRANFLOW_TOKEN", "   ")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("blank"), "{}", String::from_utf8_lossy(&out.stderr));
+}

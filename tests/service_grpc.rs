@@ -208,7 +208,7 @@ async fn bad_requests_get_their_codes() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_token_guards_simulations_but_not_health_and_reflection_lists_the_service() {
+async fn a_token_guards_simulations_and_reflection_but_not_health() {
     let (addr, _) = start("auth", one_worker(), Some("s3cret")).await;
     let channel = Channel::from_shared(addr).unwrap().connect().await.unwrap();
 
@@ -237,12 +237,16 @@ async fn a_token_guards_simulations_but_not_health_and_reflection_lists_the_serv
         server_reflection_client::ServerReflectionClient, server_reflection_request::MessageRequest,
         server_reflection_response::MessageResponse, ServerReflectionRequest,
     };
-    let mut reflection = ServerReflectionClient::new(channel);
-    let request = ServerReflectionRequest {
+    let request = || ServerReflectionRequest {
         host: String::new(),
         message_request: Some(MessageRequest::ListServices(String::new())),
     };
-    let mut responses = reflection.server_reflection_info(tokio_stream::iter([request])).await.unwrap().into_inner();
+    // reflection lists the services: only with the token
+    let mut anonymous = ServerReflectionClient::new(channel.clone());
+    let refused = anonymous.server_reflection_info(tokio_stream::iter([request()])).await.unwrap_err();
+    assert_eq!(refused.code(), Code::Unauthenticated);
+    let mut reflection = ServerReflectionClient::with_interceptor(channel, with("s3cret"));
+    let mut responses = reflection.server_reflection_info(tokio_stream::iter([request()])).await.unwrap().into_inner();
     let Some(MessageResponse::ListServicesResponse(list)) = responses.next().await.unwrap().unwrap().message_response
     else {
         panic!("no service list")
@@ -286,4 +290,32 @@ async fn the_library_server_serves_both_doors_and_stops_on_shutdown() {
     let ended = tokio::time::timeout(Duration::from_secs(20), server).await.expect("the server stops");
     ended.expect("the server task ends").expect("the server ends without error");
     let _ = std::fs::remove_dir_all(&data);
+}
+
+/// A watch from past the end of a finished job's events ends at once with `Done`
+/// (it hung before), a sequence number beyond SQLite's integers replays nothing
+/// (it replayed every event), and a status filter that names no status is refused
+/// (it was ignored).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn watching_past_the_end_ends_and_bad_filters_are_refused() {
+    let (addr, _service) = start("past-end", one_worker(), None).await;
+    let mut c = client(&addr).await;
+    let id = c.submit_job(submit_request(&couette(0.5))).await.unwrap().into_inner().id;
+    wait_status(&mut c, &id, &[proto::JobStatus::Succeeded]).await;
+    let all = watch(&mut c, &id, 0, usize::MAX).await;
+    let last = all.last().unwrap().seq;
+    for after in [last, last + 10, 1 << 63, u64::MAX] {
+        let events = tokio::time::timeout(Duration::from_secs(10), watch(&mut c, &id, after, usize::MAX))
+            .await
+            .unwrap_or_else(|_| panic!("a watch after {after} hangs"));
+        assert_eq!(events.len(), 1, "after {after}: {events:?}");
+        assert!(matches!(events[0].payload, Some(Payload::Done(_))), "after {after}: {events:?}");
+    }
+    let bad = proto::ListJobsRequest { statuses: vec![99], ..Default::default() };
+    assert_eq!(c.list_jobs(bad).await.unwrap_err().code(), Code::InvalidArgument);
+    // HTTP's 1 MiB body limit holds for gRPC requests too
+    let name = "x".repeat(3 << 20);
+    let big = proto::SubmitJobRequest { spec_json: format!(r#"{{"name": "{name}"}}"#), idempotency_key: String::new() };
+    let code = c.submit_job(big).await.unwrap_err().code();
+    assert!(matches!(code, Code::ResourceExhausted | Code::OutOfRange), "{code:?}");
 }

@@ -454,3 +454,28 @@ async fn operator_limits_are_named_at_submit_and_applied() {
     let job: Value = client.post(&jobs).json(&small_box(1.0)).send().await.unwrap().json().await.unwrap();
     assert_eq!(job["spec"]["run"]["max_wall_seconds"], 5.0, "{job}");
 }
+
+/// Only regular files a job wrote are served: a link placed among its results is
+/// not followed.
+#[tokio::test]
+async fn a_link_among_the_results_is_not_served() {
+    let data = data_dir("links");
+    let server = start(&data, 1).await;
+    let client = reqwest::Client::new();
+    let job: Value = client
+        .post(format!("{}/v1/jobs", server.base))
+        .json(&small_box(1.0))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let id = job["id"].as_str().unwrap();
+    let url = format!("{}/v1/jobs/{id}", server.base);
+    wait_for(&client, &url, |s| s == "succeeded").await;
+    let dir = data.join("jobs").join(id);
+    std::os::unix::fs::symlink(dir.join("energy.csv"), dir.join("link.csv")).unwrap();
+    assert_eq!(client.get(format!("{url}/results/energy.csv")).send().await.unwrap().status(), 200);
+    assert_eq!(client.get(format!("{url}/results/link.csv")).send().await.unwrap().status(), 409);
+}

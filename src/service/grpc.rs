@@ -7,6 +7,7 @@ use std::sync::Arc;
 
 use serde_json::Value;
 use tokio_stream::{Stream, StreamExt};
+use tonic::service::interceptor::InterceptedService;
 use tonic::{Request, Response, Status};
 
 use super::{blocking, ErrorCode, Service, ServiceError};
@@ -39,8 +40,12 @@ impl From<ServiceError> for Status {
     }
 }
 
+/// The largest request either door reads (HTTP's body limit too).
+pub const MAX_REQUEST_BYTES: usize = 1 << 20;
+
 /// The health, reflection and simulation services; with a `token`, `Simulations`
-/// wants `authorization: Bearer <token>` (health stays open, as `/healthz` does).
+/// and reflection want `authorization: Bearer <token>` (health stays open, as
+/// `/healthz` does). Requests are read up to `MAX_REQUEST_BYTES`.
 pub async fn routes(service: Arc<Service>, token: Option<String>) -> Result<tonic::service::Routes, ServiceError> {
     let (reporter, health) = tonic_health::server::health_reporter();
     reporter.set_service_status("granflow.v1.Simulations", tonic_health::ServingStatus::Serving).await;
@@ -49,7 +54,9 @@ pub async fn routes(service: Arc<Service>, token: Option<String>) -> Result<toni
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()
         .map_err(|e| ServiceError::Internal(format!("reflection: {e}")))?;
-    let simulations = SimulationsServer::with_interceptor(Grpc(service), move |request: Request<()>| {
+    // health stays open, as /healthz does; reflection lists the services, so it
+    // needs the token as the simulations do
+    let guard = move |request: Request<()>| {
         let Some(expected) = token.as_deref() else { return Ok(request) };
         let given = request.metadata().get("authorization").and_then(|v| v.to_str().ok());
         if super::bearer_matches(given, expected) {
@@ -57,7 +64,11 @@ pub async fn routes(service: Arc<Service>, token: Option<String>) -> Result<toni
         } else {
             Err(Status::new(ErrorCode::Unauthorized.grpc_code(), "a bearer token is required"))
         }
-    });
+    };
+    // the same body limit as HTTP's
+    let simulations = SimulationsServer::new(Grpc(service)).max_decoding_message_size(MAX_REQUEST_BYTES);
+    let simulations = InterceptedService::new(simulations, guard.clone());
+    let reflection = InterceptedService::new(reflection, guard);
     let mut routes = tonic::service::RoutesBuilder::default();
     routes.add_service(health).add_service(reflection).add_service(simulations);
     Ok(routes.routes())
@@ -97,7 +108,13 @@ impl Simulations for Grpc {
         request: Request<proto::ListJobsRequest>,
     ) -> Result<Response<proto::ListJobsResponse>, Status> {
         let request = request.into_inner();
-        let statuses: Vec<JobStatus> = request.statuses().filter_map(from_proto_status).collect();
+        let mut statuses = Vec::with_capacity(request.statuses.len());
+        for &raw in &request.statuses {
+            match proto::JobStatus::try_from(raw).ok().and_then(from_proto_status) {
+                Some(status) => statuses.push(status),
+                None => return Err(Status::invalid_argument(format!("statuses: {raw} is no job status (1 to 5)"))),
+            }
+        }
         let limit = if request.limit == 0 { 50 } else { request.limit.clamp(1, 1000) as usize };
         let from = (!request.from.is_empty()).then_some(request.from);
         let s = self.0.clone();

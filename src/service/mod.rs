@@ -260,7 +260,9 @@ impl Service {
         let known = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.') && !name.starts_with('.');
         let path = self.store.results_dir(id).join(name);
         // files of a run cut short by a crash are never served: only a finished job's
-        if !record.status.finished() || !known || !path.is_file() {
+        // only a regular file the job wrote: never a link placed there
+        let regular = std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_file());
+        if !record.status.finished() || !known || !regular {
             let reason = if record.status.finished() { "no such result file" } else { "results come when it finishes" };
             return Err(ServiceError::Conflict(id.into(), record.status.as_str(), reason));
         }
@@ -271,7 +273,9 @@ impl Service {
     /// them, until `done` or shutdown. Each subscriber reads the store on its own task
     /// at its own pace: a slow or stalled one slows neither the solver nor the others,
     /// and one that falls behind simply reads older rows.
-    pub async fn watch(self: &Arc<Self>, id: &str, mut after: u64) -> Result<WatchStream, ServiceError> {
+    pub async fn watch(self: &Arc<Self>, id: &str, after: u64) -> Result<WatchStream, ServiceError> {
+        // sequence numbers are SQLite integers: a larger `after` is past them all
+        let mut after = after.min(i64::MAX as u64);
         let (s, id) = (self.clone(), id.to_owned());
         {
             let (s, id) = (s.clone(), id.clone());
@@ -292,6 +296,15 @@ impl Service {
                 let (s2, id2) = (s.clone(), id.clone());
                 let Ok(batch) = blocking(move || Ok(s2.store.events_after(&id2, after, BATCH)?)).await else { return };
                 let full = batch.len() == BATCH;
+                if batch.is_empty() {
+                    // past the end of a log that has ended: nothing more will come
+                    let (s2, id2) = (s.clone(), id.clone());
+                    let ended = blocking(move || Ok(s2.store.has_ended(&id2)?)).await;
+                    if ended.unwrap_or(true) {
+                        let _ = tx.send(StoredEvent { seq: after, kind: "done".into(), data: "{}".into() }).await;
+                        return;
+                    }
+                }
                 if batch.is_empty() && !stopped {
                     // a reader that left while nothing happened ends its stream here
                     if tx.is_closed() {
@@ -438,6 +451,8 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     let fail = |code: &str, message: String| {
         let error = ErrorReport { code: code.into(), message };
         let _ = store.set_status(id, JobStatus::Failed, Some(&error));
+        let status = serde_json::json!({"status": "failed", "error": error});
+        let _ = store.append_events(id, &[("status", status), ("done", serde_json::json!({}))]);
     };
     let spec: JobSpec = match serde_json::from_value(record.spec.clone()) {
         Ok(s) => s,
@@ -489,7 +504,9 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
         Ok(o) => o,
         Err(e) => return fail("scene", e.to_string()),
     };
-    if stopping.load(Ordering::Relaxed) && outcome.summary.status == job::Status::Canceled {
+    // interrupted by shutdown and not also cancelled by its owner
+    let interrupted = stopping.load(Ordering::Relaxed) && !cancel.load(Ordering::Relaxed);
+    if interrupted && outcome.summary.status == job::Status::Canceled {
         // interrupted by shutdown, not by its owner: it runs again at the next start
         let _ = store.set_status(id, JobStatus::Queued, None);
         let _ =

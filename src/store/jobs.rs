@@ -280,6 +280,12 @@ impl JobStore {
         self.appended.send_modify(|n| *n = n.wrapping_add(1));
     }
 
+    /// Whether a job's event log has ended (holds its `done`).
+    pub fn has_ended(&self, id: &str) -> Result<bool, StoreError> {
+        let sql = "SELECT EXISTS (SELECT 1 FROM events WHERE job = ?1 AND kind = 'done')";
+        Ok(self.conn().query_row(sql, [id], |r| r.get(0))?)
+    }
+
     /// Stream events of a job after sequence number `after`, oldest first.
     pub fn events_after(&self, id: &str, after: u64, limit: usize) -> Result<Vec<StoredEvent>, StoreError> {
         let conn = self.conn();
