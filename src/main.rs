@@ -60,11 +60,10 @@ enum Command {
         #[arg(long)]
         workers: Option<usize>,
         /// The most particles a job may have.
-        #[arg(long, default_value_t = 2_000_000)]
+        #[arg(long, value_name = "N", default_value_t = 2_000_000)]
         max_particles: u64,
-        /// The longest wall time a job may take, s: a spec may ask less, one that
-        /// names none gets this (default: no limit).
-        #[arg(long)]
+        /// Longest wall time of a job in s; a job that names none gets it.
+        #[arg(long, value_name = "S")]
         max_job_seconds: Option<f64>,
     },
     /// Run a study: many jobs on a pool of threads, then a report of them all.
@@ -254,7 +253,8 @@ fn serve(
         let bound = |l: &tokio::net::TcpListener, asked: SocketAddr| l.local_addr().unwrap_or(asked);
         let (http, grpc) = (bound(&http_listener, http), bound(&grpc_listener, grpc));
         eprintln!("granflow serving HTTP on http://{http}, gRPC on {grpc} (data in {})", data.display());
-        let listeners = service::server::Listeners { http: http_listener, grpc: grpc_listener };
+        let listeners =
+            service::server::Listeners { http: http_listener, grpc: grpc_listener, limits: Default::default() };
         let on_signal = async {
             shutdown_signal().await;
             eprintln!("stopping: interrupted jobs go back on the queue");

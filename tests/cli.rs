@@ -172,15 +172,21 @@ fn version_and_help_document_every_flag() {
     for (command, flags) in [
         ("run", &["--out", "--quiet"][..]),
         ("validate", &[][..]),
-        ("serve", &["--http", "--grpc", "--token-file", "--data", "--workers"][..]),
+        (
+            "serve",
+            &["--http", "--grpc", "--token-file", "--data", "--workers", "--max-particles", "--max-job-seconds"][..],
+        ),
     ] {
         let out = granflow().args([command, "--help"]).output().unwrap();
         assert!(out.status.success());
         let help = String::from_utf8_lossy(&out.stdout);
         for flag in flags {
-            // each flag with a sentence of its own
-            let line = help.lines().find(|l| l.trim_start().starts_with(flag)).unwrap_or_else(|| panic!("{help}"));
-            assert!(line.split_whitespace().count() > 3, "{command} {flag} undocumented: {line}");
+            // each flag with a sentence of its own, beside it or (when clap wraps) below
+            let lines: Vec<&str> = help.lines().collect();
+            let at = lines.iter().position(|l| l.trim_start().starts_with(flag)).unwrap_or_else(|| panic!("{help}"));
+            let words = |k: usize| lines.get(k).map_or(0, |l| l.split_whitespace().count());
+            let below = lines.get(at + 1).is_some_and(|l| !l.trim_start().starts_with('-'));
+            assert!(words(at) > 3 || (below && words(at + 1) > 3), "{command} {flag} undocumented: {}", lines[at]);
         }
     }
 }

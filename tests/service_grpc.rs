@@ -271,7 +271,7 @@ async fn the_library_server_serves_both_doors_and_stops_on_shutdown() {
     let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let (http_addr, grpc_addr) = (http.local_addr().unwrap(), grpc.local_addr().unwrap());
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(serve(Listeners { http, grpc }, service, None, async {
+    let server = tokio::spawn(serve(Listeners { http, grpc, limits: Default::default() }, service, None, async {
         let _ = stopped.await;
     }));
     let health = reqwest::get(format!("http://{http_addr}/healthz")).await.unwrap();
@@ -318,4 +318,44 @@ async fn watching_past_the_end_ends_and_bad_filters_are_refused() {
     let big = proto::SubmitJobRequest { spec_json: format!(r#"{{"name": "{name}"}}"#), idempotency_key: String::new() };
     let code = c.submit_job(big).await.unwrap_err().code();
     assert!(matches!(code, Code::ResourceExhausted | Code::OutOfRange), "{code:?}");
+}
+
+/// Slow and half-open clients (slow-loris): a connection that does not finish its
+/// headers within the timeout is closed, one over the connection limit is closed at
+/// once, and the server answers again as soon as they are gone.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn half_open_connections_are_closed_and_the_server_stays_healthy() {
+    use granflow::service::server::{serve, ConnectionLimits, Listeners};
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let data = std::env::temp_dir().join(format!("granflow-grpc-{}-loris", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    let service = Service::start(&data, one_worker()).expect("store opens");
+    let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = http.local_addr().unwrap();
+    let limits = ConnectionLimits { max_connections: 64, header_timeout: Duration::from_millis(500) };
+    tokio::spawn(serve(Listeners { http, grpc, limits }, service, None, std::future::pending()));
+    let mut loris = Vec::new();
+    for _ in 0..100 {
+        let mut c = tokio::net::TcpStream::connect(addr).await.unwrap();
+        c.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\n").await.unwrap();
+        loris.push(c);
+    }
+    // every one is closed by the server: over the limit at once, the rest at the timeout
+    for c in loris.iter_mut() {
+        let mut buf = [0u8; 512];
+        let closed = tokio::time::timeout(Duration::from_secs(10), async {
+            loop {
+                match c.read(&mut buf).await {
+                    Ok(0) | Err(_) => break,
+                    Ok(_) => continue,
+                }
+            }
+        })
+        .await;
+        assert!(closed.is_ok(), "a half-open connection stayed open");
+    }
+    let health = reqwest::get(format!("http://{addr}/healthz")).await.unwrap();
+    assert_eq!(health.status(), 200);
+    let _ = std::fs::remove_dir_all(&data);
 }

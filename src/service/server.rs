@@ -3,17 +3,39 @@
 //! (interrupted jobs go back on the queue) and both servers finish their requests.
 //! The binary only parses arguments, binds and waits for a signal.
 
-use std::future::{Future, IntoFuture};
+use std::future::Future;
 use std::sync::Arc;
+use std::time::Duration;
 
+use hyper_util::rt::{TokioExecutor, TokioIo, TokioTimer};
+use hyper_util::server::conn::auto::Builder;
+use hyper_util::server::graceful::GracefulShutdown;
+use hyper_util::service::TowerToHyperService;
 use tokio::net::TcpListener;
+use tokio::sync::Semaphore;
 
 use super::{grpc, http, Service, ServiceError};
 
-/// Where the HTTP and the gRPC server listen.
+/// What one client may hold of the HTTP server.
+#[derive(Clone, Copy, Debug)]
+pub struct ConnectionLimits {
+    /// open connections at most; one over it is closed at once
+    pub max_connections: usize,
+    /// time a connection has to send a request's headers
+    pub header_timeout: Duration,
+}
+
+impl Default for ConnectionLimits {
+    fn default() -> Self {
+        ConnectionLimits { max_connections: 512, header_timeout: Duration::from_secs(10) }
+    }
+}
+
+/// Where the HTTP and the gRPC server listen, and the HTTP connections' limits.
 pub struct Listeners {
     pub http: TcpListener,
     pub grpc: TcpListener,
+    pub limits: ConnectionLimits,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -39,8 +61,8 @@ pub async fn serve(
     let until_stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
         let _ = rx.wait_for(|s| *s).await;
     };
-    let http_server = axum::serve(listeners.http, http::router(service.clone(), token))
-        .with_graceful_shutdown(until_stopped(stopped.clone()));
+    let router = http::router(service.clone(), token);
+    let http_server = serve_http(listeners.http, router, listeners.limits, until_stopped(stopped.clone()));
     let grpc_server = grpc::serve(routes, listeners.grpc, until_stopped(stopped));
     let on_shutdown = async move {
         shutdown.await;
@@ -48,8 +70,45 @@ pub async fn serve(
         let _ = tokio::task::spawn_blocking(move || service.shutdown()).await;
         let _ = stop.send(true);
     };
-    let (http_result, grpc_result, ()) = tokio::join!(http_server.into_future(), grpc_server, on_shutdown);
-    http_result?;
+    let ((), grpc_result, ()) = tokio::join!(http_server, grpc_server, on_shutdown);
     grpc_result?;
     Ok(())
+}
+
+/// The HTTP server: each connection must send its headers within the timeout, and
+/// connections over the limit are closed as they come; at `stopped` it takes no
+/// more and waits for the open ones to finish (the streams end on shutdown).
+async fn serve_http(
+    listener: TcpListener,
+    router: axum::Router,
+    limits: ConnectionLimits,
+    stopped: impl Future<Output = ()>,
+) {
+    let open = Arc::new(Semaphore::new(limits.max_connections));
+    let graceful = GracefulShutdown::new();
+    let mut builder = Builder::new(TokioExecutor::new());
+    builder.http1().timer(TokioTimer::new()).header_read_timeout(limits.header_timeout);
+    tokio::pin!(stopped);
+    loop {
+        let stream = tokio::select! {
+            accepted = listener.accept() => match accepted {
+                Ok((stream, _)) => stream,
+                // out of descriptors, say: let connections close before the next
+                Err(_) => {
+                    tokio::time::sleep(Duration::from_millis(10)).await;
+                    continue;
+                }
+            },
+            () = &mut stopped => break,
+        };
+        let Ok(permit) = open.clone().try_acquire_owned() else { continue };
+        let connection =
+            builder.serve_connection_with_upgrades(TokioIo::new(stream), TowerToHyperService::new(router.clone()));
+        let connection = graceful.watch(connection.into_owned());
+        tokio::spawn(async move {
+            let _ = connection.await;
+            drop(permit);
+        });
+    }
+    graceful.shutdown().await;
 }
