@@ -4,7 +4,7 @@
 mod common;
 
 use common::{run, spec, UNIT_DENSITY};
-use granflow::job::Status;
+use granflow::job::{Control, Status};
 use granflow::scene;
 use granflow::spec::Capacity;
 use rand::SeedableRng;
@@ -243,4 +243,21 @@ fn a_resting_bed_that_cannot_finish_in_its_budget_is_stalled_early_with_evidence
     assert!(cluster.fraction_of_particles < 0.5);
     assert!(cluster.z_range[1] < 0.5 * s.scene.lz, "{cluster:?}");
     assert!(s.energy.residual.abs() < 1e-9);
+}
+
+/// Setup answers cancel: a caller that asks to stop while the random start is
+/// packed gets `Stopped` from the packing, not a run (a packing of 2·10⁶ spheres
+/// takes minutes, and a cancel or a shutdown used to wait for it).
+#[test]
+fn a_cancel_during_packing_stops_the_packing() {
+    use granflow::scene::{init::PackingError, SceneError};
+    let spec = spec(box_spec(0.5, 20_000, 1.0, json!({"collisions_per_particle": 1.0})));
+    let mut asked = 0;
+    let result = granflow::job::run(&spec, Capacity::default(), None, &mut |u| {
+        asked += 1;
+        assert_eq!(u.progress.fraction, 0.0);
+        Control::Cancel
+    });
+    assert!(matches!(result, Err(SceneError::Packing(PackingError::Stopped))), "{:?}", result.err());
+    assert_eq!(asked, 1, "the packing stops at its first question");
 }

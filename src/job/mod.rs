@@ -39,7 +39,10 @@ pub fn run(
     restart: Option<&Snapshot>,
     on_progress: &mut dyn FnMut(&Update) -> Control,
 ) -> Result<Outcome, SceneError> {
-    let scene = scene::build(spec, capacity, restart)?;
+    // setup (a packing) answers cancel and shutdown too
+    let setup = Instant::now();
+    let mut stop = || on_progress(&Update::setup(setup.elapsed().as_secs_f64())) == Control::Cancel;
+    let scene = scene::build_stoppable(spec, capacity, restart, &mut stop)?;
     let outcome = match &scene.geometry {
         Geometry::Periodic { lengths } => with_surface(spec, &scene, Periodic::new(*lengths), NoGravity, on_progress),
         Geometry::LeesEdwards { lengths, shear_rate } => {

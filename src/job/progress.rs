@@ -64,6 +64,22 @@ pub struct Update<'a> {
     pub q6: &'a [Q6Row],
 }
 
+impl Update<'_> {
+    /// While the scene is built, before the run: nothing done yet.
+    pub fn setup(wall_seconds: f64) -> Self {
+        let progress = Progress {
+            t: 0.0,
+            t_star: None,
+            events: 0,
+            events_per_second: 0.0,
+            fraction: 0.0,
+            wall_seconds,
+            recent_rate: None,
+        };
+        Update { progress, stress: &[], q6: &[] }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Control {
     Continue,

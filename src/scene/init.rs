@@ -19,6 +19,9 @@ use crate::physics::Vec3;
 /// keeps gaps of about this size at the true diameter.
 const INFLATION: f64 = 1.0 + 2e-3;
 const MAX_STEPS: usize = 200_000;
+/// Steps between two questions to the caller whether to stop.
+const STOP_CHECK_STEPS: usize = 16;
+
 /// A relaxation whose largest overlap has not fallen by a tenth over this many steps is jammed.
 const STAGNATION_STEPS: usize = 20_000;
 
@@ -26,6 +29,9 @@ const STAGNATION_STEPS: usize = 20_000;
 pub enum PackingError {
     #[error("relaxation to solid fraction {solid_fraction} left an overlap of {overlap:e} σ after {steps} steps")]
     NotRelaxed { solid_fraction: f64, overlap: f64, steps: usize },
+    /// the caller asked it to stop (a cancel or a shutdown)
+    #[error("stopped while packing")]
+    Stopped,
 }
 
 /// Where a packing lives.
@@ -41,28 +47,31 @@ pub enum Container<'a> {
 }
 
 /// `n` non-overlapping spheres of diameter `sigma` in `container`.
+/// `stop` is asked now and then; when it answers true the packing ends as `Stopped`.
 pub fn random_packing(
     n: usize,
     container: Container,
     sigma: f64,
     rng: &mut ChaCha8Rng,
+    stop: &mut dyn FnMut() -> bool,
 ) -> Result<Vec<Vec3>, PackingError> {
     // work in units of the inflated diameter
     let d = sigma * INFLATION;
     match container {
         Container::Periodic(lengths) => {
             let l = lengths.map(|x| x / d);
-            relax(n, &Periodic::new(l), &[], None, rng).map(|x| scaled(x, d))
+            relax(n, &Periodic::new(l), &[], None, rng, stop).map(|x| scaled(x, d))
         }
         Container::Slab { lengths, obstacles, starts } => {
             let l = lengths.map(|x| x / d);
             let slab = Couette::new(l, 1.0, (0.0, Vec::new()), (0.0, Vec::new()));
             let fixed: Vec<Vec3> = obstacles.iter().map(|o| o / d).collect();
             let starts = starts.iter().map(|(a, b)| (a / d, b / d)).collect();
-            relax(n, &slab, &fixed, Some(SlabLimits { height: l[2], starts }), rng).map(|x| scaled(x, d))
+            relax(n, &slab, &fixed, Some(SlabLimits { height: l[2], starts }), rng, stop).map(|x| scaled(x, d))
         }
     }
-    .map_err(|(overlap, steps)| {
+    .map_err(|stopped| {
+        let Some((overlap, steps)) = stopped else { return PackingError::Stopped };
         let volume: f64 = match container {
             Container::Periodic(l) | Container::Slab { lengths: l, .. } => l.iter().product(),
         };
@@ -111,7 +120,8 @@ fn relax(
     fixed: &[Vec3],
     slab: Option<SlabLimits>,
     rng: &mut ChaCha8Rng,
-) -> Result<Vec<Vec3>, (f64, usize)> {
+    stop: &mut dyn FnMut() -> bool,
+) -> Result<Vec<Vec3>, Option<(f64, usize)>> {
     let l = boundary.lengths();
     let slab_height = slab.as_ref().map(|s| s.height);
     let mut x: Vec<Vec3> = (0..n)
@@ -139,9 +149,12 @@ fn relax(
     let mut checkpoint = f64::INFINITY;
     for step in 0..MAX_STEPS {
         worst = overlaps(&x, &mut grid, &mut cell_of, &mut f);
+        if step % STOP_CHECK_STEPS == 0 && stop() {
+            return Err(None);
+        }
         if step % STAGNATION_STEPS == 0 {
             if step > 0 && worst > 0.9 * checkpoint {
-                return Err((worst, step));
+                return Err(Some((worst, step)));
             }
             checkpoint = worst;
         }
@@ -186,7 +199,7 @@ fn relax(
             x[2] = if slab_height.is_some() { x[2].clamp(0.0, l[2]) } else { x[2].rem_euclid(l[2]) };
         }
     }
-    Err((worst, MAX_STEPS))
+    Err(Some((worst, MAX_STEPS)))
 }
 
 /// Interleaves the bits of three cell coordinates (21 bits each).

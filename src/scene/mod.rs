@@ -478,6 +478,17 @@ fn top_plate_height(snap: &Snapshot) -> f64 {
 /// Builds the initial state of a valid spec; `restart` is the state a `restart`
 /// start continues from.
 pub fn build(spec: &JobSpec, capacity: Capacity, restart: Option<&Snapshot>) -> Result<Scene, SceneError> {
+    build_stoppable(spec, capacity, restart, &mut || false)
+}
+
+/// `build`, asking `stop` now and then while it packs (a large packing takes
+/// minutes): when it answers true the build ends as `PackingError::Stopped`.
+pub fn build_stoppable(
+    spec: &JobSpec,
+    capacity: Capacity,
+    restart: Option<&Snapshot>,
+    stop: &mut dyn FnMut() -> bool,
+) -> Result<Scene, SceneError> {
     let mut derived = derive(spec, capacity).map_err(SceneError::Invalid)?;
     let s = &spec.scene;
     let n = s.particles as usize;
@@ -536,7 +547,7 @@ pub fn build(spec: &JobSpec, capacity: Capacity, restart: Option<&Snapshot>) -> 
                 Some(snap) => snap.positions.iter().map(|r| r + mid_gap).collect(),
                 None => {
                     let mut positions = crystal;
-                    positions.extend(init::random_packing(n - positions.len(), container, s.diameter, &mut rng)?);
+                    positions.extend(init::random_packing(n - positions.len(), container, s.diameter, &mut rng, stop)?);
                     positions
                 }
             };
@@ -564,7 +575,7 @@ pub fn build(spec: &JobSpec, capacity: Capacity, restart: Option<&Snapshot>) -> 
         SceneKind::LeesEdwards | SceneKind::Box => {
             let positions = match restart {
                 Some(snap) => snap.positions.clone(),
-                None => init::random_packing(n, init::Container::Periodic(lengths), s.diameter, &mut rng)?,
+                None => init::random_packing(n, init::Container::Periodic(lengths), s.diameter, &mut rng, stop)?,
             };
             let geometry = if s.kind == SceneKind::Box {
                 Geometry::Periodic { lengths }

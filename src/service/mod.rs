@@ -19,6 +19,8 @@ use std::time::{Duration, Instant};
 pub use error_code::ErrorCode;
 
 use crate::job::{self, Control, ErrorReport};
+use crate::scene::init::PackingError;
+use crate::scene::SceneError;
 use crate::spec::{Capacity, FieldError, InitialSpec, JobSpec, ParseError};
 use crate::store::jobs::{JobRecord, JobStatus, JobStore, StoreError, StoredEvent};
 use crate::store::results;
@@ -500,18 +502,28 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
         }
         _ => None,
     };
-    let mut outcome = match job::run(&spec, capacity, restart.as_ref(), &mut on_progress) {
-        Ok(o) => o,
-        Err(e) => return fail("scene", e.to_string()),
-    };
-    // interrupted by shutdown and not also cancelled by its owner
-    let interrupted = stopping.load(Ordering::Relaxed) && !cancel.load(Ordering::Relaxed);
-    if interrupted && outcome.summary.status == job::Status::Canceled {
+    let requeue = || {
         // interrupted by shutdown, not by its owner: it runs again at the next start
         let _ = store.set_status(id, JobStatus::Queued, None);
         let _ =
             store.append_events(id, &[("status", serde_json::json!({"status": "queued", "reason": "server stopped"}))]);
-        return;
+    };
+    // interrupted by shutdown and not also cancelled by its owner
+    let interrupted = || stopping.load(Ordering::Relaxed) && !cancel.load(Ordering::Relaxed);
+    let mut outcome = match job::run(&spec, capacity, restart.as_ref(), &mut on_progress) {
+        Ok(o) => o,
+        // stopped while it packed: no run to write
+        Err(SceneError::Packing(PackingError::Stopped)) if interrupted() => return requeue(),
+        Err(SceneError::Packing(PackingError::Stopped)) => {
+            let _ = store.set_status(id, JobStatus::Canceled, None);
+            let status = serde_json::json!({"status": "canceled"});
+            let _ = store.append_events(id, &[("status", status), ("done", serde_json::json!({}))]);
+            return;
+        }
+        Err(e) => return fail("scene", e.to_string()),
+    };
+    if interrupted() && outcome.summary.status == job::Status::Canceled {
+        return requeue();
     }
     outcome.summary.peak_memory_bytes = results::peak_memory_bytes();
     if let Err(e) = results::write(&store.results_dir(id), &outcome) {
