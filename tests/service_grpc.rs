@@ -175,7 +175,8 @@ async fn bad_requests_get_their_codes() {
     // one job running, one waiting in a queue of one: the next is turned away
     let running = c.submit_job(submit_request(&long_box())).await.unwrap().into_inner();
     let mut progress = None;
-    while progress.is_none() {
+    // past its setup: progress with events (a cancel while it packs ends it with no run)
+    while progress.as_ref().is_none_or(|p: &proto::Progress| p.events == 0) {
         progress = wait_status(&mut c, &running.id, &[proto::JobStatus::Running]).await.progress;
     }
     let waiting = c.submit_job(submit_request(&long_box())).await.unwrap().into_inner();

@@ -169,6 +169,14 @@ async fn cancel_reaches_a_running_solver_and_queued_work_survives_a_restart() {
         let long: Value = client.post(&jobs).json(&small_box(1e6)).send().await.unwrap().json().await.unwrap();
         let url = format!("{jobs}/{}", long["id"].as_str().unwrap());
         wait_for(&client, &url, |s| s == "running").await;
+        // past its setup (a cancel while it packs ends it with no run to keep)
+        for _ in 0..600 {
+            let job: Value = client.get(&url).send().await.unwrap().json().await.unwrap();
+            if job["progress"]["events"].as_u64().unwrap_or(0) > 0 {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
         let started = std::time::Instant::now();
         assert_eq!(client.post(format!("{url}/cancel")).send().await.unwrap().status(), 202);
         let job = wait_for(&client, &url, |s| s == "canceled").await;
