@@ -487,3 +487,28 @@ async fn a_link_among_the_results_is_not_served() {
     assert_eq!(client.get(format!("{url}/results/energy.csv")).send().await.unwrap().status(), 200);
     assert_eq!(client.get(format!("{url}/results/link.csv")).send().await.unwrap().status(), 409);
 }
+
+/// The queue's bound counts the jobs waiting: cancelling queued jobs frees their
+/// places at once (submits got 429 until a worker had drained them).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cancelled_jobs_free_their_places_in_the_queue() {
+    let config = Config { workers: 1, queue: 2, ..Config::default() };
+    let server = start_config(&data_dir("queue"), config, None).await;
+    let client = reqwest::Client::new();
+    let jobs = format!("{}/v1/jobs", server.base);
+    let submit = || client.post(&jobs).json(&small_box(1e6)).send();
+    let running: Value = submit().await.unwrap().json().await.unwrap();
+    wait_for(&client, &format!("{jobs}/{}", running["id"].as_str().unwrap()), |s| s == "running").await;
+    let mut waiting = Vec::new();
+    for _ in 0..2 {
+        let r = submit().await.unwrap();
+        assert_eq!(r.status(), 202);
+        waiting.push(r.json::<Value>().await.unwrap()["id"].as_str().unwrap().to_string());
+    }
+    assert_eq!(submit().await.unwrap().status(), 429);
+    for id in &waiting {
+        assert_eq!(client.post(format!("{jobs}/{id}/cancel")).send().await.unwrap().status(), 202);
+    }
+    assert_eq!(submit().await.unwrap().status(), 202, "the cancelled jobs' places are free");
+    client.post(format!("{jobs}/{}/cancel", running["id"].as_str().unwrap())).send().await.unwrap();
+}

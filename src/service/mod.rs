@@ -11,7 +11,7 @@ pub mod server;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{channel, Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -79,7 +79,7 @@ pub struct Service {
     /// open event streams
     subscribers: AtomicUsize,
     store: Arc<JobStore>,
-    queue: SyncSender<String>,
+    queue: Sender<String>,
     queue_size: usize,
     capacity: Capacity,
     cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
@@ -105,7 +105,7 @@ impl Service {
     pub fn start(data: &Path, config: Config) -> Result<Arc<Self>, StoreError> {
         let store = Arc::new(JobStore::open(data)?);
         let pending = store.queued()?;
-        let (queue, jobs) = sync_channel(config.queue.max(pending.len()));
+        let (queue, jobs) = channel();
         let service = Arc::new(Service {
             subscribers: 0.into(),
             store,
@@ -118,7 +118,7 @@ impl Service {
             workers: Mutex::default(),
         });
         for id in pending {
-            let _ = service.queue.try_send(id);
+            let _ = service.queue.send(id);
         }
         let jobs = Arc::new(Mutex::new(jobs));
         let handles = (0..config.workers.max(1))
@@ -156,6 +156,13 @@ impl Service {
     pub fn submit(&self, body: &str, idempotency_key: Option<&str>) -> Result<JobRecord, ServiceError> {
         let (spec, _) = self.checked(body)?;
         let value = serde_json::to_value(&spec).unwrap_or(serde_json::Value::Null);
+        // the queue's bound counts the jobs waiting, so a cancelled one frees its place
+        // at once (concurrent submits may pass it by as many as they are)
+        let (counts, _) = self.store.counts()?;
+        let waiting = counts.iter().find(|(status, _)| *status == JobStatus::Queued).map_or(0, |(_, n)| *n);
+        if waiting >= self.queue_size as u64 && idempotency_key.is_none() {
+            return Err(ServiceError::QueueFull(self.queue_size));
+        }
         let (record, new) = self.store.insert(&value, idempotency_key)?;
         if !new {
             if record.spec == value {
@@ -171,13 +178,11 @@ impl Service {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .insert(record.id.clone(), Arc::new(AtomicBool::new(false)));
-        match self.queue.try_send(record.id.clone()) {
-            Ok(()) => Ok(record),
-            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
-                self.store.delete(&record.id)?;
-                Err(ServiceError::QueueFull(self.queue_size))
-            }
+        if waiting >= self.queue_size as u64 || self.queue.send(record.id.clone()).is_err() {
+            self.store.delete(&record.id)?;
+            return Err(ServiceError::QueueFull(self.queue_size));
         }
+        Ok(record)
     }
 
     /// A restart names a finished job of this store, never a file.
