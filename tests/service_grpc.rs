@@ -360,3 +360,34 @@ async fn half_open_connections_are_closed_and_the_server_stays_healthy() {
     assert_eq!(health.status(), 200);
     let _ = std::fs::remove_dir_all(&data);
 }
+
+/// A ListJobs page stays under a default client's 4 MiB: with specs near the 1 MiB
+/// request limit it ends early with `next`, and following `next` lists every job once.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn list_pages_stay_under_four_mebibytes() {
+    let (addr, _service) = start("pages", one_worker(), None).await;
+    let mut c = client(&addr).await;
+    let mut spec = long_box();
+    spec["name"] = json!("n".repeat(900_000));
+    let mut ids = Vec::new();
+    for _ in 0..6 {
+        ids.push(c.submit_job(submit_request(&spec)).await.unwrap().into_inner().id);
+    }
+    let (mut listed, mut from, mut pages) = (Vec::new(), String::new(), 0);
+    loop {
+        let page = c.list_jobs(proto::ListJobsRequest { from: from.clone(), ..Default::default() }).await.unwrap();
+        let page = page.into_inner();
+        pages += 1;
+        assert!(prost::Message::encoded_len(&page) < 4 << 20);
+        listed.extend(page.jobs.iter().map(|j| j.id.clone()));
+        if page.next.is_empty() {
+            break;
+        }
+        from = page.next;
+    }
+    assert_eq!(listed, ids);
+    assert!(pages >= 2, "{pages} page");
+    for id in ids {
+        c.cancel_job(proto::CancelJobRequest { id }).await.unwrap();
+    }
+}

@@ -43,6 +43,10 @@ impl From<ServiceError> for Status {
 /// The largest request either door reads (HTTP's body limit too).
 pub const MAX_REQUEST_BYTES: usize = 1 << 20;
 
+/// A ListJobs page ends before its jobs pass this many bytes (a default client
+/// takes 4 MiB).
+const MAX_PAGE_BYTES: usize = 3 << 20;
+
 /// The health, reflection and simulation services; with a `token`, `Simulations`
 /// and reflection want `authorization: Bearer <token>` (health stays open, as
 /// `/healthz` does). Requests are read up to `MAX_REQUEST_BYTES`.
@@ -119,11 +123,19 @@ impl Simulations for Grpc {
         let from = (!request.from.is_empty()).then_some(request.from);
         let s = self.0.clone();
         let records = blocking(move || s.list(&statuses, limit, from.as_deref())).await?;
-        let next = if records.len() == limit { records.last().map(|r| r.id.clone()) } else { None };
-        Ok(Response::new(proto::ListJobsResponse {
-            jobs: records.iter().map(job).collect(),
-            next: next.unwrap_or_default(),
-        }))
+        // a page stays under a default client's 4 MiB: it ends early, with `next`
+        let (mut jobs, mut bytes) = (Vec::new(), 0);
+        for record in &records {
+            let message = job(record);
+            bytes += prost::Message::encoded_len(&message);
+            if bytes > MAX_PAGE_BYTES && !jobs.is_empty() {
+                break;
+            }
+            jobs.push(message);
+        }
+        let more = jobs.len() < records.len() || records.len() == limit;
+        let next = if more { jobs.last().map(|j| j.id.clone()) } else { None };
+        Ok(Response::new(proto::ListJobsResponse { jobs, next: next.unwrap_or_default() }))
     }
 
     async fn cancel_job(&self, request: Request<proto::CancelJobRequest>) -> Result<Response<proto::Job>, Status> {
