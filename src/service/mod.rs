@@ -465,8 +465,10 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
         Ok(s) => s,
         Err(e) => return fail("invalid_spec", e.to_string()),
     };
-    // whatever an interrupted earlier attempt wrote goes before this one starts
+    // whatever an interrupted earlier attempt wrote goes before this one starts: its
+    // files, and its events but for a marker
     let _ = std::fs::remove_dir_all(store.results_dir(id));
+    let _ = store.restart_log(id);
     let _ = store.set_status(id, JobStatus::Running, None);
     let _ = store.append_events(id, &[("status", serde_json::json!({"status": "running"}))]);
     let mut last = Instant::now();

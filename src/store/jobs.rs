@@ -280,6 +280,32 @@ impl JobStore {
         self.appended.send_modify(|n| *n = n.wrapping_add(1));
     }
 
+    /// Starts a new attempt's log: the events of the attempts before are dropped
+    /// but for their last, which stays as a `status` marker (the `queued` of a
+    /// shutdown as it was; after a crash, a `queued` that says so), so sequence
+    /// numbers go on and a replay sees one consistent attempt.
+    pub fn restart_log(&self, id: &str) -> Result<(), StoreError> {
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
+        let last: Option<(i64, String)> = tx
+            .query_row("SELECT seq, kind FROM events WHERE job = ?1 ORDER BY seq DESC LIMIT 1", [id], |r| {
+                Ok((r.get(0)?, r.get(1)?))
+            })
+            .optional()?;
+        if let Some((seq, kind)) = last {
+            tx.execute("DELETE FROM events WHERE job = ?1 AND seq < ?2", params![id, seq])?;
+            if kind != "status" {
+                let marker = r#"{"status": "queued", "reason": "an earlier attempt was interrupted by a crash"}"#;
+                tx.execute(
+                    "UPDATE events SET kind = 'status', data = ?3 WHERE job = ?1 AND seq = ?2",
+                    params![id, seq, marker],
+                )?;
+            }
+        }
+        tx.commit()?;
+        Ok(())
+    }
+
     /// Whether a job's event log has ended (holds its `done`).
     pub fn has_ended(&self, id: &str) -> Result<bool, StoreError> {
         let sql = "SELECT EXISTS (SELECT 1 FROM events WHERE job = ?1 AND kind = 'done')";
@@ -427,6 +453,36 @@ mod tests {
         assert_eq!(record.error.unwrap().code, "internal");
         assert_eq!(store.events_after(&id, 0, 10).unwrap().last().unwrap().kind, "done");
         assert!(store.queued().unwrap().is_empty());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A new attempt drops the events of the ones before but for a marker, and the
+    /// sequence numbers go on.
+    #[test]
+    fn a_new_attempt_starts_a_consistent_log() {
+        let dir = std::env::temp_dir().join(format!("granflow-store-attempts-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store = JobStore::open(&dir).unwrap();
+        let id = store.insert(&serde_json::json!({}), None).unwrap().0.id;
+        let stopped = serde_json::json!({"status": "queued", "reason": "server stopped"});
+        let stress = serde_json::json!({"rows": []});
+        store
+            .append_events(&id, &[("status", serde_json::json!({"status": "running"})), ("stress", stress.clone())])
+            .unwrap();
+        store.append_events(&id, &[("status", stopped.clone())]).unwrap();
+        store.restart_log(&id).unwrap();
+        let kept = store.events_after(&id, 0, 10).unwrap();
+        assert_eq!(kept.len(), 1);
+        assert_eq!((kept[0].seq, kept[0].kind.as_str()), (3, "status"));
+        assert_eq!(serde_json::from_str::<serde_json::Value>(&kept[0].data).unwrap(), stopped);
+        // after a crash the last event is a stress batch: it becomes the marker
+        store.append_events(&id, &[("status", serde_json::json!({"status": "running"})), ("stress", stress)]).unwrap();
+        store.restart_log(&id).unwrap();
+        let kept = store.events_after(&id, 0, 10).unwrap();
+        assert_eq!((kept.len(), kept[0].seq, kept[0].kind.as_str()), (1, 5, "status"));
+        assert!(kept[0].data.contains("crash"));
+        store.append_events(&id, &[("status", serde_json::json!({"status": "running"}))]).unwrap();
+        assert_eq!(store.events_after(&id, 0, 10).unwrap().last().unwrap().seq, 6);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
