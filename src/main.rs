@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use granflow::job::{self, Control, Status};
@@ -88,15 +88,8 @@ enum StudyKind {
         /// Folder of the report (README.md, figures/); runs go to OUT/runs.
         #[arg(long, default_value = "docs/paper")]
         out: PathBuf,
-        /// Runs at once (default: available cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// A reduced cell and short runs: checks the pipeline in seconds, not the physics.
-        #[arg(long)]
-        quick: bool,
-        /// Run nothing: write the report of the runs already in OUT/runs.
-        #[arg(long)]
-        report_only: bool,
+        #[command(flatten)]
+        options: StudyOptions,
     },
     /// A matrix of stiff and extreme cases, and OUT/stability.md: how each ended and
     /// at what cost.
@@ -104,16 +97,23 @@ enum StudyKind {
         /// Folder of the report (stability.md); runs go to OUT/stability-runs.
         #[arg(long, default_value = "docs/studies")]
         out: PathBuf,
-        /// Runs at once (default: available cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Small cells and short runs: checks the pipeline in seconds, not the physics.
-        #[arg(long)]
-        quick: bool,
-        /// Run nothing: write the report of the runs already in OUT/stability-runs.
-        #[arg(long)]
-        report_only: bool,
+        #[command(flatten)]
+        options: StudyOptions,
     },
+}
+
+/// What every study takes.
+#[derive(Args, Clone, Copy)]
+struct StudyOptions {
+    /// Runs at once (default: available cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Small cells and short runs: checks the pipeline in seconds, not the physics.
+    #[arg(long)]
+    quick: bool,
+    /// Run nothing: write the report of the runs already made.
+    #[arg(long)]
+    report_only: bool,
 }
 
 /// What one study is made of: its cases, where its runs go, and its report.
@@ -135,28 +135,29 @@ fn main() -> ExitCode {
             serve([http, grpc], &data, workers, capacity, token_file.as_deref())
         }
         Command::Health { http } => health(http),
-        Command::Study { study: StudyKind::Paper { out, jobs, quick, report_only } } => {
+        Command::Study { study: StudyKind::Paper { out, options } } => {
             let plan = StudyPlan {
-                cases: study::paper::cases(quick),
+                cases: study::paper::cases(options.quick),
                 runs: out.join("runs"),
                 report: study::paper::report,
                 written: out.join("README.md"),
             };
-            run_study(plan, &out, jobs, quick, report_only)
+            run_study(plan, &out, &options)
         }
-        Command::Study { study: StudyKind::Stability { out, jobs, quick, report_only } } => {
+        Command::Study { study: StudyKind::Stability { out, options } } => {
             let plan = StudyPlan {
-                cases: study::stability::cases(quick),
+                cases: study::stability::cases(options.quick),
                 runs: out.join("stability-runs"),
                 report: study::stability::report,
                 written: out.join("stability.md"),
             };
-            run_study(plan, &out, jobs, quick, report_only)
+            run_study(plan, &out, &options)
         }
     }
 }
 
-fn run_study(plan: StudyPlan, out: &Path, jobs: Option<usize>, quick: bool, report_only: bool) -> ExitCode {
+fn run_study(plan: StudyPlan, out: &Path, options: &StudyOptions) -> ExitCode {
+    let StudyOptions { jobs, quick, report_only } = *options;
     let cases = match plan.cases {
         Ok(c) => c,
         Err(e) => {
