@@ -36,26 +36,6 @@ pub struct Fits {
     pub best_fit: Family,
 }
 
-/// erf through the Chebyshev fit of erfc (Numerical Recipes' erfcc, |error| < 1.2e-7):
-/// ample for Kolmogorov–Smirnov distances.
-fn erf(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let poly = -z * z - 1.26551223
-        + t * (1.00002368
-            + t * (0.37409196
-                + t * (0.09678418
-                    + t * (-0.18628806
-                        + t * (0.27886807
-                            + t * (-1.13520398 + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277))))))));
-    let erfc = t * poly.exp();
-    if x >= 0.0 {
-        1.0 - erfc
-    } else {
-        erfc - 1.0
-    }
-}
-
 fn ks_distance(sorted: &[f64], cdf: impl Fn(f64) -> f64) -> f64 {
     let n = sorted.len() as f64;
     sorted
@@ -86,7 +66,7 @@ pub fn fit(sample: &[f64]) -> Option<Fits> {
         mean,
         std,
         log_likelihood: -0.5 * (2.0 * std::f64::consts::PI * var).ln() - 0.5,
-        ks: ks_distance(&sorted, |x| 0.5 * (1.0 + erf((x - mean) / (std * std::f64::consts::SQRT_2)))),
+        ks: ks_distance(&sorted, |x| 0.5 * (1.0 + libm::erf((x - mean) / (std * std::f64::consts::SQRT_2)))),
     };
     // MLE of a shifted exponential: shift = minimum, scale = mean − minimum
     let shift = sorted[0];
