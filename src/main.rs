@@ -222,6 +222,9 @@ fn serve(
         eprintln!("--max-job-seconds {limit}: a number of seconds above 0");
         return ExitCode::from(2);
     }
+    // job transitions and refused requests, on stderr
+    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    tracing_subscriber::fmt().with_writer(std::io::stderr).with_target(false).with_ansi(terminal).init();
     let mut config = service::Config { capacity, ..service::Config::default() };
     if let Some(w) = workers {
         config.workers = w.max(1);

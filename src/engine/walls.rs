@@ -160,10 +160,6 @@ impl Couette {
         self
     }
 
-    pub fn load(&self) -> Option<&LoadedPlate> {
-        self.load.as_ref()
-    }
-
     fn plate_z(&self, plate: Plate, t: f64) -> f64 {
         match (plate, &self.load) {
             (Plate::Bottom, _) => 0.0,

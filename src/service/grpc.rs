@@ -36,6 +36,7 @@ impl From<ServiceError> for Status {
             }
             _ => e.to_string(),
         };
+        tracing::info!(code = e.code().as_str(), grpc = ?e.code().grpc_code(), %message, "refused");
         Status::new(e.code().grpc_code(), message)
     }
 }

@@ -20,6 +20,7 @@ use crate::store::jobs::JobStatus;
 impl IntoResponse for ServiceError {
     fn into_response(self) -> Response {
         let code = self.code();
+        tracing::info!(code = code.as_str(), status = code.http_status().as_u16(), message = %self, "refused");
         let mut body = json!({"error": code.as_str(), "message": self.to_string()});
         match self {
             ServiceError::Malformed(e) => body["path"] = json!(e.path),

@@ -437,19 +437,32 @@ impl Pool {
     }
 }
 
+/// A store write while a job runs has no request to fail (it is long answered):
+/// its error is logged.
+fn logged<T>(id: &str, what: &str, result: Result<T, StoreError>) {
+    if let Err(e) = result {
+        tracing::warn!(job = id, what, error = %e, "store write failed");
+    }
+}
+
 /// A job whose run panicked (a bug) fails with `internal` and the panic's message;
 /// its worker goes on with the next.
 fn fail_panicked(store: &JobStore, id: &str, panic: &(dyn std::any::Any + Send)) {
-    let what = panic
+    let what: String = panic
         .downcast_ref::<&str>()
         .map(|s| s.to_string())
         .or_else(|| panic.downcast_ref::<String>().cloned())
         .unwrap_or_else(|| "a panic without a message".into());
+    tracing::error!(job = id, panic = %what, "the run panicked");
     let error = ErrorReport { code: ErrorCode::Internal.as_str().into(), message: format!("the run panicked: {what}") };
-    let _ = store.set_status(id, JobStatus::Failed, Some(&error));
-    let _ = store.append_events(
+    logged(id, "set_status", store.set_status(id, JobStatus::Failed, Some(&error)));
+    logged(
         id,
-        &[("status", serde_json::json!({"status": "failed", "error": error})), ("done", serde_json::json!({}))],
+        "append_events",
+        store.append_events(
+            id,
+            &[("status", serde_json::json!({"status": "failed", "error": error})), ("done", serde_json::json!({}))],
+        ),
     );
 }
 
@@ -457,9 +470,9 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     let id = &record.id;
     let fail = |code: &str, message: String| {
         let error = ErrorReport { code: code.into(), message };
-        let _ = store.set_status(id, JobStatus::Failed, Some(&error));
+        logged(id, "set_status", store.set_status(id, JobStatus::Failed, Some(&error)));
         let status = serde_json::json!({"status": "failed", "error": error});
-        let _ = store.append_events(id, &[("status", status), ("done", serde_json::json!({}))]);
+        logged(id, "append_events", store.append_events(id, &[("status", status), ("done", serde_json::json!({}))]));
     };
     let spec: JobSpec = match serde_json::from_value(record.spec.clone()) {
         Ok(s) => s,
@@ -468,9 +481,10 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     // whatever an interrupted earlier attempt wrote goes before this one starts: its
     // files, and its events but for a marker
     let _ = std::fs::remove_dir_all(store.results_dir(id));
-    let _ = store.restart_log(id);
-    let _ = store.set_status(id, JobStatus::Running, None);
-    let _ = store.append_events(id, &[("status", serde_json::json!({"status": "running"}))]);
+    logged(id, "restart_log", store.restart_log(id));
+    logged(id, "set_status", store.set_status(id, JobStatus::Running, None));
+    tracing::info!(job = %id, "running");
+    logged(id, "append_events", store.append_events(id, &[("status", serde_json::json!({"status": "running"}))]));
     let mut last = Instant::now();
     let mut streamed_stress = 0;
     let mut on_progress = |u: &job::Update| {
@@ -487,10 +501,10 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
             last = Instant::now();
             let mut value = serde_json::to_value(p).unwrap_or_default();
             value["eta_seconds"] = serde_json::json!(p.eta_seconds());
-            let _ = store.set_progress(id, &value);
+            logged(id, "set_progress", store.set_progress(id, &value));
             events.push(("progress", value));
         }
-        let _ = store.append_events(id, &events);
+        logged(id, "append_events", store.append_events(id, &events));
         if cancel.load(Ordering::Relaxed) || stopping.load(Ordering::Relaxed) {
             Control::Cancel
         } else {
@@ -511,9 +525,12 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     };
     let requeue = || {
         // interrupted by shutdown, not by its owner: it runs again at the next start
-        let _ = store.set_status(id, JobStatus::Queued, None);
-        let _ =
-            store.append_events(id, &[("status", serde_json::json!({"status": "queued", "reason": "server stopped"}))]);
+        logged(id, "set_status", store.set_status(id, JobStatus::Queued, None));
+        logged(
+            id,
+            "append_events",
+            store.append_events(id, &[("status", serde_json::json!({"status": "queued", "reason": "server stopped"}))]),
+        );
     };
     // interrupted by shutdown and not also cancelled by its owner
     let interrupted = || stopping.load(Ordering::Relaxed) && !cancel.load(Ordering::Relaxed);
@@ -522,9 +539,13 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
         // stopped while it packed: no run to write
         Err(SceneError::Packing(PackingError::Stopped)) if interrupted() => return requeue(),
         Err(SceneError::Packing(PackingError::Stopped)) => {
-            let _ = store.set_status(id, JobStatus::Canceled, None);
+            logged(id, "set_status", store.set_status(id, JobStatus::Canceled, None));
             let status = serde_json::json!({"status": "canceled"});
-            let _ = store.append_events(id, &[("status", status), ("done", serde_json::json!({}))]);
+            logged(
+                id,
+                "append_events",
+                store.append_events(id, &[("status", status), ("done", serde_json::json!({}))]),
+            );
             return;
         }
         Err(e) => return fail("scene", e.to_string()),
@@ -550,8 +571,10 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
         "wall_seconds": s.wall_seconds, "fraction": if done { 1.0 } else { record_fraction(store, id) },
         "eta_seconds": if done { Some(0.0) } else { None },
     });
-    let _ = store.set_progress(id, &progress);
-    let _ = store.set_status(id, status, error.as_ref());
+    logged(id, "set_progress", store.set_progress(id, &progress));
+    logged(id, "set_status", store.set_status(id, status, error.as_ref()));
+    let code = error.as_ref().map_or("", |e| e.code.as_str());
+    tracing::info!(job = %id, status = status.as_str(), code, wall_seconds = s.wall_seconds, "finished");
     let rest = &outcome.stress[streamed_stress.min(outcome.stress.len())..];
     let mut events = Vec::new();
     if !rest.is_empty() {
@@ -560,7 +583,7 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     events.push(("progress", progress));
     events.push(("status", serde_json::json!({"status": status.as_str(), "error": error})));
     events.push(("done", serde_json::json!({})));
-    let _ = store.append_events(id, &events);
+    logged(id, "append_events", store.append_events(id, &events));
 }
 
 /// The fraction done that a job last reported (0 before its first report).
