@@ -19,8 +19,16 @@ pub const WINDOWS: usize = 8;
 /// and then holds (a tested case fell 4·10⁴-fold on the way); a collapse does not hold.
 pub const FREEZE_RATIO: f64 = 1e-6;
 
-/// The share of `run.max_wall_seconds` spent before the rate is judged against it.
-pub const BUDGET_JUDGED_AFTER: f64 = 0.1;
+/// The share of `run.max_wall_seconds` spent before the rate is judged against it:
+/// a dense random start is slow and then speeds up (the quick paper study's
+/// ordering run, on a loaded machine, projected 141 s at 3 s into a 30 s budget
+/// that it finishes within when the machine is idle).
+pub const BUDGET_JUDGED_AFTER: f64 = 0.25;
+
+/// How far past the wall time left the projection must reach: a run projected a
+/// little past its budget may still speed up, one projected twice past it would
+/// end at the limit anyway.
+pub const BUDGET_OVERRUN: f64 = 2.0;
 
 /// One completed window.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -133,7 +141,7 @@ impl ProgressWatch {
                 self.length, last.dt, self.longest
             ));
         }
-        // the rate is judged once a tenth of the budget is spent, past the start's transient
+        // the rate is judged once a share of the budget is spent, past the start's transient
         let (Some(remaining), Some((spent, limit))) = (remaining, wall) else { return None };
         if spent < BUDGET_JUDGED_AFTER * limit {
             return None;
@@ -141,8 +149,7 @@ impl ProgressWatch {
         let (dt, seconds) = w.iter().fold((0.0, 0.0), |(t, s), x| (t + x.dt, s + x.wall_seconds));
         let needed = if dt > 0.0 { remaining * seconds / dt } else { f64::INFINITY };
         let left = limit - spent;
-        // a run projected past half again its budget would end at the limit anyway
-        (needed > 1.5 * left).then(|| {
+        (needed > BUDGET_OVERRUN * left).then(|| {
             format!(
                 "at the rate of the last {WINDOWS} windows ({:.3e} s of time per wall second) the run needs \
                  {needed:.3e} s more, and its wall-time limit leaves {left:.0} s",
@@ -215,9 +222,11 @@ mod tests {
         for window in w.windows.iter_mut() {
             window.wall_seconds = 2.0; // 0.5 s of time per wall second
         }
-        assert!(w.stalled(Some(10.0), Some((20.0, 120.0))).is_none()); // needs 20 s
-        assert!(w.stalled(Some(100.0), Some((20.0, 120.0))).is_some()); // needs 200 s
-        assert!(w.stalled(Some(100.0), Some((5.0, 120.0))).is_none()); // too early to judge
+        // 40 s spent, 80 s left
+        assert!(w.stalled(Some(10.0), Some((40.0, 120.0))).is_none()); // needs 20 s
+        assert!(w.stalled(Some(75.0), Some((40.0, 120.0))).is_none()); // needs 150 s: may speed up
+        assert!(w.stalled(Some(100.0), Some((40.0, 120.0))).is_some()); // needs 200 s
+        assert!(w.stalled(Some(100.0), Some((20.0, 120.0))).is_none()); // too early to judge
         assert!(w.stalled(Some(100.0), None).is_none());
     }
 

@@ -104,7 +104,9 @@ fn shrink(spec: &mut JobSpec) {
         (_, false) => 3.0,
     };
     spec.run.until = Some(Until::TStar(until));
-    spec.run.max_wall_seconds = Some(30.0);
+    // a guard against a hang, with room for a loaded machine (idle, each case takes
+    // seconds)
+    spec.run.max_wall_seconds = Some(120.0);
 }
 
 /// The stress series of one plate, and its histogram with the two fits.
