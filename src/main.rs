@@ -382,7 +382,7 @@ fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
             return Control::Cancel;
         }
         let p = &u.progress;
-        let eta = p.eta_seconds().map_or("?".into(), |s| format!("{s:.0} s"));
+        let eta = p.eta_seconds.map_or("?".into(), |s| format!("{s:.0} s"));
         let when = p.t_star.map_or(format!("t = {:.4e} s", p.t), |ts| format!("t* = {ts:.3}"));
         bar.set_position((1000.0 * p.fraction).round() as u64);
         bar.set_message(format!(

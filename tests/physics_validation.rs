@@ -8,7 +8,7 @@ mod common;
 
 use common::{mean_se, run, slope, t_999, UNIT_DENSITY};
 use granflow::job::Status;
-use granflow::scene::enskog_rate;
+use granflow::physics::kinetic::enskog_rate;
 use serde_json::json;
 
 fn elastic_box(phi: f64, n: u64, seed: u64, collisions_per_particle: f64) -> serde_json::Value {

@@ -150,6 +150,13 @@ fn wrap_component(x: &mut f64, l: f64) {
     }
 }
 
+/// The nearest periodic image of a distance `d` along an axis of length `l`, for
+/// any `d` (a Lees–Edwards offset or a plate's shift can be several boxes long).
+#[inline]
+pub fn wrap_distance(d: f64, l: f64) -> f64 {
+    d - l * (d / l).round()
+}
+
 /// `first + k` wrapped into [0, n), for 0 ≤ k < n and −n ≤ first < 2n, without division.
 #[inline]
 pub(crate) fn wrap_index(first: isize, k: usize, n: usize) -> usize {
@@ -299,7 +306,7 @@ impl Boundary for LeesEdwards {
             dr.x += self.offset(t);
             dv.x += self.sliding_speed();
         }
-        dr.x -= self.l.x * (dr.x / self.l.x).round();
+        dr.x = wrap_distance(dr.x, self.l.x);
         wrap_component(&mut dr.y, self.l.y);
     }
 

@@ -9,7 +9,8 @@
 //! rescans them every `epoch_duration` (the same mechanism as Lees–Edwards).
 
 use super::boundary::{
-    column_neighbourhood, wrap_index, Boundary, LoadReport, Plate, WallHit, WallQuery, MAX_NEIGHBOUR_CELLS, PLANE,
+    column_neighbourhood, wrap_distance, wrap_index, Boundary, LoadReport, Plate, WallHit, WallQuery,
+    MAX_NEIGHBOUR_CELLS, PLANE,
 };
 use super::cells::CellGrid;
 use crate::physics::contact::{quadratic_contact, quartic_contact};
@@ -400,8 +401,8 @@ impl Boundary for Couette {
                 for &k in &p.members[p.start[c] as usize..p.start[c + 1] as usize] {
                     let [x, y] = p.spheres[k as usize];
                     let mut dr = Vec3::new(x + shift, y, plate_z) - r;
-                    dr.x -= self.l.x * (dr.x / self.l.x).round();
-                    dr.y -= self.l.y * (dr.y / self.l.y).round();
+                    dr.x = wrap_distance(dr.x, self.l.x);
+                    dr.y = wrap_distance(dr.y, self.l.y);
                     let hit = if g == 0.0 {
                         quadratic_contact(&dr, &dv, sigma2, horizon)
                     } else {

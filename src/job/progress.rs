@@ -1,13 +1,15 @@
 //! How a running job tells its caller where it is, and how the caller answers.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-use super::report::Q6Row;
+use super::report::{Q6Row, Status, Summary};
 use crate::observe::wall_stress::StressRow;
 
-/// Where a running job is.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+/// Where a running job is: what the CLI's bar shows, the store keeps and the
+/// streams send.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Progress {
+    /// simulated time, s
     pub t: f64,
     pub t_star: Option<f64>,
     pub events: u64,
@@ -15,21 +17,35 @@ pub struct Progress {
     /// of the run, 0 to 1
     pub fraction: f64,
     pub wall_seconds: f64,
-    /// of the run per wall second over the last `RECENT_SECONDS` (none before the
-    /// run has lasted that long)
-    pub recent_rate: Option<f64>,
+    /// estimated wall seconds left (none before any progress)
+    pub eta_seconds: Option<f64>,
 }
 
 impl Progress {
-    /// Estimated wall seconds left: at the recent rate where there is one (a dense
-    /// start is slow and then speeds up, so the average since the start overstates
-    /// what is left), else at the average.
-    pub fn eta_seconds(&self) -> Option<f64> {
-        let left = 1.0 - self.fraction;
-        match self.recent_rate.filter(|r| *r > 0.0) {
-            Some(rate) => Some(left / rate),
-            None => (self.fraction > 0.0).then(|| self.wall_seconds * left / self.fraction),
+    /// The last word on a finished run: its own counts, all of it done if it
+    /// succeeded, else the fraction it had reached.
+    pub fn finished(summary: &Summary, fraction_reached: f64) -> Self {
+        let done = summary.status == Status::Succeeded;
+        Progress {
+            t: summary.t,
+            t_star: summary.t_star,
+            events: summary.events,
+            events_per_second: summary.events_per_second,
+            fraction: if done { 1.0 } else { fraction_reached },
+            wall_seconds: summary.wall_seconds,
+            eta_seconds: done.then_some(0.0),
         }
+    }
+}
+
+/// Estimated wall seconds left: at the recent rate where there is one (a dense
+/// start is slow and then speeds up, so the average since the start overstates what
+/// is left), else at the average.
+pub(super) fn eta_seconds(fraction: f64, wall_seconds: f64, recent_rate: Option<f64>) -> Option<f64> {
+    let left = 1.0 - fraction;
+    match recent_rate.filter(|r| *r > 0.0) {
+        Some(rate) => Some(left / rate),
+        None => (fraction > 0.0).then(|| wall_seconds * left / fraction),
     }
 }
 
@@ -74,7 +90,7 @@ impl Update<'_> {
             events_per_second: 0.0,
             fraction: 0.0,
             wall_seconds,
-            recent_rate: None,
+            eta_seconds: None,
         };
         Update { progress, stress: &[], q6: &[] }
     }
@@ -95,27 +111,19 @@ mod tests {
     #[test]
     fn the_eta_follows_the_recent_rate() {
         let mut recent = RecentRate::default();
-        let (mut fraction, mut last) = (0.0, None);
+        let (mut fraction, mut rate) = (0.0, None);
         for k in 1..=90 {
             fraction += if k <= 60 { 0.001 } else { 0.01 };
-            last = Some(Progress {
-                t: 0.0,
-                t_star: None,
-                events: 0,
-                events_per_second: 0.0,
-                fraction,
-                wall_seconds: k as f64,
-                recent_rate: recent.push(k as f64, fraction),
-            });
+            rate = recent.push(k as f64, fraction);
             if k < 30 {
-                assert_eq!(last.unwrap().recent_rate, None);
+                assert_eq!(rate, None);
             }
         }
-        let p = last.unwrap();
         // 0.64 of the run left at 0.01 per second
-        assert!((p.recent_rate.unwrap() - 0.01).abs() < 1e-12, "{:?}", p.recent_rate);
-        assert!((p.eta_seconds().unwrap() - 64.0).abs() < 1e-9, "{:?}", p.eta_seconds());
-        let average = Progress { recent_rate: None, ..p };
-        assert!(average.eta_seconds().unwrap() > 100.0);
+        assert!((rate.unwrap() - 0.01).abs() < 1e-12, "{rate:?}");
+        let eta = eta_seconds(fraction, 90.0, rate).unwrap();
+        assert!((eta - 64.0).abs() < 1e-9, "{eta}");
+        assert!(eta_seconds(fraction, 90.0, None).unwrap() > 100.0);
+        assert_eq!(eta_seconds(0.0, 5.0, None), None);
     }
 }

@@ -4,8 +4,9 @@
 
 use nalgebra::Matrix3;
 
-use super::report::{ProfileRow, Q6Row};
-use crate::engine::boundary::Plate;
+use super::probes::Snapshots;
+use super::report::ProfileRow;
+use crate::engine::boundary::{wrap_distance, Plate};
 use crate::engine::walls::Couette;
 use crate::engine::{Observer, WallRecord};
 use crate::observe::free_times::FreeTimes;
@@ -64,13 +65,13 @@ pub(super) struct Transducer {
 impl Transducer {
     pub(super) fn new(walls: &Couette, per_plate: usize, diameter: f64, bin: f64, lengths: [f64; 3]) -> Self {
         let centre = Vec3::new(0.5 * lengths[0], 0.5 * lengths[1], 0.0);
-        let wrap = |d: f64, l: f64| d - l * (d / l).round();
         let covers = [Plate::Bottom, Plate::Top].map(|plate| {
             (0..per_plate)
                 .map(|k| {
                     // the plate frame is the lab frame at t = 0
                     let r = walls.sphere_position(plate, k, 0.0);
-                    wrap(r.x - centre.x, lengths[0]).hypot(wrap(r.y - centre.y, lengths[1])) <= 0.5 * diameter
+                    wrap_distance(r.x - centre.x, lengths[0]).hypot(wrap_distance(r.y - centre.y, lengths[1]))
+                        <= 0.5 * diameter
                 })
                 .collect::<Vec<bool>>()
         });
@@ -152,15 +153,4 @@ pub(super) fn output_limit(recorder: &Recorder, snapshots: &Snapshots, samples: 
         return Some(format!("more than {MAX_SAMPLES:e} samples: use a longer observe.sample_every"));
     }
     None
-}
-
-/// Couette observables taken from snapshots: Q6 in a slab and profiles.
-pub(super) struct Snapshots {
-    pub(super) q6_every: f64,
-    pub(super) next_q6: f64,
-    pub(super) q6: Vec<Q6Row>,
-    pub(super) last_bonds: u64,
-    pub(super) profiles_every: f64,
-    pub(super) next_profile: f64,
-    pub(super) profiles: Vec<ProfileRow>,
 }

@@ -8,7 +8,8 @@ use crate::observe::wall_stress::{PlateStress, StressAnalysis, StressRow};
 use crate::scene::{Derived, Snapshot};
 use crate::spec::JobSpec;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
     Succeeded,
@@ -233,7 +234,7 @@ pub struct SeriesRow {
 }
 
 /// One row of `q6.csv`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Q6Row {
     pub t_star: f64,
     pub q6: Option<f64>,
@@ -272,4 +273,22 @@ pub struct Outcome {
     /// (τ/τm, density) over the window
     pub free_times: Vec<(f64, f64)>,
     pub final_state: Snapshot,
+}
+
+impl Outcome {
+    /// The outcome of a run that never started: its summary alone.
+    pub(super) fn empty(summary: Summary) -> Self {
+        Outcome {
+            summary,
+            series: Vec::new(),
+            stress: Vec::new(),
+            transducer: Vec::new(),
+            stress_analysis: None,
+            q6: Vec::new(),
+            profiles: Vec::new(),
+            profile_mean: Vec::new(),
+            free_times: Vec::new(),
+            final_state: Snapshot::default(),
+        }
+    }
 }

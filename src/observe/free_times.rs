@@ -115,7 +115,7 @@ mod tests {
     #[test]
     fn hertz_duration_of_glass_beads() {
         let sigma: f64 = 0.004;
-        let mass = 2500.0 * std::f64::consts::PI * sigma.powi(3) / 6.0;
+        let mass = 2500.0 * crate::physics::kinetic::sphere_volume(sigma);
         let h = Hertz::new(mass, sigma, 63e9, 0.23);
         for (v, expect) in [(0.01, 31e-6), (0.1, 20e-6), (1.0, 12.5e-6)] {
             let t = h.duration(v, false);

@@ -96,7 +96,7 @@ mod tests {
 
     fn law(e0: f64, mu: f64, beta0: f64, velocity_dependent: bool) -> ContactLaw {
         let restitution = if velocity_dependent {
-            Restitution::VelocityDependent { e0, v0: Some(0.3) }
+            Restitution::VelocityDependent { e0, v0: 0.3 }
         } else {
             Restitution::Constant { e0 }
         };

@@ -1,8 +1,10 @@
 //! Pure functions of the collision model (DESIGN.md section 2): restitution laws,
-//! impulses of pair and wall-sphere collisions, and contact times.
+//! impulses of pair and wall-sphere collisions, contact times, and the kinetic
+//! theory that scales a scene.
 
 pub mod collision;
 pub mod contact;
+pub mod kinetic;
 pub mod restitution;
 
 /// Three-vector of f64, the only vector type of the simulator.

@@ -1,35 +1,21 @@
 //! Normal restitution e(Vn) and the Coulomb tangential restitution β (paper eqs. 2, 6).
 
-use serde::{Deserialize, Serialize};
-
-/// Normal coefficient of restitution as a function of the normal impact speed.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+/// Normal coefficient of restitution as a function of the normal impact speed,
+/// with every constant resolved (the spec's defaults are the scene's business).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Restitution {
     /// e = e0 for every impact.
     Constant { e0: f64 },
-    /// e(Vn) = 1 − (1 − e0)(Vn/V0)^(1/5), clamped to [0, 1] (paper eq. 2).
-    /// `v0: None` means "the scene's speed scale", resolved by the scene.
-    VelocityDependent {
-        e0: f64,
-        #[serde(default)]
-        v0: Option<f64>,
-    },
+    /// e(Vn) = 1 − (1 − e0)(Vn/V0)^(1/5), clamped to [0, 1] (paper eq. 2), V0 in m/s.
+    VelocityDependent { e0: f64, v0: f64 },
 }
 
 impl Restitution {
-    pub fn e0(&self) -> f64 {
-        match *self {
-            Restitution::Constant { e0 } | Restitution::VelocityDependent { e0, .. } => e0,
-        }
-    }
-
-    /// Coefficient for a normal impact speed `vn` (≥ 0); `v0` must have been resolved.
+    /// Coefficient for a normal impact speed `vn` (≥ 0).
     pub fn coefficient(&self, vn: f64) -> f64 {
         match *self {
             Restitution::Constant { e0 } => e0.clamp(0.0, 1.0),
             Restitution::VelocityDependent { e0, v0 } => {
-                let v0 = v0.unwrap_or(1.0);
                 (1.0 - (1.0 - e0) * (vn.max(0.0) / v0).powf(0.2)).clamp(0.0, 1.0)
             }
         }
@@ -50,6 +36,7 @@ pub struct ContactLaw {
 }
 
 impl ContactLaw {
+    /// Whether spins play no part: the one place that decides it.
     pub fn is_smooth(&self) -> bool {
         self.friction == 0.0
     }
@@ -57,7 +44,7 @@ impl ContactLaw {
     /// β = min(β0, −1 + μ(1+e)(1+1/K)|Vn|/|Vt|) (paper eq. 6). For |Vt| = 0 there is
     /// no tangential impulse whatever β is; β0 is returned.
     pub fn tangential(&self, e: f64, vn: f64, vt_norm: f64) -> f64 {
-        if self.friction == 0.0 {
+        if self.is_smooth() {
             return -1.0;
         }
         if vt_norm == 0.0 {
@@ -74,7 +61,7 @@ mod tests {
 
     #[test]
     fn velocity_dependent_restitution_matches_eq2_and_clamps() {
-        let r = Restitution::VelocityDependent { e0: 0.84, v0: Some(0.5) };
+        let r = Restitution::VelocityDependent { e0: 0.84, v0: 0.5 };
         assert_eq!(r.coefficient(0.0), 1.0);
         assert!((r.coefficient(0.5) - 0.84).abs() < 1e-15);
         let vn = 0.05;

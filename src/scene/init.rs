@@ -75,7 +75,7 @@ pub fn random_packing(
         let volume: f64 = match container {
             Container::Periodic(l) | Container::Slab { lengths: l, .. } => l.iter().product(),
         };
-        let solid_fraction = n as f64 * std::f64::consts::PI * sigma.powi(3) / (6.0 * volume);
+        let solid_fraction = n as f64 * crate::physics::kinetic::sphere_volume(sigma) / volume;
         PackingError::NotRelaxed { solid_fraction, overlap, steps }
     })
 }

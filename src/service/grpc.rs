@@ -5,13 +5,13 @@
 use std::pin::Pin;
 use std::sync::Arc;
 
-use serde_json::Value;
 use tokio_stream::{Stream, StreamExt};
 use tonic::service::interceptor::InterceptedService;
 use tonic::{Request, Response, Status};
 
 use super::{blocking, ErrorCode, Service, ServiceError};
-use crate::job::ErrorReport;
+use crate::job::{ErrorReport, Progress};
+use crate::store::events::JobEvent;
 use crate::store::jobs::{JobRecord, JobStatus, StoredEvent};
 
 /// The generated messages, client and server.
@@ -214,19 +214,15 @@ fn job(record: &JobRecord) -> proto::Job {
     }
 }
 
-fn number(v: &Value, name: &str) -> Option<f64> {
-    v.get(name)?.as_f64()
-}
-
-fn progress(v: &Value) -> proto::Progress {
+fn progress(p: &Progress) -> proto::Progress {
     proto::Progress {
-        t: number(v, "t").unwrap_or(0.0),
-        t_star: number(v, "t_star"),
-        events: v.get("events").and_then(Value::as_u64).unwrap_or(0),
-        events_per_second: number(v, "events_per_second").unwrap_or(0.0),
-        fraction: number(v, "fraction").unwrap_or(0.0),
-        wall_seconds: number(v, "wall_seconds").unwrap_or(0.0),
-        eta_seconds: number(v, "eta_seconds"),
+        t: p.t,
+        t_star: p.t_star,
+        events: p.events,
+        events_per_second: p.events_per_second,
+        fraction: p.fraction,
+        wall_seconds: p.wall_seconds,
+        eta_seconds: p.eta_seconds,
     }
 }
 
@@ -237,33 +233,23 @@ fn error(e: &ErrorReport) -> proto::JobError {
 /// A stored event as a message; None for a kind this protocol does not know.
 fn event(stored: &StoredEvent) -> Option<proto::JobEvent> {
     use proto::job_event::Payload;
-    let data: Value = serde_json::from_str(&stored.data).ok()?;
-    let payload = match stored.kind.as_str() {
-        "progress" => Payload::Progress(progress(&data)),
-        "stress" => {
-            let rows = data.get("rows").and_then(Value::as_array).map(Vec::as_slice).unwrap_or_default();
-            let column = |i: usize| rows.iter().map(|r| r.get(i).and_then(Value::as_f64).unwrap_or(f64::NAN)).collect();
+    let payload = match JobEvent::decode(&stored.kind, &stored.data)? {
+        JobEvent::Progress(p) => Payload::Progress(progress(&p)),
+        JobEvent::Stress(batch) => {
+            let column = |i: usize| batch.rows.iter().map(|r| r[i]).collect();
             Payload::Stress(proto::StressBatch { t_star: column(0), p_star_top: column(1), p_star_bottom: column(2) })
         }
-        "q6" => Payload::Q6(proto::Q6Sample {
-            t_star: number(&data, "t_star").unwrap_or(0.0),
-            q6: number(&data, "q6"),
-            bonds: data.get("bonds").and_then(Value::as_u64).unwrap_or(0),
-            random_reference: number(&data, "random_reference"),
+        JobEvent::Q6(q) => Payload::Q6(proto::Q6Sample {
+            t_star: q.t_star,
+            q6: q.q6,
+            bonds: q.bonds,
+            random_reference: q.random_reference,
         }),
-        "status" => {
-            let status = data.get("status").and_then(Value::as_str).and_then(JobStatus::parse);
-            Payload::Status(proto::StatusChange {
-                status: status.map_or(proto::JobStatus::Unspecified, to_proto_status).into(),
-                error: data
-                    .get("error")
-                    .and_then(|e| serde_json::from_value::<ErrorReport>(e.clone()).ok())
-                    .as_ref()
-                    .map(error),
-            })
-        }
-        "done" => Payload::Done(proto::Done {}),
-        _ => return None,
+        JobEvent::Status(change) => Payload::Status(proto::StatusChange {
+            status: to_proto_status(change.status).into(),
+            error: change.error.as_ref().map(error),
+        }),
+        JobEvent::Done(_) => Payload::Done(proto::Done {}),
     };
     Some(proto::JobEvent { seq: stored.seq, payload: Some(payload) })
 }

@@ -18,10 +18,11 @@ use std::time::{Duration, Instant};
 
 pub use error_code::ErrorCode;
 
-use crate::job::{self, Control, ErrorReport};
+use crate::job::{self, Control, ErrorReport, Progress};
 use crate::scene::init::PackingError;
 use crate::scene::SceneError;
 use crate::spec::{Capacity, FieldError, InitialSpec, JobSpec, ParseError};
+use crate::store::events::{Done, JobEvent, StatusChange, StressBatch};
 use crate::store::jobs::{JobRecord, JobStatus, JobStore, StoreError, StoredEvent};
 use crate::store::results;
 
@@ -242,11 +243,7 @@ impl Service {
             flag.store(true, Ordering::Relaxed);
         }
         if record.status == JobStatus::Queued {
-            self.store.set_status(id, JobStatus::Canceled, None)?;
-            self.store.append_events(
-                id,
-                &[("status", serde_json::json!({"status": "canceled"})), ("done", serde_json::json!({}))],
-            )?;
+            self.store.finish(id, JobStatus::Canceled, None, &[])?;
         }
         self.get(id)
     }
@@ -308,7 +305,7 @@ impl Service {
                     let (s2, id2) = (s.clone(), id.clone());
                     let ended = blocking(move || Ok(s2.store.has_ended(&id2)?)).await;
                     if ended.unwrap_or(true) {
-                        let _ = tx.send(StoredEvent { seq: after, kind: "done".into(), data: "{}".into() }).await;
+                        let _ = tx.send(StoredEvent::new(after, &JobEvent::Done(Done {}))).await;
                         return;
                     }
                 }
@@ -455,24 +452,14 @@ fn fail_panicked(store: &JobStore, id: &str, panic: &(dyn std::any::Any + Send))
         .unwrap_or_else(|| "a panic without a message".into());
     tracing::error!(job = id, panic = %what, "the run panicked");
     let error = ErrorReport { code: ErrorCode::Internal.as_str().into(), message: format!("the run panicked: {what}") };
-    logged(id, "set_status", store.set_status(id, JobStatus::Failed, Some(&error)));
-    logged(
-        id,
-        "append_events",
-        store.append_events(
-            id,
-            &[("status", serde_json::json!({"status": "failed", "error": error})), ("done", serde_json::json!({}))],
-        ),
-    );
+    logged(id, "finish", store.finish(id, JobStatus::Failed, Some(&error), &[]));
 }
 
 fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: &AtomicBool, capacity: Capacity) {
     let id = &record.id;
     let fail = |code: &str, message: String| {
         let error = ErrorReport { code: code.into(), message };
-        logged(id, "set_status", store.set_status(id, JobStatus::Failed, Some(&error)));
-        let status = serde_json::json!({"status": "failed", "error": error});
-        logged(id, "append_events", store.append_events(id, &[("status", status), ("done", serde_json::json!({}))]));
+        logged(id, "finish", store.finish(id, JobStatus::Failed, Some(&error), &[]));
     };
     let spec: JobSpec = match serde_json::from_value(record.spec.clone()) {
         Ok(s) => s,
@@ -484,25 +471,21 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     logged(id, "restart_log", store.restart_log(id));
     logged(id, "set_status", store.set_status(id, JobStatus::Running, None));
     tracing::info!(job = %id, "running");
-    logged(id, "append_events", store.append_events(id, &[("status", serde_json::json!({"status": "running"}))]));
+    logged(id, "append_events", store.append_events(id, &[StatusChange::to(JobStatus::Running)]));
     let mut last = Instant::now();
     let mut streamed_stress = 0;
     let mut on_progress = |u: &job::Update| {
         let p = &u.progress;
         let mut events = Vec::new();
         if !u.stress.is_empty() {
-            events.push(("stress", stress_batch(u.stress)));
+            events.push(JobEvent::Stress(StressBatch::new(u.stress)));
             streamed_stress += u.stress.len();
         }
-        for q in u.q6 {
-            events.push(("q6", serde_json::to_value(q).unwrap_or_default()));
-        }
+        events.extend(u.q6.iter().map(|q| JobEvent::Q6(*q)));
         if last.elapsed().as_secs_f64() >= 0.25 {
             last = Instant::now();
-            let mut value = serde_json::to_value(p).unwrap_or_default();
-            value["eta_seconds"] = serde_json::json!(p.eta_seconds());
-            logged(id, "set_progress", store.set_progress(id, &value));
-            events.push(("progress", value));
+            logged(id, "set_progress", store.set_progress(id, p));
+            events.push(JobEvent::Progress(*p));
         }
         logged(id, "append_events", store.append_events(id, &events));
         if cancel.load(Ordering::Relaxed) || stopping.load(Ordering::Relaxed) {
@@ -526,11 +509,7 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     let requeue = || {
         // interrupted by shutdown, not by its owner: it runs again at the next start
         logged(id, "set_status", store.set_status(id, JobStatus::Queued, None));
-        logged(
-            id,
-            "append_events",
-            store.append_events(id, &[("status", serde_json::json!({"status": "queued", "reason": "server stopped"}))]),
-        );
+        logged(id, "append_events", store.append_events(id, &[StatusChange::queued_because("server stopped")]));
     };
     // interrupted by shutdown and not also cancelled by its owner
     let interrupted = || stopping.load(Ordering::Relaxed) && !cancel.load(Ordering::Relaxed);
@@ -539,14 +518,7 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
         // stopped while it packed: no run to write
         Err(SceneError::Packing(PackingError::Stopped)) if interrupted() => return requeue(),
         Err(SceneError::Packing(PackingError::Stopped)) => {
-            logged(id, "set_status", store.set_status(id, JobStatus::Canceled, None));
-            let status = serde_json::json!({"status": "canceled"});
-            logged(
-                id,
-                "append_events",
-                store.append_events(id, &[("status", status), ("done", serde_json::json!({}))]),
-            );
-            return;
+            return logged(id, "finish", store.finish(id, JobStatus::Canceled, None, &[]));
         }
         Err(e) => return fail("scene", e.to_string()),
     };
@@ -557,45 +529,25 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     if let Err(e) = results::write(&store.results_dir(id), &outcome) {
         return fail("store", e.to_string());
     }
-    let status = match outcome.summary.status {
-        job::Status::Succeeded => JobStatus::Succeeded,
-        job::Status::Failed => JobStatus::Failed,
-        job::Status::Canceled => JobStatus::Canceled,
-    };
+    let status = JobStatus::from(outcome.summary.status);
     let error = outcome.summary.error.clone();
     // the last word on progress is the run's own
-    let s = &outcome.summary;
-    let done = s.status == job::Status::Succeeded;
-    let progress = serde_json::json!({
-        "t": s.t, "t_star": s.t_star, "events": s.events, "events_per_second": s.events_per_second,
-        "wall_seconds": s.wall_seconds, "fraction": if done { 1.0 } else { record_fraction(store, id) },
-        "eta_seconds": if done { Some(0.0) } else { None },
-    });
+    let progress = Progress::finished(&outcome.summary, record_fraction(store, id));
     logged(id, "set_progress", store.set_progress(id, &progress));
-    logged(id, "set_status", store.set_status(id, status, error.as_ref()));
     let code = error.as_ref().map_or("", |e| e.code.as_str());
-    tracing::info!(job = %id, status = status.as_str(), code, wall_seconds = s.wall_seconds, "finished");
+    tracing::info!(job = %id, status = status.as_str(), code, wall_seconds = progress.wall_seconds, "finished");
     let rest = &outcome.stress[streamed_stress.min(outcome.stress.len())..];
-    let mut events = Vec::new();
+    let mut last_events = Vec::new();
     if !rest.is_empty() {
-        events.push(("stress", stress_batch(rest)));
+        last_events.push(JobEvent::Stress(StressBatch::new(rest)));
     }
-    events.push(("progress", progress));
-    events.push(("status", serde_json::json!({"status": status.as_str(), "error": error})));
-    events.push(("done", serde_json::json!({})));
-    logged(id, "append_events", store.append_events(id, &events));
+    last_events.push(JobEvent::Progress(progress));
+    logged(id, "finish", store.finish(id, status, error.as_ref(), &last_events));
 }
 
 /// The fraction done that a job last reported (0 before its first report).
 fn record_fraction(store: &JobStore, id: &str) -> f64 {
-    let progress = store.get(id).ok().flatten().and_then(|r| r.progress);
-    progress.and_then(|p| p.get("fraction")?.as_f64()).unwrap_or(0.0)
-}
-
-/// A `stress` event: rows of [t*, P*top, P*bottom].
-fn stress_batch(rows: &[crate::observe::wall_stress::StressRow]) -> serde_json::Value {
-    let rows: Vec<[f64; 3]> = rows.iter().map(|r| [r.t_star, r.p_star_top, r.p_star_bottom]).collect();
-    serde_json::json!({"columns": ["t_star", "p_star_top", "p_star_bottom"], "rows": rows})
+    store.get(id).ok().flatten().and_then(|r| r.progress).map_or(0.0, |p| p.fraction)
 }
 
 #[cfg(test)]

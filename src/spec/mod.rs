@@ -3,8 +3,6 @@
 
 use serde::{Deserialize, Serialize};
 
-pub use crate::physics::restitution::Restitution;
-
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JobSpec {
@@ -74,6 +72,19 @@ pub struct SceneSpec {
     pub initial: InitialSpec,
 }
 
+impl SceneSpec {
+    /// Whether the scene is sheared (and t* = tγ/2 has a meaning).
+    pub fn sheared(&self) -> bool {
+        self.kind != SceneKind::Box && self.shear_rate > 0.0
+    }
+
+    /// couette: the fraction of the gap that the particles and the hemispheres fill,
+    /// φ (1 + n_w²/N): half of each of the 2 n_w² hemispheres lies in the gap.
+    pub fn nominal_solid_fraction(&self) -> f64 {
+        self.solid_fraction * (1.0 + (self.wall_spheres_per_side as f64).powi(2) / self.particles.max(1) as f64)
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
@@ -106,11 +117,36 @@ pub enum InitialSpec {
     },
 }
 
+/// The normal restitution of `material.restitution` (paper eq. 2), as a spec
+/// gives it: `v0` may be left to the scene.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RestitutionSpec {
+    /// e = e0 for every impact.
+    Constant { e0: f64 },
+    /// e(Vn) = 1 − (1 − e0)(Vn/V0)^(1/5), clamped to [0, 1].
+    VelocityDependent {
+        e0: f64,
+        /// m/s; default: half the plate speed difference of a sheared scene (U for
+        /// the Couette cell), the thermal speed of a box
+        #[serde(default)]
+        v0: Option<f64>,
+    },
+}
+
+impl RestitutionSpec {
+    pub fn e0(&self) -> f64 {
+        match *self {
+            RestitutionSpec::Constant { e0 } | RestitutionSpec::VelocityDependent { e0, .. } => e0,
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialSpec {
     #[serde(default = "defaults::restitution")]
-    pub restitution: Restitution,
+    pub restitution: RestitutionSpec,
     #[serde(default)]
     pub friction: f64,
     #[serde(default)]
@@ -173,7 +209,7 @@ impl Default for RunSpec {
     fn default() -> Self {
         RunSpec {
             until: None,
-            seed: 1,
+            seed: defaults::seed(),
             max_events: None,
             max_wall_seconds: None,
             overlap_tolerance: defaults::overlap_tolerance(),
@@ -249,8 +285,30 @@ impl Default for ProfilesSpec {
     }
 }
 
+/// Every default of a spec, in one place (the serde defaults, and those that depend
+/// on the scene, which `scene` resolves).
 pub mod defaults {
-    use super::Restitution;
+    use super::{RestitutionSpec, Until};
+
+    /// `run.until`: t* = 150 for a sheared scene, 100 collisions per particle for a
+    /// box (or a Lees–Edwards box at rest).
+    pub fn until(sheared: bool) -> Until {
+        if sheared {
+            Until::TStar(150.0)
+        } else {
+            Until::CollisionsPerParticle(100.0)
+        }
+    }
+    /// `observe.sample_every`: every 0.05 t*, or every half collision per particle
+    /// (a cooling gas slows down: samples fixed in time would outnumber its
+    /// collisions).
+    pub fn sample_every(sheared: bool) -> Until {
+        if sheared {
+            Until::TStar(0.05)
+        } else {
+            Until::CollisionsPerParticle(0.5)
+        }
+    }
     pub fn particles() -> u64 {
         4296
     }
@@ -278,8 +336,8 @@ pub mod defaults {
     pub fn temperature() -> f64 {
         1e-4
     }
-    pub fn restitution() -> Restitution {
-        Restitution::VelocityDependent { e0: 0.84, v0: None }
+    pub fn restitution() -> RestitutionSpec {
+        RestitutionSpec::VelocityDependent { e0: 0.84, v0: None }
     }
     pub fn seed() -> u64 {
         1
@@ -424,14 +482,12 @@ impl Checker {
 }
 
 impl JobSpec {
-    /// The run's length in t*, where the spec fixes it (the default of sheared scenes
-    /// is t* = 150).
+    /// The run's length in t*, where the spec fixes it.
     fn length_t_star(&self) -> Option<f64> {
         let gamma = self.scene.shear_rate;
-        match self.run.until {
-            Some(Until::TStar(x)) => Some(x),
-            Some(Until::T(t)) if self.scene.kind != SceneKind::Box => Some(0.5 * t * gamma),
-            None if self.scene.kind != SceneKind::Box => Some(150.0),
+        match self.run.until.unwrap_or(defaults::until(self.scene.sheared())) {
+            Until::TStar(x) => Some(x),
+            Until::T(t) if self.scene.kind != SceneKind::Box => Some(0.5 * t * gamma),
             _ => None,
         }
     }
@@ -492,9 +548,8 @@ impl JobSpec {
             }
             Some(Until::CollisionsPerParticle(x)) => {
                 c.range("observe.sample_every.collisions_per_particle", x, 0.0, 1e9, true);
-                let length = match self.run.until {
-                    Some(Until::CollisionsPerParticle(total)) => Some(total),
-                    None if s.kind == SceneKind::Box => Some(100.0),
+                let length = match self.run.until.unwrap_or(defaults::until(s.sheared())) {
+                    Until::CollisionsPerParticle(total) => Some(total),
                     _ => None,
                 };
                 at_most(c, "observe.sample_every.collisions_per_particle", x, length, MAX_SAMPLES, "samples");
@@ -517,9 +572,7 @@ impl JobSpec {
         c.range("scene.temperature", s.temperature, 0.0, 1e6, true);
         match s.initial {
             InitialSpec::Random if s.kind == SceneKind::Couette => {
-                // the hemispheres fill part of the gap too: φ (1 + n_w²/N) of it
-                let nominal =
-                    s.solid_fraction * (1.0 + (s.wall_spheres_per_side as f64).powi(2) / s.particles.max(1) as f64);
+                let nominal = s.nominal_solid_fraction();
                 if s.solid_fraction.is_nan()
                     || s.solid_fraction <= 0.0
                     || nominal > MAX_RANDOM_SOLID_FRACTION_WITH_WALLS
@@ -588,7 +641,7 @@ impl JobSpec {
         }
         let m = &self.material;
         c.range("material.restitution.e0", m.restitution.e0(), 0.0, 1.0, false);
-        if let Restitution::VelocityDependent { v0: Some(v0), .. } = m.restitution {
+        if let RestitutionSpec::VelocityDependent { v0: Some(v0), .. } = m.restitution {
             c.range("material.restitution.v0", v0, 0.0, 1e6, true);
         }
         c.range("material.friction", m.friction, 0.0, f64::MAX, false);

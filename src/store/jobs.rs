@@ -8,7 +8,8 @@ use std::sync::Mutex;
 use rusqlite::{params, Connection, OptionalExtension};
 use serde::Serialize;
 
-use crate::job::ErrorReport;
+use super::events::{Done, JobEvent, StatusChange};
+use crate::job::{ErrorReport, Progress};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
@@ -50,13 +51,23 @@ impl JobStatus {
     }
 }
 
+impl From<crate::job::Status> for JobStatus {
+    fn from(status: crate::job::Status) -> Self {
+        match status {
+            crate::job::Status::Succeeded => JobStatus::Succeeded,
+            crate::job::Status::Failed => JobStatus::Failed,
+            crate::job::Status::Canceled => JobStatus::Canceled,
+        }
+    }
+}
+
 /// What `GET /v1/jobs/{id}` shows.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct JobRecord {
     pub id: String,
     pub status: JobStatus,
     pub spec: serde_json::Value,
-    pub progress: Option<serde_json::Value>,
+    pub progress: Option<Progress>,
     pub error: Option<ErrorReport>,
 }
 
@@ -67,6 +78,12 @@ pub struct StoredEvent {
     pub seq: u64,
     pub kind: String,
     pub data: String,
+}
+
+impl StoredEvent {
+    pub fn new(seq: u64, event: &JobEvent) -> Self {
+        StoredEvent { seq, kind: event.kind().into(), data: event.data() }
+    }
 }
 
 pub struct JobStore {
@@ -117,7 +134,6 @@ impl JobStore {
             code: "internal".into(),
             message: format!("the job was running at {MAX_CRASHES} crashes of the server: it is not run again"),
         };
-        let error = serde_json::to_string(&error).unwrap_or_default();
         let tx = conn.unchecked_transaction()?;
         tx.execute("UPDATE jobs SET crashes = crashes + 1 WHERE status = 'running'", [])?;
         let failed: Vec<String> = {
@@ -126,18 +142,7 @@ impl JobStore {
             rows.collect::<Result<_, _>>()?
         };
         for id in &failed {
-            tx.execute("UPDATE jobs SET status = 'failed', error = ?2 WHERE id = ?1", params![id, error])?;
-            let last: i64 =
-                tx.query_row("SELECT COALESCE(MAX(seq), 0) FROM events WHERE job = ?1", [id], |r| r.get(0))?;
-            let status = format!(r#"{{"status": "failed", "error": {error}}}"#);
-            tx.execute(
-                "INSERT INTO events (job, seq, kind, data) VALUES (?1, ?2, 'status', ?3)",
-                params![id, last + 1, status],
-            )?;
-            tx.execute(
-                "INSERT INTO events (job, seq, kind, data) VALUES (?1, ?2, 'done', '{}')",
-                params![id, last + 2],
-            )?;
+            finish_in(&tx, id, JobStatus::Failed, Some(&error), &[])?;
         }
         tx.execute("UPDATE jobs SET status = 'queued', progress = NULL WHERE status = 'running'", [])?;
         tx.commit()?;
@@ -243,27 +248,38 @@ impl JobStore {
         Ok(())
     }
 
-    pub fn set_progress(&self, id: &str, progress: &serde_json::Value) -> Result<(), StoreError> {
-        self.conn().execute("UPDATE jobs SET progress = ?2 WHERE id = ?1", params![id, progress.to_string()])?;
+    pub fn set_progress(&self, id: &str, progress: &Progress) -> Result<(), StoreError> {
+        let progress = serde_json::to_string(progress).unwrap_or_default();
+        self.conn().execute("UPDATE jobs SET progress = ?2 WHERE id = ?1", params![id, progress])?;
         Ok(())
     }
 
     /// Appends stream events of a job, numbered on from its last one.
-    pub fn append_events(&self, id: &str, events: &[(&str, serde_json::Value)]) -> Result<(), StoreError> {
+    pub fn append_events(&self, id: &str, events: &[JobEvent]) -> Result<(), StoreError> {
         if events.is_empty() {
             return Ok(());
         }
         let conn = self.conn();
         let tx = conn.unchecked_transaction()?;
-        let mut seq: i64 =
-            tx.query_row("SELECT COALESCE(MAX(seq), 0) FROM events WHERE job = ?1", [id], |r| r.get(0))?;
-        for (kind, data) in events {
-            seq += 1;
-            tx.execute(
-                "INSERT INTO events (job, seq, kind, data) VALUES (?1, ?2, ?3, ?4)",
-                params![id, seq, kind, data.to_string()],
-            )?;
-        }
+        insert_events(&tx, id, events)?;
+        tx.commit()?;
+        drop(conn);
+        self.wake();
+        Ok(())
+    }
+
+    /// Ends a job: its last events, then its final status (with the error of a
+    /// failure) in the record and the log, and `done`, in one transaction.
+    pub fn finish(
+        &self,
+        id: &str,
+        status: JobStatus,
+        error: Option<&ErrorReport>,
+        last_events: &[JobEvent],
+    ) -> Result<(), StoreError> {
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
+        finish_in(&tx, id, status, error, last_events)?;
         tx.commit()?;
         drop(conn);
         self.wake();
@@ -295,7 +311,7 @@ impl JobStore {
         if let Some((seq, kind)) = last {
             tx.execute("DELETE FROM events WHERE job = ?1 AND seq < ?2", params![id, seq])?;
             if kind != "status" {
-                let marker = r#"{"status": "queued", "reason": "an earlier attempt was interrupted by a crash"}"#;
+                let marker = StatusChange::queued_because("an earlier attempt was interrupted by a crash").data();
                 tx.execute(
                     "UPDATE events SET kind = 'status', data = ?3 WHERE job = ?1 AND seq = ?2",
                     params![id, seq, marker],
@@ -337,6 +353,35 @@ impl JobStore {
     pub fn results_dir(&self, id: &str) -> PathBuf {
         self.dir.join("jobs").join(id)
     }
+}
+
+/// Appends events to a job's log after its last.
+fn insert_events(tx: &rusqlite::Transaction, id: &str, events: &[JobEvent]) -> rusqlite::Result<()> {
+    let mut seq: i64 = tx.query_row("SELECT COALESCE(MAX(seq), 0) FROM events WHERE job = ?1", [id], |r| r.get(0))?;
+    for event in events {
+        seq += 1;
+        tx.execute(
+            "INSERT INTO events (job, seq, kind, data) VALUES (?1, ?2, ?3, ?4)",
+            params![id, seq, event.kind(), event.data()],
+        )?;
+    }
+    Ok(())
+}
+
+fn finish_in(
+    tx: &rusqlite::Transaction,
+    id: &str,
+    status: JobStatus,
+    error: Option<&ErrorReport>,
+    last_events: &[JobEvent],
+) -> rusqlite::Result<()> {
+    tx.execute(
+        "UPDATE jobs SET status = ?2, error = ?3 WHERE id = ?1",
+        params![id, status.as_str(), error.and_then(|e| serde_json::to_string(e).ok())],
+    )?;
+    let change = JobEvent::Status(StatusChange { status, error: error.cloned(), reason: None });
+    let events: Vec<JobEvent> = last_events.iter().cloned().chain([change, JobEvent::Done(Done {})]).collect();
+    insert_events(tx, id, &events)
 }
 
 fn record(r: &rusqlite::Row) -> rusqlite::Result<JobRecord> {
@@ -387,7 +432,16 @@ mod tests {
         let ids: Vec<String> = (0..4).map(|_| store.insert(&spec, None).unwrap().0.id).collect();
         for (id, rate) in ids.iter().zip([1.5e5, 2.5e5, 7.0e5]) {
             store.set_status(id, JobStatus::Running, None).unwrap();
-            store.set_progress(id, &serde_json::json!({"events_per_second": rate})).unwrap();
+            let progress = Progress {
+                t: 0.0,
+                t_star: None,
+                events: 0,
+                events_per_second: rate,
+                fraction: 0.0,
+                wall_seconds: 1.0,
+                eta_seconds: None,
+            };
+            store.set_progress(id, &progress).unwrap();
         }
         store.set_status(&ids[2], JobStatus::Succeeded, None).unwrap();
         let (counts, rate) = store.counts().unwrap();
@@ -464,24 +518,23 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         let store = JobStore::open(&dir).unwrap();
         let id = store.insert(&serde_json::json!({}), None).unwrap().0.id;
-        let stopped = serde_json::json!({"status": "queued", "reason": "server stopped"});
-        let stress = serde_json::json!({"rows": []});
-        store
-            .append_events(&id, &[("status", serde_json::json!({"status": "running"})), ("stress", stress.clone())])
-            .unwrap();
-        store.append_events(&id, &[("status", stopped.clone())]).unwrap();
+        let stopped = StatusChange::queued_because("server stopped");
+        let running = StatusChange::to(JobStatus::Running);
+        let stress = JobEvent::Stress(crate::store::events::StressBatch::new(&[]));
+        store.append_events(&id, &[running.clone(), stress.clone()]).unwrap();
+        store.append_events(&id, std::slice::from_ref(&stopped)).unwrap();
         store.restart_log(&id).unwrap();
         let kept = store.events_after(&id, 0, 10).unwrap();
         assert_eq!(kept.len(), 1);
         assert_eq!((kept[0].seq, kept[0].kind.as_str()), (3, "status"));
-        assert_eq!(serde_json::from_str::<serde_json::Value>(&kept[0].data).unwrap(), stopped);
+        assert_eq!(JobEvent::decode(&kept[0].kind, &kept[0].data), Some(stopped));
         // after a crash the last event is a stress batch: it becomes the marker
-        store.append_events(&id, &[("status", serde_json::json!({"status": "running"})), ("stress", stress)]).unwrap();
+        store.append_events(&id, &[running.clone(), stress]).unwrap();
         store.restart_log(&id).unwrap();
         let kept = store.events_after(&id, 0, 10).unwrap();
         assert_eq!((kept.len(), kept[0].seq, kept[0].kind.as_str()), (1, 5, "status"));
         assert!(kept[0].data.contains("crash"));
-        store.append_events(&id, &[("status", serde_json::json!({"status": "running"}))]).unwrap();
+        store.append_events(&id, &[running]).unwrap();
         assert_eq!(store.events_after(&id, 0, 10).unwrap().last().unwrap().seq, 6);
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -79,11 +79,10 @@ fn kept(case: &Case, dir: &Path) -> Option<Finished> {
     }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
-    let status = match summary["status"].as_str()? {
-        "succeeded" => Status::Succeeded,
-        "canceled" => return None,
-        _ => Status::Failed,
-    };
+    let status: Status = serde_json::from_value(summary["status"].clone()).ok()?;
+    if status == Status::Canceled {
+        return None;
+    }
     Some(Finished {
         name: case.name.clone(),
         status,
@@ -148,7 +147,7 @@ fn run_case(
         if last_report.elapsed().as_secs() >= 60 {
             last_report = Instant::now();
             let p = &u.progress;
-            let eta = p.eta_seconds().map_or("?".into(), |s| format!("{s:.0} s"));
+            let eta = p.eta_seconds.map_or("?".into(), |s| format!("{s:.0} s"));
             log(&format!("{}: {:.0} %, t* = {:.2}, ETA {eta}", case.name, 100.0 * p.fraction, p.t_star.unwrap_or(0.0)));
         }
         Control::Continue

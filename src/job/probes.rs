@@ -1,0 +1,135 @@
+//! The observables of a Couette run taken from snapshots of its state, on their own
+//! schedule: Q6 in a slab of the gap and the layer profiles.
+
+use super::report::{ProfileRow, Q6Row};
+use crate::engine::boundary::Boundary;
+use crate::engine::field::Field;
+use crate::engine::{Engine, Particle, Surface};
+use crate::observe::bond_order::{for_each_bond, BondOrder};
+use crate::observe::profiles;
+use crate::physics::Vec3;
+use crate::scene::Derived;
+use crate::spec::JobSpec;
+
+/// Q6 rows and profile snapshots, and when the next of each is due.
+pub(super) struct Snapshots {
+    geometry: SnapshotGeometry,
+    q6_every: f64,
+    pub(super) next_q6: f64,
+    pub(super) q6: Vec<Q6Row>,
+    pub(super) last_bonds: u64,
+    profiles_every: f64,
+    pub(super) next_profile: f64,
+    pub(super) profiles: Vec<ProfileRow>,
+}
+
+/// What a snapshot needs of the scene and the spec.
+struct SnapshotGeometry {
+    derived: Derived,
+    area: f64,
+    /// bond cutoff, m
+    cutoff: f64,
+    q6_z_star: [f64; 2],
+    bins: usize,
+}
+
+impl Snapshots {
+    /// The schedule of a run; only a Couette run takes snapshots.
+    pub(super) fn new(spec: &JobSpec, derived: &Derived) -> Self {
+        let t_star_scale = 0.5 * derived.shear_rate;
+        let o = &spec.observe;
+        Snapshots {
+            geometry: SnapshotGeometry {
+                derived: derived.clone(),
+                area: derived.lx * derived.ly,
+                cutoff: o.q6.cutoff * derived.diameter,
+                q6_z_star: o.q6.z_star,
+                bins: o.profiles.bins as usize,
+            },
+            q6_every: o.q6.every_t_star / t_star_scale,
+            next_q6: f64::INFINITY,
+            q6: Vec::new(),
+            last_bonds: 0,
+            profiles_every: o.profiles.every_t_star / t_star_scale,
+            next_profile: f64::INFINITY,
+            profiles: Vec::new(),
+        }
+    }
+
+    /// The first snapshot, at the start, which sets the schedule going.
+    pub(super) fn start(&mut self, t: f64, particles: &[Particle], boundary: &impl Boundary) {
+        self.take_q6(t, particles, boundary);
+        self.take_profile(t, particles, boundary);
+        self.next_q6 = self.q6_every;
+        self.next_profile = self.profiles_every;
+    }
+
+    /// The earliest time a snapshot is due.
+    pub(super) fn next(&self) -> f64 {
+        self.next_q6.min(self.next_profile)
+    }
+
+    /// Takes the snapshots due at the engine's time, bringing its particles there
+    /// first if one is.
+    pub(super) fn take_due<B: Boundary, S: Surface, F: Field>(&mut self, engine: &mut Engine<B, S, F>) {
+        let t = engine.time();
+        let q6_due = t >= self.next_q6;
+        let profile_due = t >= self.next_profile;
+        if !(q6_due || profile_due) {
+            return;
+        }
+        engine.sync();
+        let (particles, boundary) = (engine.particles(), engine.boundary());
+        if q6_due {
+            self.take_q6(t, particles, boundary);
+            self.next_q6 += self.q6_every;
+        }
+        if profile_due {
+            self.take_profile(t, particles, boundary);
+            self.next_profile += self.profiles_every;
+        }
+    }
+
+    fn take_q6(&mut self, t: f64, particles: &[Particle], boundary: &impl Boundary) {
+        let g = &self.geometry;
+        let mut q = BondOrder::new(6);
+        let positions: Vec<Vec3> = particles.iter().map(|p| p.r).collect();
+        for_each_bond(&positions, boundary, g.cutoff, |bond, mid| {
+            let zs = g.z_star(mid.z);
+            if zs >= g.q6_z_star[0] && zs <= g.q6_z_star[1] {
+                q.add(bond);
+            }
+        });
+        self.last_bonds = q.bonds();
+        self.q6.push(Q6Row {
+            t_star: g.derived.t_star(t),
+            q6: q.value(),
+            bonds: q.bonds(),
+            random_reference: q.random_reference(),
+        });
+    }
+
+    fn take_profile(&mut self, t: f64, particles: &[Particle], boundary: &impl Boundary) {
+        let g = &self.geometry;
+        let d = &g.derived;
+        let positions: Vec<Vec3> = particles.iter().map(|p| p.r).collect();
+        let velocities: Vec<Vec3> = particles.iter().map(|p| p.v).collect();
+        let layers = profiles::Layers { lz: d.lz, bins: g.bins };
+        let rows = profiles::profile(&positions, &velocities, d.diameter, g.area, layers, boundary, g.cutoff);
+        self.profiles.extend(rows.into_iter().map(|layer| ProfileRow {
+            t_star: d.t_star(t),
+            z_star: g.z_star(layer.z),
+            solid_fraction: layer.solid_fraction,
+            vx_star: layer.vx.map(|vx| vx / d.plate_speed),
+            temperature_star: layer.temperature.map(|t| t / d.plate_speed.powi(2)),
+            q6: layer.q6,
+        }));
+    }
+}
+
+impl SnapshotGeometry {
+    /// Z* = z/Lx from mid-gap (the paper's axis) of a box height.
+    fn z_star(&self, z: f64) -> f64 {
+        (z - 0.5 * self.derived.lz) / self.derived.lx
+    }
+}
