@@ -1,73 +1,96 @@
 //! Job specs (DESIGN.md section 8): serde types with documented defaults, and
 //! validation that names every bad field with its path, value and allowed range.
 
+#![warn(missing_docs)]
+
 use serde::{Deserialize, Serialize};
 
+/// A job: what to simulate, with what material, for how long, and what to measure.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JobSpec {
+    /// a label, kept in the summary
     #[serde(default)]
     pub name: Option<String>,
+    /// the cell, its particles and how it is driven
     pub scene: SceneSpec,
+    /// the contact law
     #[serde(default)]
     pub material: MaterialSpec,
+    /// the stop, the seed and the limits
     #[serde(default)]
     pub run: RunSpec,
+    /// what is measured, and how often
     #[serde(default)]
     pub observe: ObserveSpec,
 }
 
+/// The geometry of a scene.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SceneKind {
+    /// the paper's cell: periodic in x and y, between two plates of hemispheres
     Couette,
+    /// a periodic cube, no shear
     Box,
+    /// a periodic cube sheared by Lees–Edwards images
     LeesEdwards,
 }
 
+/// Which plates of a Couette cell move.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Drive {
+    /// the plates at ±U, γ = 2U/Lz (the paper's)
     #[default]
     Both,
+    /// the top plate at U over a bottom at rest, γ = U/Lz
     Top,
 }
 
+/// `scene`: the cell, its particles and how it is driven.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneSpec {
+    /// the geometry
     pub kind: SceneKind,
+    /// number of particles (the paper's 4296)
     #[serde(default = "defaults::particles")]
     pub particles: u64,
-    /// m
+    /// sphere diameter σ, m
     #[serde(default = "defaults::diameter")]
     pub diameter: f64,
-    /// kg/m³
+    /// material density, kg/m³
     #[serde(default = "defaults::density")]
     pub density: f64,
+    /// particle volume over the box volume (couette: over the gap's volume)
     #[serde(default = "defaults::solid_fraction")]
     pub solid_fraction: f64,
-    /// m (couette)
+    /// couette: distance between the plates' hemisphere centres, m
     #[serde(default = "defaults::gap")]
     pub gap: f64,
+    /// couette: hemispheres along each side of a plate
     #[serde(default = "defaults::wall_spheres_per_side")]
     pub wall_spheres_per_side: u32,
-    /// fraction of the wall lattice spacing
+    /// couette: random shift of each hemisphere, as a fraction of the lattice spacing
     #[serde(default = "defaults::wall_jitter")]
     pub wall_jitter: f64,
-    /// 1/s
+    /// γ, 1/s (not for `box`)
     #[serde(default = "defaults::shear_rate")]
     pub shear_rate: f64,
+    /// couette: which plates move
     #[serde(default)]
     pub drive: Drive,
-    /// m/s², along −z
+    /// couette: acceleration along −z, m/s²
     #[serde(default)]
     pub gravity: f64,
+    /// couette: a constant load on the top plate instead of a fixed gap
     #[serde(default)]
     pub load: Option<LoadSpec>,
     /// initial velocity variance per component, m²/s²
     #[serde(default = "defaults::temperature")]
     pub temperature: f64,
+    /// how the particles start
     #[serde(default)]
     pub initial: InitialSpec,
 }
@@ -85,6 +108,8 @@ impl SceneSpec {
     }
 }
 
+/// `scene.load`: the top plate pressed onto the particles by a constant force,
+/// moving in z as the bed dilates (the paper's section 3.3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
@@ -101,17 +126,24 @@ pub struct LoadSpec {
     pub update_t_star: f64,
 }
 
+/// `scene.initial`: how the particles start.
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum InitialSpec {
+    /// a random packing
     #[default]
     Random,
+    /// couette: an fcc crystal between two heights, random fluid beside it
     Layered {
+        /// the crystal's range of Z* = z/Lx from mid-gap
         solid_z_star: [f64; 2],
     },
+    /// the final state of an earlier run
     Restart {
+        /// service: a finished job of this server
         #[serde(default)]
         job: Option<String>,
+        /// CLI: a `final_state.xyz`, relative to the spec's folder
         #[serde(default)]
         path: Option<String>,
     },
@@ -123,9 +155,13 @@ pub enum InitialSpec {
 #[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
 pub enum RestitutionSpec {
     /// e = e0 for every impact.
-    Constant { e0: f64 },
+    Constant {
+        /// the coefficient, in [0, 1]
+        e0: f64,
+    },
     /// e(Vn) = 1 − (1 − e0)(Vn/V0)^(1/5), clamped to [0, 1].
     VelocityDependent {
+        /// the coefficient at Vn = V0, in [0, 1]
         e0: f64,
         /// m/s; default: half the plate speed difference of a sheared scene (U for
         /// the Couette cell), the thermal speed of a box
@@ -135,6 +171,7 @@ pub enum RestitutionSpec {
 }
 
 impl RestitutionSpec {
+    /// The coefficient e0 of either model.
     pub fn e0(&self) -> f64 {
         match *self {
             RestitutionSpec::Constant { e0 } | RestitutionSpec::VelocityDependent { e0, .. } => e0,
@@ -142,21 +179,27 @@ impl RestitutionSpec {
     }
 }
 
+/// `material`: the contact law (paper eqs. 2–6).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialSpec {
+    /// the normal restitution
     #[serde(default = "defaults::restitution")]
     pub restitution: RestitutionSpec,
+    /// Coulomb friction μ ≥ 0; 0 is a smooth sphere, whose spin plays no part
     #[serde(default)]
     pub friction: f64,
+    /// the largest tangential restitution β0, in [−1, 1]
     #[serde(default)]
     pub beta0: f64,
-    /// s: TC model duration
+    /// the TC model's duration t_c, s: a collision within t_c of a particle's last
+    /// is elastic (Luding and McNamara), none by default
     #[serde(default)]
     pub tc: Option<f64>,
-    /// Pa, for the Hertz contact duration only (glass)
+    /// Young's modulus, Pa, for the Hertz contact duration only (glass)
     #[serde(default = "defaults::youngs_modulus")]
     pub youngs_modulus: f64,
+    /// Poisson's ratio, for the Hertz contact duration only
     #[serde(default = "defaults::poisson_ratio")]
     pub poisson_ratio: f64,
 }
@@ -188,16 +231,21 @@ pub enum Until {
     CollisionsPerParticle(f64),
 }
 
+/// `run`: the stop, the seed and the limits.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunSpec {
-    /// Default: {"t_star": 150} for sheared scenes, {"collisions_per_particle": 100} for `box`.
+    /// when the run ends; default: `defaults::until`
     #[serde(default)]
     pub until: Option<Until>,
+    /// the random start's seed: the same spec and seed give the same bits
     #[serde(default = "defaults::seed")]
     pub seed: u64,
+    /// a run that executes more events fails
     #[serde(default)]
     pub max_events: Option<u64>,
+    /// a run that takes longer fails, or is failed as `stalled` once it cannot make
+    /// it; default: the server's `--max-job-seconds`
     #[serde(default)]
     pub max_wall_seconds: Option<f64>,
     /// largest overlap at a collision, relative to σ, before the run fails
@@ -217,21 +265,23 @@ impl Default for RunSpec {
     }
 }
 
+/// `observe`: what is measured, and how often.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObserveSpec {
+    /// couette: the width in t* of the bins of the plates' normal stress
     #[serde(default = "defaults::stress_bin_t_star")]
     pub stress_bin_t_star: f64,
-    /// Interval of the energy and temperature series. Default: {"t_star": 0.05} for
-    /// sheared scenes, {"collisions_per_particle": 0.5} for `box`.
+    /// interval of the energy and temperature series; default:
+    /// `defaults::sample_every`
     #[serde(default)]
     pub sample_every: Option<Until>,
+    /// couette: the bond order Q6 in a slab of the gap
     #[serde(default)]
     pub q6: Q6Spec,
+    /// couette: the layer profiles
     #[serde(default)]
     pub profiles: ProfilesSpec,
-    #[serde(default)]
-    pub snapshot_every_t_star: Option<f64>,
     /// couette: diameter of a stress transducer at the centre of each plate, m. It
     /// moves with its plate and takes the impulses on the hemispheres whose centres
     /// lie on it (`stress_transducer.csv`, `summary.transducer`).
@@ -246,17 +296,19 @@ impl Default for ObserveSpec {
             sample_every: None,
             q6: Q6Spec::default(),
             profiles: ProfilesSpec::default(),
-            snapshot_every_t_star: None,
             transducer_diameter: None,
         }
     }
 }
 
+/// `observe.q6`: Q6 of the bonds whose midpoints lie in a slab of the gap.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Q6Spec {
+    /// interval in t*
     #[serde(default = "defaults::q6_every")]
     pub every_t_star: f64,
+    /// the slab, as a range of Z* = z/Lx from mid-gap
     #[serde(default = "defaults::q6_z_star")]
     pub z_star: [f64; 2],
     /// bond cutoff in units of σ
@@ -270,11 +322,14 @@ impl Default for Q6Spec {
     }
 }
 
+/// `observe.profiles`: solid fraction, velocity, temperature and Q6 by layer.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProfilesSpec {
+    /// interval in t*
     #[serde(default = "defaults::profiles_every")]
     pub every_t_star: f64,
+    /// layers across the gap
     #[serde(default = "defaults::profiles_bins")]
     pub bins: u32,
 }
@@ -309,66 +364,87 @@ pub mod defaults {
             Until::CollisionsPerParticle(0.5)
         }
     }
+    /// the paper's cell holds 4296 spheres
     pub fn particles() -> u64 {
         4296
     }
+    /// 4 mm, the paper's
     pub fn diameter() -> f64 {
         0.004
     }
+    /// glass, kg/m³
     pub fn density() -> f64 {
         2500.0
     }
+    /// the paper's 0.568
     pub fn solid_fraction() -> f64 {
         0.568
     }
+    /// the paper's 41 mm (about 10 σ)
     pub fn gap() -> f64 {
         0.041
     }
+    /// 20 × 20 hemispheres on each plate
     pub fn wall_spheres_per_side() -> u32 {
         20
     }
+    /// a quarter of the lattice spacing
     pub fn wall_jitter() -> f64 {
         0.25
     }
+    /// 4 /s
     pub fn shear_rate() -> f64 {
         4.0
     }
+    /// a cold start, m²/s²
     pub fn temperature() -> f64 {
         1e-4
     }
+    /// velocity-dependent with e0 = 0.84 (the paper's glass), V0 from the scene
     pub fn restitution() -> RestitutionSpec {
         RestitutionSpec::VelocityDependent { e0: 0.84, v0: None }
     }
+    /// 1
     pub fn seed() -> u64 {
         1
     }
+    /// the plate is updated every 0.002 t*
     pub fn load_update_t_star() -> f64 {
         0.002
     }
+    /// glass, 63 GPa
     pub fn youngs_modulus() -> f64 {
         63e9
     }
+    /// glass, 0.23
     pub fn poisson_ratio() -> f64 {
         0.23
     }
+    /// 10⁻⁶ σ
     pub fn overlap_tolerance() -> f64 {
         1e-6
     }
+    /// 0.05 t*
     pub fn stress_bin_t_star() -> f64 {
         0.05
     }
+    /// every unit of t*
     pub fn q6_every() -> f64 {
         1.0
     }
+    /// the paper's slab 0.01 ≤ Z* ≤ 0.2
     pub fn q6_z_star() -> [f64; 2] {
         [0.01, 0.2]
     }
+    /// bonds shorter than 1.2 σ
     pub fn q6_cutoff() -> f64 {
         1.2
     }
+    /// every 5 t*
     pub fn profiles_every() -> f64 {
         5.0
     }
+    /// 40 layers
     pub fn profiles_bins() -> u32 {
         40
     }
@@ -378,16 +454,23 @@ pub mod defaults {
 /// stress bins, Q6 rows and profile snapshots of a sheared run, the rows of all its
 /// profiles, and the samples of the energy series.
 pub const MAX_STRESS_BINS: f64 = 5e5;
+/// Q6 rows, and profile snapshots
 pub const MAX_SNAPSHOTS: f64 = 1e5;
+/// rows of all the profile snapshots together
 pub const MAX_PROFILE_ROWS: f64 = 5e6;
+/// layers of one profile
 pub const MAX_PROFILE_BINS: u32 = 10_000;
+/// samples of the energy and temperature series
 pub const MAX_SAMPLES: f64 = 1e6;
 
 /// One bad field: where, what it was, what it may be.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FieldError {
+    /// the field, e.g. `scene.solid_fraction`
     pub path: String,
+    /// the value it had
     pub value: serde_json::Value,
+    /// the range or kind of value it may have
     pub allowed: String,
 }
 
@@ -401,8 +484,9 @@ impl std::fmt::Display for FieldError {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("{path}: {message}")]
 pub struct ParseError {
-    /// field path where parsing stopped (`.` for the document itself)
+    /// the nearest field to where parsing stopped, or its line and column
     pub path: String,
+    /// serde's message
     pub message: String,
 }
 
@@ -431,6 +515,7 @@ fn parse_error(path: &str, inner: &serde_json::Error) -> ParseError {
 /// `--max-job-seconds`).
 #[derive(Clone, Copy, Debug)]
 pub struct Capacity {
+    /// the most particles a job may have
     pub max_particles: u64,
     /// the longest wall time a job may take: a spec may ask less, and one that names
     /// none gets this (none: no limit)
