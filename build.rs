@@ -6,6 +6,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::env::set_var("PROTOC", protoc);
     let out = std::path::PathBuf::from(std::env::var("OUT_DIR")?);
     tonic_prost_build::configure()
+        // a request that does not decode is INVALID_ARGUMENT (src/service/codec.rs)
+        .codec_path("crate::service::codec::StrictCodec")
         .file_descriptor_set_path(out.join("granflow_descriptor.bin"))
         .compile_protos(&["proto/granflow/v1/granflow.proto"], &["proto"])?;
     Ok(())

@@ -391,3 +391,26 @@ async fn list_pages_stay_under_four_mebibytes() {
         c.cancel_job(proto::CancelJobRequest { id }).await.unwrap();
     }
 }
+
+/// A message whose field 1 is a number where `SubmitJobRequest` has a string.
+#[derive(Clone, PartialEq, prost::Message)]
+struct NotASubmitRequest {
+    #[prost(uint64, tag = "1")]
+    spec_json: u64,
+}
+
+/// A request that does not decode as its message is the client's error:
+/// INVALID_ARGUMENT naming the decode error, not INTERNAL.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_request_that_does_not_decode_is_an_invalid_argument() {
+    let (addr, _service) = start("garbage", one_worker(), None).await;
+    let channel = Channel::from_shared(addr).unwrap().connect().await.unwrap();
+    let mut grpc = tonic::client::Grpc::new(channel);
+    grpc.ready().await.unwrap();
+    let path = tonic::codegen::http::uri::PathAndQuery::from_static("/granflow.v1.Simulations/SubmitJob");
+    let codec = tonic_prost::ProstCodec::<NotASubmitRequest, proto::Job>::default();
+    let request = tonic::Request::new(NotASubmitRequest { spec_json: 7 });
+    let e = grpc.unary(request, path, codec).await.unwrap_err();
+    assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
+    assert!(e.message().contains("does not decode"), "{e:?}");
+}

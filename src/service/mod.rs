@@ -2,6 +2,7 @@
 //! threads, recorded in the store; HTTP in `http` (with the page of `dashboard`),
 //! gRPC in `grpc`, both served together by `server`.
 
+mod codec;
 pub mod dashboard;
 mod error_code;
 pub mod grpc;
