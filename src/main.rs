@@ -334,9 +334,7 @@ fn print_errors(errors: &[FieldError]) {
 fn restart_state(spec: &JobSpec, spec_path: &Path) -> Result<Option<Snapshot>, String> {
     let InitialSpec::Restart { path: Some(file), .. } = &spec.scene.initial else { return Ok(None) };
     let file = spec_path.parent().unwrap_or(Path::new(".")).join(file);
-    let text = std::fs::read_to_string(&file)
-        .map_err(|e| format!("scene.initial.path: cannot read {}: {e}", file.display()))?;
-    results::read_extended_xyz(&text).map(Some).map_err(|e| format!("scene.initial.path: {}: {e}", file.display()))
+    results::read_state(&file).map(Some).map_err(|e| format!("scene.initial.path: {e}"))
 }
 
 fn validate(path: &Path) -> ExitCode {
@@ -411,8 +409,7 @@ fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
     };
     bar.finish_and_clear();
     let mut outcome = outcome;
-    outcome.summary.peak_memory_bytes = results::peak_memory_bytes();
-    if let Err(e) = results::write(out, &outcome) {
+    if let Err(e) = results::write_run(out, &mut outcome) {
         eprintln!("cannot write results to {}: {e}", out.display());
         return ExitCode::from(1);
     }

@@ -23,43 +23,50 @@ pub trait Field: Copy {
     /// (from below if `up`, from above otherwise), or infinity.
     #[inline]
     fn time_to_level(&self, z: f64, vz: f64, level: f64, up: bool) -> f64 {
-        let gap = level - z;
-        if !Self::PRESENT || self.g() == 0.0 {
-            let t = gap / vz;
-            return if (up && vz > 0.0) || (!up && vz < 0.0) { t.max(0.0) } else { f64::INFINITY };
+        level_time(z, vz, if Self::PRESENT { self.g() } else { 0.0 }, level, up)
+    }
+}
+
+/// Earliest t ≥ 0 at which z(t) = z + vz t − g t²/2 reaches `level` (from below if
+/// `up`, from above otherwise), or infinity: for a field's `time_to_level`, and for
+/// a plate plane, with vz relative to the plate.
+#[inline]
+pub fn level_time(z: f64, vz: f64, g: f64, level: f64, up: bool) -> f64 {
+    let gap = level - z;
+    if g == 0.0 {
+        let t = gap / vz;
+        return if (up && vz > 0.0) || (!up && vz < 0.0) { t.max(0.0) } else { f64::INFINITY };
+    }
+    // (g/2) t² − vz t + gap = 0
+    let disc = vz * vz - 2.0 * g * gap;
+    if up {
+        // beyond the level already: now, unless exactly on it and moving away
+        if gap < 0.0 || (gap == 0.0 && vz > 0.0) {
+            return 0.0;
         }
-        let g = self.g();
-        // (g/2) t² − vz t + gap = 0
-        let disc = vz * vz - 2.0 * g * gap;
-        if up {
-            // beyond the level already: now, unless exactly on it and moving away
-            if gap < 0.0 || (gap == 0.0 && vz > 0.0) {
-                return 0.0;
-            }
-            if gap == 0.0 {
-                return f64::INFINITY;
-            }
-            if vz <= 0.0 || disc < 0.0 {
-                return f64::INFINITY;
-            }
-            // smaller root, cancellation-free: t = 2 gap / (vz + sqrt(disc))
-            2.0 * gap / (vz + disc.sqrt())
+        if gap == 0.0 {
+            return f64::INFINITY;
+        }
+        if vz <= 0.0 || disc < 0.0 {
+            return f64::INFINITY;
+        }
+        // smaller root, cancellation-free: t = 2 gap / (vz + sqrt(disc))
+        2.0 * gap / (vz + disc.sqrt())
+    } else {
+        // below the level already: now; exactly on it and moving up (a particle
+        // that has just crossed it upward): when it falls back
+        if gap > 0.0 || (gap == 0.0 && vz <= 0.0) {
+            return 0.0;
+        }
+        if gap == 0.0 {
+            return 2.0 * vz / g;
+        }
+        // gap < 0: one positive root, t = (vz + sqrt(disc)) / g written without cancellation
+        let s = disc.sqrt();
+        if vz >= 0.0 {
+            (vz + s) / g
         } else {
-            // below the level already: now; exactly on it and moving up (a particle
-            // that has just crossed it upward): when it falls back
-            if gap > 0.0 || (gap == 0.0 && vz <= 0.0) {
-                return 0.0;
-            }
-            if gap == 0.0 {
-                return 2.0 * vz / g;
-            }
-            // gap < 0: one positive root, t = (vz + sqrt(disc)) / g written without cancellation
-            let s = disc.sqrt();
-            if vz >= 0.0 {
-                (vz + s) / g
-            } else {
-                -2.0 * gap / (s - vz)
-            }
+            -2.0 * gap / (s - vz)
         }
     }
 }

@@ -13,6 +13,7 @@ use super::boundary::{
     MAX_NEIGHBOUR_CELLS, PLANE,
 };
 use super::cells::CellGrid;
+use super::field::level_time;
 use crate::physics::contact::{quadratic_contact, quartic_contact};
 use crate::physics::Vec3;
 
@@ -359,27 +360,10 @@ impl Boundary for Couette {
             } else {
                 f64::INFINITY
             }
-        } else if g == 0.0 {
-            if toward > 0.0 {
-                gap / toward
-            } else {
-                f64::INFINITY
-            }
         } else {
-            // z(t) = z + vz t − g t²/2 reaches the level: toward the plane along the
-            // field (bottom) or against it (top)
-            let a = if up { -0.5 * g } else { 0.5 * g };
-            // a t² + toward t − gap = 0 written as gap − toward t − a t² = 0
-            let disc = toward * toward + 4.0 * a * gap;
-            if disc < 0.0 {
-                f64::INFINITY
-            } else if toward > 0.0 {
-                2.0 * gap / (toward + disc.sqrt())
-            } else if a > 0.0 {
-                (disc.sqrt() - toward) / (2.0 * a)
-            } else {
-                f64::INFINITY
-            }
+            // the height relative to the plate, which moves at a constant velocity
+            let vz = if up { v.z - plate_velocity.z } else { v.z };
+            level_time(r.z, vz, g, level, up)
         };
         if t_plane < horizon {
             horizon = t_plane;

@@ -498,9 +498,7 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     // a restart continues from another job's final state
     let restart = match &spec.scene.initial {
         InitialSpec::Restart { job: Some(from), .. } => {
-            let file = store.results_dir(from).join("final_state.xyz");
-            match std::fs::read_to_string(&file).map_err(|e| e.to_string()).and_then(|t| results::read_extended_xyz(&t))
-            {
+            match results::read_state(&store.results_dir(from).join("final_state.xyz")) {
                 Ok(snapshot) => Some(snapshot),
                 Err(e) => return fail("restart", format!("job {from}: {e}")),
             }
@@ -526,8 +524,7 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     if interrupted() && outcome.summary.status == job::Status::Canceled {
         return requeue();
     }
-    outcome.summary.peak_memory_bytes = results::peak_memory_bytes();
-    if let Err(e) = results::write(&store.results_dir(id), &outcome) {
+    if let Err(e) = results::write_run(&store.results_dir(id), &mut outcome) {
         return fail("store", e.to_string());
     }
     let status = JobStatus::from(outcome.summary.status);

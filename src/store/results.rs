@@ -59,6 +59,18 @@ fn opt(x: Option<f64>) -> String {
     x.map_or(String::new(), |x| format!("{x:e}"))
 }
 
+/// Writes a finished run: its peak memory into the summary, then every file.
+pub fn write_run(dir: &Path, outcome: &mut Outcome) -> io::Result<()> {
+    outcome.summary.peak_memory_bytes = peak_memory_bytes();
+    write(dir, outcome)
+}
+
+/// A state to restart from: a `final_state.xyz`, its errors naming the file.
+pub fn read_state(file: &Path) -> Result<Snapshot, String> {
+    let text = fs::read_to_string(file).map_err(|e| format!("cannot read {}: {e}", file.display()))?;
+    read_extended_xyz(&text).map_err(|e| format!("{}: {e}", file.display()))
+}
+
 /// Writes every result file of `outcome` into `dir` (created if needed).
 pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     fs::create_dir_all(dir)?;

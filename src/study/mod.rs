@@ -127,10 +127,7 @@ fn run_case(
         return Ok(done);
     }
     let restart = match start {
-        Some(path) => {
-            let text = std::fs::read_to_string(&path).map_err(io(&path))?;
-            Some(results::read_extended_xyz(&text).map_err(|message| StudyError::Files { path, message })?)
-        }
+        Some(path) => Some(results::read_state(&path).map_err(|message| StudyError::Files { path, message })?),
         None => None,
     };
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
@@ -152,9 +149,9 @@ fn run_case(
         }
         Control::Continue
     };
-    let outcome = job::run(&case.spec, Capacity::default(), restart.as_ref(), &mut progress)
+    let mut outcome = job::run(&case.spec, Capacity::default(), restart.as_ref(), &mut progress)
         .map_err(|e| StudyError::Case { case: case.name.clone(), message: e.to_string() })?;
-    results::write(&dir, &outcome).map_err(io(&dir))?;
+    results::write_run(&dir, &mut outcome).map_err(io(&dir))?;
     let s = &outcome.summary;
     Ok(Finished {
         name: case.name.clone(),
