@@ -8,7 +8,7 @@ use std::path::Path;
 
 use super::export;
 use super::figures::{couette_figures, pooled_max, pooling_blocks, scalogram_png};
-use crate::job::Outcome;
+use crate::job::{Outcome, ProfileRow};
 use crate::observe::wall_stress::StressRow;
 use crate::physics::Vec3;
 use crate::scene::Snapshot;
@@ -24,39 +24,67 @@ pub fn write_atomic(dir: &Path, name: &str, contents: &[u8]) -> io::Result<()> {
     fs::rename(&tmp, dir.join(name))
 }
 
-/// CSV text: a header line, then one line per row.
-fn csv<T>(header: &str, rows: &[T], line: impl Fn(&mut String, &T)) -> String {
-    let mut out = String::with_capacity(header.len() + 64 * rows.len());
-    out.push_str(header);
+/// One cell of a table.
+enum Cell {
+    Real(f64),
+    /// empty in CSV when absent (NaN in Parquet)
+    Maybe(Option<f64>),
+    Count(u64),
+    Name(&'static str),
+}
+
+impl Cell {
+    fn write(&self, out: &mut String) {
+        let _ = match self {
+            Cell::Real(x) | Cell::Maybe(Some(x)) => write!(out, "{x:e}"),
+            Cell::Maybe(None) => Ok(()),
+            Cell::Count(n) => write!(out, "{n}"),
+            Cell::Name(s) => write!(out, "{s}"),
+        };
+    }
+
+    fn number(&self) -> f64 {
+        match self {
+            Cell::Real(x) | Cell::Maybe(Some(x)) => *x,
+            Cell::Count(n) => *n as f64,
+            Cell::Maybe(None) | Cell::Name(_) => f64::NAN,
+        }
+    }
+}
+
+/// A named column of a table and how to read its cell off a row: the header and
+/// the values come from one list.
+type Column<T> = (&'static str, fn(&T) -> Cell);
+
+/// CSV text: the header line, then one line per row.
+fn csv<T>(rows: &[T], columns: &[Column<T>]) -> String {
+    let header: Vec<&str> = columns.iter().map(|(name, _)| *name).collect();
+    let mut out = String::with_capacity(64 * (rows.len() + 1));
+    out.push_str(&header.join(","));
     out.push('\n');
-    for r in rows {
-        line(&mut out, r);
+    for row in rows {
+        for (k, (_, cell)) in columns.iter().enumerate() {
+            if k > 0 {
+                out.push(',');
+            }
+            cell(row).write(&mut out);
+        }
         out.push('\n');
     }
     out
 }
 
-/// A named column of a table and how to read it off a row.
-type Column<T> = (&'static str, fn(&T) -> f64);
+fn write_csv<T>(dir: &Path, name: &str, rows: &[T], columns: &[Column<T>]) -> io::Result<()> {
+    write_atomic(dir, name, csv(rows, columns).as_bytes())
+}
 
 /// A table of numbers written twice from one list of columns: `{stem}.csv` for
 /// pandas and spreadsheets, `{stem}.parquet` for long runs.
 fn write_table<T>(dir: &Path, stem: &str, rows: &[T], columns: &[Column<T>]) -> io::Result<()> {
-    let header: Vec<&str> = columns.iter().map(|(name, _)| *name).collect();
-    let text = csv(&header.join(","), rows, |o, row| {
-        for (k, (_, value)) in columns.iter().enumerate() {
-            let _ = write!(o, "{}{:e}", if k == 0 { "" } else { "," }, value(row));
-        }
-    });
-    write_atomic(dir, &format!("{stem}.csv"), text.as_bytes())?;
+    write_csv(dir, &format!("{stem}.csv"), rows, columns)?;
     let table: Vec<(&str, Vec<f64>)> =
-        columns.iter().map(|(name, value)| (*name, rows.iter().map(value).collect())).collect();
+        columns.iter().map(|(name, cell)| (*name, rows.iter().map(|r| cell(r).number()).collect())).collect();
     write_atomic(dir, &format!("{stem}.parquet"), &export::parquet_table(&table).map_err(io::Error::other)?)
-}
-
-/// An optional number as a CSV field (empty when absent).
-fn opt(x: Option<f64>) -> String {
-    x.map_or(String::new(), |x| format!("{x:e}"))
 }
 
 /// Writes a finished run: its peak memory into the summary, then every file.
@@ -79,22 +107,31 @@ pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
         "energy",
         &outcome.series,
         &[
-            ("t", |r| r.t),
-            ("translational", |r| r.translational),
-            ("rotational", |r| r.rotational),
-            ("dissipated", |r| r.dissipated),
-            ("plate_work", |r| r.plate_work),
-            ("potential", |r| r.potential),
+            ("t", |r| Cell::Real(r.t)),
+            ("translational", |r| Cell::Real(r.translational)),
+            ("rotational", |r| Cell::Real(r.rotational)),
+            ("dissipated", |r| Cell::Real(r.dissipated)),
+            ("plate_work", |r| Cell::Real(r.plate_work)),
+            ("potential", |r| Cell::Real(r.potential)),
         ],
     )?;
-    let temperature = csv("t,t_translational,t_rotational,collisions", &outcome.series, |o, r| {
-        let _ = write!(o, "{:e},{:e},{:e},{}", r.t, r.t_translational, r.t_rotational, r.collisions);
-    });
-    write_atomic(dir, "temperature.csv", temperature.as_bytes())?;
-    let free = csv("tau_over_mean,density", &outcome.free_times, |o, (x, d)| {
-        let _ = write!(o, "{x:e},{d:e}");
-    });
-    write_atomic(dir, "free_times.csv", free.as_bytes())?;
+    write_csv(
+        dir,
+        "temperature.csv",
+        &outcome.series,
+        &[
+            ("t", |r| Cell::Real(r.t)),
+            ("t_translational", |r| Cell::Real(r.t_translational)),
+            ("t_rotational", |r| Cell::Real(r.t_rotational)),
+            ("collisions", |r| Cell::Count(r.collisions)),
+        ],
+    )?;
+    write_csv(
+        dir,
+        "free_times.csv",
+        &outcome.free_times,
+        &[("tau_over_mean", |(x, _)| Cell::Real(*x)), ("density", |(_, d)| Cell::Real(*d))],
+    )?;
     if outcome.summary.scene.kind == SceneKind::Couette {
         write_couette(dir, outcome)?;
         for (name, png) in couette_figures(outcome).map_err(io::Error::other)? {
@@ -112,12 +149,21 @@ pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
 
 /// The columns of `stress.csv` (and of the transducers' series).
 const STRESS_COLUMNS: [Column<StressRow>; 6] = [
-    ("t", |r| r.t),
-    ("t_star", |r| r.t_star),
-    ("p_top", |r| r.p_top),
-    ("p_bottom", |r| r.p_bottom),
-    ("p_star_top", |r| r.p_star_top),
-    ("p_star_bottom", |r| r.p_star_bottom),
+    ("t", |r| Cell::Real(r.t)),
+    ("t_star", |r| Cell::Real(r.t_star)),
+    ("p_top", |r| Cell::Real(r.p_top)),
+    ("p_bottom", |r| Cell::Real(r.p_bottom)),
+    ("p_star_top", |r| Cell::Real(r.p_star_top)),
+    ("p_star_bottom", |r| Cell::Real(r.p_star_bottom)),
+];
+
+/// The columns of `profiles.csv` after its `t_star` (and of `profiles_mean.csv`).
+const PROFILE_COLUMNS: [Column<ProfileRow>; 5] = [
+    ("z_star", |r| Cell::Real(r.z_star)),
+    ("solid_fraction", |r| Cell::Real(r.solid_fraction)),
+    ("vx_star", |r| Cell::Maybe(r.vx_star)),
+    ("q6", |r| Cell::Maybe(r.q6)),
+    ("temperature_star", |r| Cell::Maybe(r.temperature_star)),
 ];
 
 fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
@@ -125,35 +171,38 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     if !outcome.transducer.is_empty() {
         write_table(dir, "stress_transducer", &outcome.transducer, &STRESS_COLUMNS)?;
     }
-    let q6 = csv("t_star,q6,bonds,random_reference", &outcome.q6, |o, r| {
-        let _ = write!(o, "{:e},{},{},{}", r.t_star, opt(r.q6), r.bonds, opt(r.random_reference));
-    });
-    write_atomic(dir, "q6.csv", q6.as_bytes())?;
-    let profiles = csv("t_star,z_star,solid_fraction,vx_star,q6,temperature_star", &outcome.profiles, |o, r| {
-        let (z, phi, vx, q6, temperature) =
-            (r.z_star, r.solid_fraction, opt(r.vx_star), opt(r.q6), opt(r.temperature_star));
-        let _ = write!(o, "{:e},{z:e},{phi:e},{vx},{q6},{temperature}", r.t_star);
-    });
-    write_atomic(dir, "profiles.csv", profiles.as_bytes())?;
-    let mean = csv("z_star,solid_fraction,vx_star,q6,temperature_star", &outcome.profile_mean, |o, r| {
-        let (z, phi, vx, q6, temperature) =
-            (r.z_star, r.solid_fraction, opt(r.vx_star), opt(r.q6), opt(r.temperature_star));
-        let _ = write!(o, "{z:e},{phi:e},{vx},{q6},{temperature}");
-    });
-    write_atomic(dir, "profiles_mean.csv", mean.as_bytes())?;
+    write_csv(
+        dir,
+        "q6.csv",
+        &outcome.q6,
+        &[
+            ("t_star", |r| Cell::Real(r.t_star)),
+            ("q6", |r| Cell::Maybe(r.q6)),
+            ("bonds", |r| Cell::Count(r.bonds)),
+            ("random_reference", |r| Cell::Maybe(r.random_reference)),
+        ],
+    )?;
+    let mut profile_columns = vec![("t_star", (|r| Cell::Real(r.t_star)) as fn(&ProfileRow) -> Cell)];
+    profile_columns.extend(PROFILE_COLUMNS);
+    write_csv(dir, "profiles.csv", &outcome.profiles, &profile_columns)?;
+    write_csv(dir, "profiles_mean.csv", &outcome.profile_mean, &PROFILE_COLUMNS)?;
     let Some(a) = &outcome.stress_analysis else { return Ok(()) };
     let mut pdf_rows = Vec::new();
-    for (plate, rows) in ["top", "bottom"].iter().zip(&a.pdf) {
-        pdf_rows.extend(rows.iter().map(|(p, d)| (*plate, *p, *d)));
+    for (plate, rows) in ["top", "bottom"].into_iter().zip(&a.pdf) {
+        pdf_rows.extend(rows.iter().map(|&(p, d)| (plate, p, d)));
     }
-    let pdf = csv("plate,p_star,density", &pdf_rows, |o, (plate, p, d)| {
-        let _ = write!(o, "{plate},{p:e},{d:e}");
-    });
-    write_atomic(dir, "stress_pdf.csv", pdf.as_bytes())?;
-    let spectrum = csv("f_star,power_top,power_bottom", &a.spectrum, |o, (f, top, bottom)| {
-        let _ = write!(o, "{f:e},{top:e},{bottom:e}");
-    });
-    write_atomic(dir, "spectrum.csv", spectrum.as_bytes())?;
+    write_csv(
+        dir,
+        "stress_pdf.csv",
+        &pdf_rows,
+        &[("plate", |r| Cell::Name(r.0)), ("p_star", |r| Cell::Real(r.1)), ("density", |r| Cell::Real(r.2))],
+    )?;
+    write_csv(
+        dir,
+        "spectrum.csv",
+        &a.spectrum,
+        &[("f_star", |r| Cell::Real(r.0)), ("power_top", |r| Cell::Real(r.1)), ("power_bottom", |r| Cell::Real(r.2))],
+    )?;
     // |C(a, b)| of the top plate, one row per (t*, scale), on at most
     // WAVELET_CSV_TIMES times (max-pooled as in the PNG: a long run would otherwise
     // write hundreds of MB)
@@ -163,15 +212,14 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     for (row, &scale) in a.wavelet.iter().zip(&a.wavelet_scales) {
         cells.extend(blocks.iter().map(|b| (t_star[b.start], scale, pooled_max(row, b.clone()))));
     }
-    let wavelet = csv("t_star,scale,modulus", &cells, |o, (t, a, m)| {
-        let _ = write!(o, "{t:e},{a:e},{m:e}");
-    });
     let ridge: Vec<(f64, f64)> = t_star.iter().copied().zip(a.ridge.iter().copied()).collect();
-    let ridge = csv("t_star,scale", &ridge, |o, (t, a)| {
-        let _ = write!(o, "{t:e},{a:e}");
-    });
-    write_atomic(dir, "wavelet_ridge.csv", ridge.as_bytes())?;
-    write_atomic(dir, "wavelet.csv", wavelet.as_bytes())?;
+    write_csv(dir, "wavelet_ridge.csv", &ridge, &[("t_star", |r| Cell::Real(r.0)), ("scale", |r| Cell::Real(r.1))])?;
+    write_csv(
+        dir,
+        "wavelet.csv",
+        &cells,
+        &[("t_star", |r| Cell::Real(r.0)), ("scale", |r| Cell::Real(r.1)), ("modulus", |r| Cell::Real(r.2))],
+    )?;
     write_atomic(dir, "wavelet.png", &scalogram_png(&a.wavelet).map_err(io::Error::other)?)
 }
 
