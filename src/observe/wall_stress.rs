@@ -205,4 +205,30 @@ mod tests {
         assert!(middle.iter().all(|s| (s / expected).ln().abs() <= step.ln()), "{expected}");
         assert!((a.top.mean - 1.0).abs() < 1e-3);
     }
+
+    /// A bin's stress is the momentum into the plate over its area and width, with
+    /// the sign of compression on each plate; only bins that have ended are rows,
+    /// and rows from an index are the tail of all the rows (what a stream sends).
+    #[test]
+    fn bins_are_impulse_over_area_and_width_and_end_on_time() {
+        let (bin, area) = (0.5, 2.0);
+        let mut w = WallStress::with_areas(bin, [area, 4.0]);
+        w.add(0.1, Plate::Bottom, -3.0);
+        w.add(0.4, Plate::Bottom, -1.0);
+        w.add(0.2, Plate::Top, 8.0);
+        w.add(1.2, Plate::Top, 2.0); // the third bin, [1.0, 1.5)
+        let rows = w.rows(1.49, 10.0, 2.0);
+        assert_eq!(rows.len(), 2, "the third bin has not ended");
+        assert_eq!((rows[0].t, rows[0].t_star), (0.25, 0.5));
+        assert_eq!(rows[0].p_bottom, 4.0 / (area * bin));
+        assert_eq!(rows[0].p_top, 8.0 / (4.0 * bin));
+        assert_eq!(rows[0].p_star_top, 10.0 * rows[0].p_top);
+        assert_eq!((rows[1].p_top, rows[1].p_bottom), (0.0, 0.0));
+        let all = w.rows(1.5, 10.0, 2.0);
+        assert_eq!(all.len(), 3);
+        assert_eq!(all[2].p_top, 2.0 / (4.0 * bin));
+        assert_eq!(w.rows_from(1, 1.5, 10.0, 2.0), all[1..].to_vec());
+        assert!(w.rows_from(5, 1.5, 10.0, 2.0).is_empty());
+        assert!(!w.is_full(1.5) && w.is_full(bin * MAX_BINS as f64));
+    }
 }
