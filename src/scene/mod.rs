@@ -179,77 +179,9 @@ pub fn build_stoppable(
         }
         _ => None,
     };
-    // a restart keeps positions (z from mid-gap in the file), velocities and spins
-    let mid_gap = Vec3::new(0.0, 0.0, if s.kind == SceneKind::Couette { 0.5 * derived.lz } else { 0.0 });
+    // a restart keeps positions (couette: z from mid-gap in the file), velocities and spins
     let (positions, geometry) = match s.kind {
-        SceneKind::Couette => {
-            let per_side = s.wall_spheres_per_side as usize;
-            let (bottom, top) = match restart {
-                // the hemispheres where the plates left them
-                Some(snap) => {
-                    let plate = |top: bool| {
-                        snap.walls
-                            .iter()
-                            .filter(|(r, _)| (r.z > 0.0) == top)
-                            .map(|(r, _)| [r.x, r.y])
-                            .collect::<Vec<_>>()
-                    };
-                    (plate(false), plate(true))
-                }
-                None => (
-                    wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, &mut rng),
-                    wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, &mut rng),
-                ),
-            };
-            derived.wall_min_distance = Some(closest_pair(&bottom, derived.lx).min(closest_pair(&top, derived.lx)));
-            let mut obstacles: Vec<Vec3> = bottom
-                .iter()
-                .map(|p| Vec3::new(p[0], p[1], 0.0))
-                .chain(top.iter().map(|p| Vec3::new(p[0], p[1], derived.lz)))
-                .collect();
-            let (crystal, starts) = match &s.initial {
-                InitialSpec::Layered { solid_z_star } => {
-                    let z = solid_z_star.map(|zs| zs * derived.lx + 0.5 * derived.lz);
-                    // the crystal spans the plate: a sphere started inside it or in
-                    // too thin a gap beside it would be trapped
-                    let slab = fcc_slab(derived.lx, s.diameter, z[0], z[1]);
-                    let starts = slab.fluid_regions(derived.lz, s.diameter).iter().map(|r| r.centres).collect();
-                    (slab.sites, starts)
-                }
-                _ => (Vec::new(), Vec::new()),
-            };
-            obstacles.extend_from_slice(&crystal);
-            let container = init::Container::Slab { lengths, obstacles: &obstacles, starts: &starts };
-            // the crystal first, then the fluid around it
-            let positions = match restart {
-                Some(snap) => snap.positions.iter().map(|r| r + mid_gap).collect(),
-                None => {
-                    let mut positions = crystal;
-                    positions.extend(init::random_packing(n - positions.len(), container, s.diameter, &mut rng, stop)?);
-                    positions
-                }
-            };
-            let u = derived.plate_speed;
-            let (u_bottom, u_top) = match s.drive {
-                Drive::Both => (-u, u),
-                Drive::Top => (0.0, u),
-            };
-            let walls = match &s.load {
-                None => Couette::new(lengths, s.diameter, (u_bottom, bottom), (u_top, top)),
-                Some(load) => {
-                    // the grid reaches half a gap above the plate, room for it to rise
-                    let room = [lengths[0], lengths[1], 1.5 * lengths[2]];
-                    let mass = load.plate_mass.unwrap_or(n as f64 * derived.particle_mass);
-                    let spring = load.spring.unwrap_or(mass * (std::f64::consts::PI * derived.shear_rate).powi(2));
-                    let interval = 2.0 * load.update_t_star / derived.shear_rate;
-                    // a restart goes on with the plate where the load left it
-                    let z = restart.map_or(lengths[2], |snap| top_plate_height(snap) + mid_gap.z);
-                    let plate = LoadedPlate::new(load.force, mass, spring, u_top, s.gravity, interval, z);
-                    Couette::new(room, s.diameter, (u_bottom, bottom), (u_top, top)).with_load(plate)
-                }
-            };
-            (positions, Geometry::Couette { walls: Box::new(walls), gravity: s.gravity })
-        }
+        SceneKind::Couette => couette_start(spec, &mut derived, restart, &mut rng, stop)?,
         SceneKind::LeesEdwards | SceneKind::Box => {
             let positions = match restart {
                 Some(snap) => snap.positions.clone(),
@@ -283,6 +215,84 @@ pub fn build_stoppable(
     let stop = resolve_stop(spec, &derived);
     let sampling = sampling(spec, &derived);
     Ok(Scene { derived, geometry, positions, velocities, spins, law, spheres, limits, stop, sampling })
+}
+
+/// The Couette cell's start: its plates' hemispheres (where a restart's plates left
+/// them), the crystal of a layered start and the fluid packed around it, and the
+/// walls, with the loaded plate where a restart's load left it.
+fn couette_start(
+    spec: &JobSpec,
+    derived: &mut Derived,
+    restart: Option<&Snapshot>,
+    rng: &mut ChaCha8Rng,
+    stop: &mut dyn FnMut() -> bool,
+) -> Result<(Vec<Vec3>, Geometry), SceneError> {
+    let s = &spec.scene;
+    let n = s.particles as usize;
+    let lengths = [derived.lx, derived.ly, derived.lz];
+    let mid_gap = Vec3::new(0.0, 0.0, 0.5 * derived.lz);
+    let per_side = s.wall_spheres_per_side as usize;
+    let (bottom, top) = match restart {
+        // the hemispheres where the plates left them
+        Some(snap) => {
+            let plate = |top: bool| {
+                snap.walls.iter().filter(|(r, _)| (r.z > 0.0) == top).map(|(r, _)| [r.x, r.y]).collect::<Vec<_>>()
+            };
+            (plate(false), plate(true))
+        }
+        None => (
+            wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, rng),
+            wall_lattice(per_side, derived.lx, s.diameter, s.wall_jitter, rng),
+        ),
+    };
+    derived.wall_min_distance = Some(closest_pair(&bottom, derived.lx).min(closest_pair(&top, derived.lx)));
+    let mut obstacles: Vec<Vec3> = bottom
+        .iter()
+        .map(|p| Vec3::new(p[0], p[1], 0.0))
+        .chain(top.iter().map(|p| Vec3::new(p[0], p[1], derived.lz)))
+        .collect();
+    let (crystal, starts) = match &s.initial {
+        InitialSpec::Layered { solid_z_star } => {
+            let z = solid_z_star.map(|zs| zs * derived.lx + 0.5 * derived.lz);
+            // the crystal spans the plate: a sphere started inside it or in
+            // too thin a gap beside it would be trapped
+            let slab = fcc_slab(derived.lx, s.diameter, z[0], z[1]);
+            let starts = slab.fluid_regions(derived.lz, s.diameter).iter().map(|r| r.centres).collect();
+            (slab.sites, starts)
+        }
+        _ => (Vec::new(), Vec::new()),
+    };
+    obstacles.extend_from_slice(&crystal);
+    let container = init::Container::Slab { lengths, obstacles: &obstacles, starts: &starts };
+    // the crystal first, then the fluid around it
+    let positions = match restart {
+        Some(snap) => snap.positions.iter().map(|r| r + mid_gap).collect(),
+        None => {
+            let mut positions = crystal;
+            positions.extend(init::random_packing(n - positions.len(), container, s.diameter, rng, stop)?);
+            positions
+        }
+    };
+    let u = derived.plate_speed;
+    let (u_bottom, u_top) = match s.drive {
+        Drive::Both => (-u, u),
+        Drive::Top => (0.0, u),
+    };
+    let walls = match &s.load {
+        None => Couette::new(lengths, s.diameter, (u_bottom, bottom), (u_top, top)),
+        Some(load) => {
+            // the grid reaches half a gap above the plate, room for it to rise
+            let room = [lengths[0], lengths[1], 1.5 * lengths[2]];
+            let mass = load.plate_mass.unwrap_or(n as f64 * derived.particle_mass);
+            let spring = load.spring.unwrap_or(mass * (std::f64::consts::PI * derived.shear_rate).powi(2));
+            let interval = 2.0 * load.update_t_star / derived.shear_rate;
+            // a restart goes on with the plate where the load left it
+            let z = restart.map_or(lengths[2], |snap| top_plate_height(snap) + mid_gap.z);
+            let plate = LoadedPlate::new(load.force, mass, spring, u_top, s.gravity, interval, z);
+            Couette::new(room, s.diameter, (u_bottom, bottom), (u_top, top)).with_load(plate)
+        }
+    };
+    Ok((positions, Geometry::Couette { walls: Box::new(walls), gravity: s.gravity }))
 }
 
 fn resolve_stop(spec: &JobSpec, derived: &Derived) -> Stop {
