@@ -6,6 +6,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use granflow::service::grpc::proto::{self, job_event::Payload, simulations_client::SimulationsClient};
+use granflow::service::server::{serve_router, ConnectionLimits};
 use granflow::service::{grpc, Config, Service};
 use serde_json::{json, Value};
 use tokio_stream::StreamExt;
@@ -20,7 +21,8 @@ async fn start(name: &str, config: Config, token: Option<&str>) -> (String, Arc<
     let routes = grpc::routes(service.clone(), token.map(str::to_owned)).await.expect("services build");
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = format!("http://{}", listener.local_addr().unwrap());
-    tokio::spawn(grpc::serve(routes, listener, std::future::pending()));
+    let (router, limits) = (routes.into_axum_router(), ConnectionLimits::default());
+    tokio::spawn(serve_router(listener, router, limits, std::future::pending()));
     (addr, service)
 }
 
@@ -326,14 +328,14 @@ async fn watching_past_the_end_ends_and_bad_filters_are_refused() {
 /// once, and the server answers again as soon as they are gone.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn half_open_connections_are_closed_and_the_server_stays_healthy() {
-    use granflow::service::server::{serve, ConnectionLimits, Listeners};
-    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    use granflow::service::server::{serve, Listeners};
+    use tokio::io::AsyncWriteExt;
     let data = std::env::temp_dir().join(format!("granflow-grpc-{}-loris", std::process::id()));
     let _ = std::fs::remove_dir_all(&data);
     let service = Service::start(&data, one_worker()).expect("store opens");
     let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let addr = http.local_addr().unwrap();
+    let (addr, grpc_addr) = (http.local_addr().unwrap(), grpc.local_addr().unwrap());
     let limits = ConnectionLimits { max_connections: 64, header_timeout: Duration::from_millis(500) };
     tokio::spawn(serve(Listeners { http, grpc, limits }, service, None, std::future::pending()));
     let mut loris = Vec::new();
@@ -344,21 +346,43 @@ async fn half_open_connections_are_closed_and_the_server_stays_healthy() {
     }
     // every one is closed by the server: over the limit at once, the rest at the timeout
     for c in loris.iter_mut() {
-        let mut buf = [0u8; 512];
-        let closed = tokio::time::timeout(Duration::from_secs(10), async {
-            loop {
-                match c.read(&mut buf).await {
-                    Ok(0) | Err(_) => break,
-                    Ok(_) => continue,
-                }
-            }
-        })
-        .await;
-        assert!(closed.is_ok(), "a half-open connection stayed open");
+        assert!(closed_within(c, Duration::from_secs(10)).await, "a half-open connection stayed open");
     }
     let health = reqwest::get(format!("http://{addr}/healthz")).await.unwrap();
     assert_eq!(health.status(), 200);
+    // the gRPC door: silent connections and a preface sent in part are closed the
+    // same way, and a client is served after them
+    let mut silent = Vec::new();
+    for k in 0..100 {
+        let mut c = tokio::net::TcpStream::connect(grpc_addr).await.unwrap();
+        if k % 2 == 0 {
+            c.write_all(b"PRI * HTTP/2.0\r\n").await.unwrap();
+        }
+        silent.push(c);
+    }
+    for c in silent.iter_mut() {
+        assert!(closed_within(c, Duration::from_secs(10)).await, "a half-open gRPC connection stayed open");
+    }
+    use tonic_health::pb::{health_check_response::ServingStatus, health_client::HealthClient, HealthCheckRequest};
+    let channel = Channel::from_shared(format!("http://{grpc_addr}")).unwrap().connect().await.unwrap();
+    let answer = HealthClient::new(channel).check(HealthCheckRequest { service: String::new() }).await.unwrap();
+    assert_eq!(answer.into_inner().status(), ServingStatus::Serving);
     let _ = std::fs::remove_dir_all(&data);
+}
+
+/// Whether the server closes `c` within `limit` (reading what it sends until then).
+async fn closed_within(c: &mut tokio::net::TcpStream, limit: Duration) -> bool {
+    use tokio::io::AsyncReadExt;
+    let mut buf = [0u8; 512];
+    let read_to_end = async {
+        loop {
+            match c.read(&mut buf).await {
+                Ok(0) | Err(_) => break,
+                Ok(_) => continue,
+            }
+        }
+    };
+    tokio::time::timeout(limit, read_to_end).await.is_ok()
 }
 
 /// A ListJobs page stays under a default client's 4 MiB: with specs near the 1 MiB

@@ -79,16 +79,6 @@ pub async fn routes(service: Arc<Service>, token: Option<String>) -> Result<toni
     Ok(routes.routes())
 }
 
-/// Serves `routes` on `listener` until `shutdown` completes.
-pub async fn serve(
-    routes: tonic::service::Routes,
-    listener: tokio::net::TcpListener,
-    shutdown: impl std::future::Future<Output = ()> + Send,
-) -> Result<(), tonic::transport::Error> {
-    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
-    tonic::transport::Server::builder().add_routes(routes).serve_with_incoming_shutdown(incoming, shutdown).await
-}
-
 struct Grpc(Arc<Service>);
 
 type Streamed<T> = Pin<Box<dyn Stream<Item = Result<T, Status>> + Send>>;

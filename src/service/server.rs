@@ -16,12 +16,13 @@ use tokio::sync::Semaphore;
 
 use super::{grpc, http, Service, ServiceError};
 
-/// What one client may hold of the HTTP server.
+/// What clients may hold of each door (HTTP and gRPC alike).
 #[derive(Clone, Copy, Debug)]
 pub struct ConnectionLimits {
-    /// open connections at most; one over it is closed at once
+    /// open connections at most, per door; one over it is closed at once
     pub max_connections: usize,
-    /// time a connection has to send a request's headers
+    /// time a connection has to send its first request's headers (HTTP/1) or the
+    /// HTTP/2 preface (gRPC)
     pub header_timeout: Duration,
 }
 
@@ -31,7 +32,7 @@ impl Default for ConnectionLimits {
     }
 }
 
-/// Where the HTTP and the gRPC server listen, and the HTTP connections' limits.
+/// Where the HTTP and the gRPC server listen, and the connections' limits.
 pub struct Listeners {
     pub http: TcpListener,
     pub grpc: TcpListener,
@@ -62,23 +63,24 @@ pub async fn serve(
         let _ = rx.wait_for(|s| *s).await;
     };
     let router = http::router(service.clone(), token);
-    let http_server = serve_http(listeners.http, router, listeners.limits, until_stopped(stopped.clone()));
-    let grpc_server = grpc::serve(routes, listeners.grpc, until_stopped(stopped));
+    let http_server = serve_router(listeners.http, router, listeners.limits, until_stopped(stopped.clone()));
+    let grpc_server = serve_router(listeners.grpc, routes.into_axum_router(), listeners.limits, until_stopped(stopped));
     let on_shutdown = async move {
         shutdown.await;
         // the solvers stop first, so that the streams end with the jobs re-queued
         let _ = tokio::task::spawn_blocking(move || service.shutdown()).await;
         let _ = stop.send(true);
     };
-    let ((), grpc_result, ()) = tokio::join!(http_server, grpc_server, on_shutdown);
-    grpc_result?;
+    tokio::join!(http_server, grpc_server, on_shutdown);
     Ok(())
 }
 
-/// The HTTP server: each connection must send its headers within the timeout, and
-/// connections over the limit are closed as they come; at `stopped` it takes no
-/// more and waits for the open ones to finish (the streams end on shutdown).
-async fn serve_http(
+/// One door's server: each connection must send its headers (HTTP/1) or its
+/// preface (HTTP/2) within the timeout, and connections over the limit are closed as
+/// they come; an HTTP/2 peer that stops answering pings is closed too. At `stopped`
+/// it takes no more and waits for the open ones to finish (the streams end on
+/// shutdown).
+pub async fn serve_router(
     listener: TcpListener,
     router: axum::Router,
     limits: ConnectionLimits,
@@ -88,6 +90,11 @@ async fn serve_http(
     let graceful = GracefulShutdown::new();
     let mut builder = Builder::new(TokioExecutor::new());
     builder.http1().timer(TokioTimer::new()).header_read_timeout(limits.header_timeout);
+    builder
+        .http2()
+        .timer(TokioTimer::new())
+        .keep_alive_interval(Some(Duration::from_secs(20)))
+        .keep_alive_timeout(limits.header_timeout);
     tokio::pin!(stopped);
     loop {
         let stream = tokio::select! {
@@ -102,13 +109,41 @@ async fn serve_http(
             () = &mut stopped => break,
         };
         let Ok(permit) = open.clone().try_acquire_owned() else { continue };
-        let connection =
-            builder.serve_connection_with_upgrades(TokioIo::new(stream), TowerToHyperService::new(router.clone()));
-        let connection = graceful.watch(connection.into_owned());
+        let (builder, router, watcher) = (builder.clone(), router.clone(), graceful.watcher());
         tokio::spawn(async move {
-            let _ = connection.await;
+            if !protocol_shown(&stream, limits.header_timeout).await {
+                return;
+            }
+            let connection =
+                builder.serve_connection_with_upgrades(TokioIo::new(stream), TowerToHyperService::new(router));
+            let _ = watcher.watch(connection.into_owned()).await;
             drop(permit);
         });
     }
     graceful.shutdown().await;
+}
+
+/// The HTTP/2 connection preface.
+const PREFACE: &[u8] = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n";
+
+/// Whether a new connection shows its protocol within `limit`: the whole HTTP/2
+/// preface, or a first byte that cannot begin it (HTTP/1, whose headers then have
+/// their own timeout). A peer that sends nothing, or a preface in pieces too slowly,
+/// is dropped here instead of holding a place.
+async fn protocol_shown(stream: &tokio::net::TcpStream, limit: Duration) -> bool {
+    let shown = async {
+        let mut buf = [0u8; PREFACE.len()];
+        loop {
+            let n = stream.peek(&mut buf).await.unwrap_or(0);
+            if n == 0 {
+                return false;
+            }
+            if n == PREFACE.len() || !PREFACE.starts_with(&buf[..n]) {
+                return true;
+            }
+            // a part of the preface: peek returns at once while it is there
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+    };
+    tokio::time::timeout(limit, shown).await.unwrap_or(false)
 }
