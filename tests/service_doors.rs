@@ -1,0 +1,165 @@
+//! Both doors against generated bad input: a valid spec with one field replaced by
+//! a value of any kind (a wrong type, out of range, huge, negative, nested) goes to
+//! HTTP `:validate`, HTTP `POST /v1/jobs` and gRPC `SubmitJob`. None answers with a
+//! server error, all three agree on accepting or refusing it, and a refusal names
+//! the same fields on both doors. What is accepted is canceled at once.
+
+use std::sync::Arc;
+
+use granflow::service::grpc::proto::{self, simulations_client::SimulationsClient};
+use granflow::service::server::{serve, ConnectionLimits, Listeners};
+use granflow::service::{Config, Service};
+use proptest::prelude::*;
+use proptest::test_runner::{Config as ProptestConfig, RngSeed, TestRunner};
+use serde_json::{json, Value};
+use tonic::Code;
+
+/// The fields a mutation replaces.
+const FIELDS: [&str; 16] = [
+    "/scene/kind",
+    "/scene/particles",
+    "/scene/solid_fraction",
+    "/scene/gap",
+    "/scene/wall_spheres_per_side",
+    "/scene/shear_rate",
+    "/scene/initial",
+    "/material/restitution",
+    "/material/friction",
+    "/material/tc",
+    "/run/until",
+    "/run/seed",
+    "/observe/stress_bin_t_star",
+    "/observe/q6",
+    "/observe/profiles/bins",
+    "/name",
+];
+
+/// A value of any JSON kind, the troublesome ones among them.
+fn value() -> impl Strategy<Value = Value> {
+    prop_oneof![
+        Just(json!(null)),
+        Just(json!(-1)),
+        Just(json!(0)),
+        Just(json!(1e308)),
+        Just(json!(-1e-308)),
+        Just(json!(u64::MAX)),
+        Just(json!(4294967295u64)),
+        Just(json!("")),
+        Just(json!("couette")),
+        Just(json!("../x")),
+        Just(json!([])),
+        Just(json!([1, 2, 3])),
+        Just(json!({})),
+        Just(json!({"t_star": -1})),
+        Just(json!({"kind": "restart", "path": "/etc/passwd"})),
+        Just(json!({"model": "constant", "e0": 2})),
+        (-1e3..1e3f64).prop_map(|x| json!(x)),
+        "[a-z_]{0,12}".prop_map(|s| json!(s)),
+    ]
+}
+
+/// The base: a small Couette cell that validates.
+fn base() -> Value {
+    json!({"scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
+                     "wall_spheres_per_side": 10, "shear_rate": 10.0},
+           "run": {"until": {"t_star": 1.0}}})
+}
+
+/// Sets the field at a JSON pointer, making the objects on the way.
+fn set(spec: &mut Value, pointer: &str, value: Value) {
+    let parts: Vec<&str> = pointer[1..].split('/').collect();
+    let (last, path) = parts.split_last().unwrap();
+    let mut at = spec;
+    for part in path {
+        if !at[*part].is_object() {
+            at[*part] = json!({});
+        }
+        at = &mut at[*part];
+    }
+    at[*last] = value;
+}
+
+/// The error paths of an HTTP error body (`path` of a parse error, each `errors[].path`).
+fn http_paths(body: &Value) -> Vec<String> {
+    match body["errors"].as_array() {
+        Some(errors) => errors.iter().filter_map(|e| e["path"].as_str().map(String::from)).collect(),
+        None => body["path"].as_str().map(String::from).into_iter().collect(),
+    }
+}
+
+#[test]
+fn both_doors_agree_on_generated_bad_input() {
+    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    let data = std::env::temp_dir().join(format!("granflow-doors-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    let (http_base, grpc_addr, service) = runtime.block_on(async {
+        let service: Arc<Service> = Service::start(&data, Config { workers: 1, ..Config::default() }).unwrap();
+        let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addrs =
+            (format!("http://{}", http.local_addr().unwrap()), format!("http://{}", grpc.local_addr().unwrap()));
+        let listeners = Listeners { http, grpc, limits: ConnectionLimits::default() };
+        tokio::spawn(serve(listeners, service.clone(), None, std::future::pending()));
+        (addrs.0, addrs.1, service)
+    });
+    let http = reqwest::Client::new();
+    let grpc = runtime.block_on(SimulationsClient::connect(grpc_addr)).unwrap();
+    let config = ProptestConfig {
+        cases: 96,
+        rng_seed: RngSeed::Fixed(17),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    };
+    let mut runner = TestRunner::new(config);
+    let refused = std::cell::Cell::new(0);
+    let result = runner.run(&(prop::sample::select(FIELDS.to_vec()), value()), |(field, value)| {
+        let mut spec = base();
+        set(&mut spec, field, value);
+        let text = spec.to_string();
+        runtime.block_on(async {
+            let mut answers = Vec::new();
+            for door in ["/v1/jobs:validate", "/v1/jobs"] {
+                let r = http
+                    .post(format!("{http_base}{door}"))
+                    .header("content-type", "application/json")
+                    .body(text.clone())
+                    .send()
+                    .await
+                    .unwrap();
+                let status = r.status().as_u16();
+                prop_assert!(status < 500, "{door} answered {status} to {text}");
+                let body: Value = r.json().await.unwrap_or(Value::Null);
+                if let Some(id) = body["id"].as_str() {
+                    service.cancel(id).unwrap();
+                }
+                answers.push((status < 300, http_paths(&body)));
+            }
+            let request = proto::SubmitJobRequest { spec_json: text.clone(), ..Default::default() };
+            let grpc_answer = match grpc.clone().submit_job(request).await {
+                Ok(job) => {
+                    service.cancel(&job.into_inner().id).unwrap();
+                    true
+                }
+                Err(e) => {
+                    prop_assert_eq!(e.code(), Code::InvalidArgument, "gRPC: {:?} for {}", e, text);
+                    let named = answers[1].1.iter().all(|path| e.message().contains(path.as_str()));
+                    prop_assert!(named, "gRPC's {} names not all of {:?}", e.message(), answers[1].1);
+                    false
+                }
+            };
+            prop_assert_eq!(&answers[0], &answers[1], "validate and submit disagree on {}", text);
+            prop_assert_eq!(answers[1].0, grpc_answer, "HTTP and gRPC disagree on {}", text);
+            if !answers[1].0 {
+                refused.set(refused.get() + 1);
+            }
+            Ok(())
+        })
+    });
+    result.expect("property");
+    // the generator makes mostly bad specs: the property was tested on refusals
+    let refused = refused.get();
+    eprintln!("{refused} of 96 generated specs refused, the rest accepted by all three");
+    assert!(refused >= 48, "only {refused} of 96 generated specs were refused");
+    runtime.block_on(async { drop(grpc) });
+    let _ = std::fs::remove_dir_all(&data);
+}
