@@ -512,3 +512,34 @@ async fn cancelled_jobs_free_their_places_in_the_queue() {
     assert_eq!(submit().await.unwrap().status(), 202, "the cancelled jobs' places are free");
     client.post(format!("{jobs}/{}/cancel", running["id"].as_str().unwrap())).send().await.unwrap();
 }
+
+/// A result folder that cannot be written (here a file where it should be; a full
+/// disk takes the same path) fails that job with `store` and the path, its stream
+/// ends, and the server goes on with the next job.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_result_write_that_fails_fails_its_job_and_the_server_goes_on() {
+    let data = data_dir("unwritable");
+    let server = start(&data, 1).await;
+    let client = reqwest::Client::new();
+    let jobs = format!("{}/v1/jobs", server.base);
+    let submit = |spec: Value| {
+        let request = client.post(&jobs).json(&spec);
+        async move { request.send().await.unwrap().json::<Value>().await.unwrap()["id"].as_str().unwrap().to_string() }
+    };
+    // the one worker is busy while the second job's folder is blocked
+    let long = submit(small_box(1e6)).await;
+    wait_for(&client, &format!("{jobs}/{long}"), |s| s == "running").await;
+    let blocked = submit(small_box(1.0)).await;
+    std::fs::create_dir_all(data.join("jobs")).unwrap();
+    std::fs::write(data.join("jobs").join(&blocked), b"not a folder").unwrap();
+    client.post(format!("{jobs}/{long}/cancel")).send().await.unwrap();
+    let job = wait_for(&client, &format!("{jobs}/{blocked}"), |s| s == "failed" || s == "succeeded").await;
+    assert_eq!(job["status"], "failed", "{job}");
+    assert_eq!(job["error"]["code"], "store", "{job}");
+    assert!(job["error"]["message"].as_str().unwrap().contains(&blocked), "{job}");
+    let events = client.get(format!("{jobs}/{blocked}/events")).send().await.unwrap().text().await.unwrap();
+    assert!(events.contains("event: done"), "{events}");
+    let next = submit(small_box(1.0)).await;
+    let job = wait_for(&client, &format!("{jobs}/{next}"), |s| s == "failed" || s == "succeeded").await;
+    assert_eq!(job["status"], "succeeded", "{job}");
+}

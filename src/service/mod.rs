@@ -524,8 +524,9 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     if interrupted() && outcome.summary.status == job::Status::Canceled {
         return requeue();
     }
-    if let Err(e) = results::write_run(&store.results_dir(id), &mut outcome) {
-        return fail("store", e.to_string());
+    let dir = store.results_dir(id);
+    if let Err(e) = results::write_run(&dir, &mut outcome) {
+        return fail("store", format!("cannot write the results to {}: {e}", dir.display()));
     }
     let status = JobStatus::from(outcome.summary.status);
     let error = outcome.summary.error.clone();
