@@ -543,3 +543,56 @@ async fn a_result_write_that_fails_fails_its_job_and_the_server_goes_on() {
     let job = wait_for(&client, &format!("{jobs}/{next}"), |s| s == "failed" || s == "succeeded").await;
     assert_eq!(job["status"], "succeeded", "{job}");
 }
+
+/// `/v1/openapi.json` documents every route of `service/http.rs` with its methods,
+/// and every documented operation reaches a handler (an answer of ours, never the
+/// router's bare 404 or 405).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_openapi_document_covers_every_route() {
+    let server = start(&data_dir("openapi"), 1).await;
+    let client = reqwest::Client::new();
+    let r = client.get(format!("{}/v1/openapi.json", server.base)).send().await.unwrap();
+    assert_eq!(r.status(), 200);
+    let doc: Value = r.json().await.unwrap();
+    assert_eq!(doc["openapi"], "3.1.0");
+    let paths = doc["paths"].as_object().unwrap();
+    let source = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/src/service/http.rs")).unwrap();
+    let mut routes = 0;
+    for line in source.lines().filter(|l| l.contains(".route(\"")) {
+        let path = line.split('"').nth(1).unwrap();
+        let documented = paths.get(path).unwrap_or_else(|| panic!("{path} is not in openapi.json"));
+        for method in ["get", "post", "delete"] {
+            if line.contains(&format!("{method}(")) {
+                assert!(documented.get(method).is_some(), "{method} {path} is not in openapi.json");
+                routes += 1;
+            }
+        }
+    }
+    assert!(routes >= 11, "{routes} routes read from http.rs");
+    for (path, operations) in paths {
+        let url = format!("{}{}", server.base, path.replace("{id}", "job-nope").replace("{file}", "x.csv"));
+        for (method, _) in operations.as_object().unwrap() {
+            let request = match method.as_str() {
+                "get" => client.get(&url),
+                "post" => client.post(&url).header("content-type", "application/json").body("{}"),
+                "delete" => client.delete(&url),
+                other => panic!("{other} {path}"),
+            };
+            let r = request.send().await.unwrap();
+            let status = r.status().as_u16();
+            assert_ne!(status, 405, "{method} {path}");
+            if status == 404 {
+                let body: Value = r.json().await.unwrap_or(Value::Null);
+                assert_eq!(body["error"], "not_found", "{method} {path} did not reach a handler");
+            }
+        }
+    }
+    // the list's status filter names a status it does not know
+    let r = client.get(format!("{}/v1/jobs?status=running,bogus", server.base)).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    let body: Value = r.json().await.unwrap();
+    assert_eq!(
+        (body["errors"][0]["path"].as_str(), body["errors"][0]["value"].as_str()),
+        (Some("status"), Some("bogus"))
+    );
+}

@@ -15,6 +15,7 @@ use std::convert::Infallible;
 use tokio_stream::StreamExt;
 
 use super::{bearer_matches, blocking, content_type, ErrorCode, Service, ServiceError};
+use crate::spec::FieldError;
 use crate::store::jobs::JobStatus;
 
 impl IntoResponse for ServiceError {
@@ -37,12 +38,16 @@ impl IntoResponse for ServiceError {
 
 type Shared = State<Arc<Service>>;
 
+/// The OpenAPI 3.1 document of these routes, served at `/v1/openapi.json`.
+pub const OPENAPI: &str = include_str!("openapi.json");
+
 /// The routes of DESIGN.md section 7; with a `token`, every route but `/healthz` and
 /// the dashboard page (which holds no data) wants `Authorization: Bearer <token>`.
 pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
     let token: Arc<Option<String>> = Arc::new(token);
     let api = Router::new()
         .route("/metrics", get(metrics))
+        .route("/v1/openapi.json", get(|| async { ([(header::CONTENT_TYPE, "application/json")], OPENAPI) }))
         .route("/v1/jobs", post(submit).get(list))
         .route("/v1/jobs:validate", post(validate))
         .route("/v1/jobs/{id}", get(status).delete(remove))
@@ -94,7 +99,12 @@ struct ListQuery {
 }
 
 async fn list(State(s): Shared, Query(q): Query<ListQuery>) -> Result<Response, ServiceError> {
-    let statuses: Vec<JobStatus> = q.status.as_deref().unwrap_or("").split(',').filter_map(JobStatus::parse).collect();
+    let names = q.status.as_deref().unwrap_or("").split(',').filter(|n| !n.is_empty());
+    let statuses =
+        names.map(|n| JobStatus::parse(n).ok_or(n)).collect::<Result<Vec<JobStatus>, &str>>().map_err(|n| {
+            let allowed = "a comma-separated list of queued, running, succeeded, failed, canceled".into();
+            ServiceError::Invalid(vec![FieldError { path: "status".into(), value: json!(n), allowed }])
+        })?;
     let limit = q.limit.unwrap_or(50).clamp(1, 1000);
     let from = q.from.clone();
     let results = blocking(move || s.list(&statuses, limit, from.as_deref())).await?;

@@ -32,7 +32,7 @@ use crate::store::results;
 pub enum ServiceError {
     #[error("malformed spec: {0}")]
     Malformed(#[from] ParseError),
-    #[error("invalid spec ({} errors)", .0.len())]
+    #[error("invalid request ({} error{})", .0.len(), if .0.len() == 1 { "" } else { "s" })]
     Invalid(Vec<FieldError>),
     #[error("no job {0}")]
     NotFound(String),
