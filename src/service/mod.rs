@@ -95,6 +95,9 @@ pub struct Service {
 /// How often a worker looks for shutdown.
 const POLL: Duration = Duration::from_millis(100);
 
+/// The pause before a job whose start the store could not record is tried again.
+const RETRY_START: Duration = Duration::from_secs(1);
+
 /// Events a stream reads at once.
 const BATCH: usize = 500;
 
@@ -127,6 +130,7 @@ impl Service {
             .map(|_| {
                 let pool = Pool {
                     jobs: jobs.clone(),
+                    requeue: service.queue.clone(),
                     store: service.store.clone(),
                     cancels: service.cancels.clone(),
                     stopping: service.stopping.clone(),
@@ -405,6 +409,8 @@ pub(crate) async fn blocking<T: Send + 'static>(
 /// What every worker thread shares.
 struct Pool {
     jobs: Arc<Mutex<Receiver<String>>>,
+    /// the queue's sending end, for a job put back
+    requeue: Sender<String>,
     store: Arc<JobStore>,
     cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
     stopping: Arc<AtomicBool>,
@@ -422,6 +428,15 @@ impl Pool {
             };
             let Ok(Some(record)) = self.store.get(&id) else { continue };
             if record.status != JobStatus::Queued {
+                continue;
+            }
+            // whatever an interrupted earlier attempt wrote goes first (it frees
+            // space); a start the store cannot record (a full disk) waits its turn again
+            let _ = std::fs::remove_dir_all(self.store.results_dir(&id));
+            if let Err(e) = self.store.start_attempt(&id) {
+                tracing::warn!(job = %id, error = %e, "cannot record the job's start: it goes back on the queue");
+                std::thread::sleep(RETRY_START);
+                let _ = self.requeue.send(id);
                 continue;
             }
             let flag = self.cancels.lock().unwrap_or_else(|e| e.into_inner()).entry(id.clone()).or_default().clone();
@@ -466,13 +481,7 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
         Ok(s) => s,
         Err(e) => return fail("invalid_spec", e.to_string()),
     };
-    // whatever an interrupted earlier attempt wrote goes before this one starts: its
-    // files, and its events but for a marker
-    let _ = std::fs::remove_dir_all(store.results_dir(id));
-    logged(id, "restart_log", store.restart_log(id));
-    logged(id, "set_status", store.set_status(id, JobStatus::Running, None));
     tracing::info!(job = %id, "running");
-    logged(id, "append_events", store.append_events(id, &[StatusChange::to(JobStatus::Running)]));
     let mut last = Instant::now();
     let mut streamed_stress = 0;
     let mut on_progress = |u: &job::Update| {

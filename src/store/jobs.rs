@@ -296,11 +296,12 @@ impl JobStore {
         self.appended.send_modify(|n| *n = n.wrapping_add(1));
     }
 
-    /// Starts a new attempt's log: the events of the attempts before are dropped
-    /// but for their last, which stays as a `status` marker (the `queued` of a
-    /// shutdown as it was; after a crash, a `queued` that says so), so sequence
-    /// numbers go on and a replay sees one consistent attempt.
-    pub fn restart_log(&self, id: &str) -> Result<(), StoreError> {
+    /// Starts a job's attempt in one transaction, or not at all (a full disk): the
+    /// job becomes `running`, and its log starts again. The events of the attempts
+    /// before are dropped but for their last, which stays as a `status` marker (the
+    /// `queued` of a shutdown as it was; after a crash, a `queued` that says so), so
+    /// sequence numbers go on and a replay sees one consistent attempt.
+    pub fn start_attempt(&self, id: &str) -> Result<(), StoreError> {
         let conn = self.conn();
         let tx = conn.unchecked_transaction()?;
         let last: Option<(i64, String)> = tx
@@ -318,7 +319,11 @@ impl JobStore {
                 )?;
             }
         }
+        tx.execute("UPDATE jobs SET status = 'running', error = NULL WHERE id = ?1", [id])?;
+        insert_events(&tx, id, &[StatusChange::to(JobStatus::Running)])?;
         tx.commit()?;
+        drop(conn);
+        self.wake();
         Ok(())
     }
 
@@ -339,13 +344,19 @@ impl JobStore {
         Ok(rows.collect::<Result<Vec<_>, _>>()?)
     }
 
+    /// Removes a job: its files first, so that a delete frees space even on a disk
+    /// too full for the database to record it (the record then stays, without its
+    /// files, until a delete succeeds).
     pub fn delete(&self, id: &str) -> Result<(), StoreError> {
-        self.conn().execute("DELETE FROM events WHERE job = ?1", [id])?;
-        self.conn().execute("DELETE FROM jobs WHERE id = ?1", [id])?;
         let dir = self.results_dir(id);
         if dir.exists() {
             std::fs::remove_dir_all(dir)?;
         }
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
+        tx.execute("DELETE FROM events WHERE job = ?1", [id])?;
+        tx.execute("DELETE FROM jobs WHERE id = ?1", [id])?;
+        tx.commit()?;
         Ok(())
     }
 
@@ -523,19 +534,46 @@ mod tests {
         let stress = JobEvent::Stress(crate::store::events::StressBatch::new(&[]));
         store.append_events(&id, &[running.clone(), stress.clone()]).unwrap();
         store.append_events(&id, std::slice::from_ref(&stopped)).unwrap();
-        store.restart_log(&id).unwrap();
+        store.start_attempt(&id).unwrap();
         let kept = store.events_after(&id, 0, 10).unwrap();
-        assert_eq!(kept.len(), 1);
+        assert_eq!(kept.len(), 2);
         assert_eq!((kept[0].seq, kept[0].kind.as_str()), (3, "status"));
         assert_eq!(JobEvent::decode(&kept[0].kind, &kept[0].data), Some(stopped));
+        assert_eq!(JobEvent::decode(&kept[1].kind, &kept[1].data), Some(running.clone()));
+        assert_eq!(store.get(&id).unwrap().unwrap().status, JobStatus::Running);
         // after a crash the last event is a stress batch: it becomes the marker
-        store.append_events(&id, &[running.clone(), stress]).unwrap();
-        store.restart_log(&id).unwrap();
+        store.append_events(&id, &[stress]).unwrap();
+        store.start_attempt(&id).unwrap();
         let kept = store.events_after(&id, 0, 10).unwrap();
-        assert_eq!((kept.len(), kept[0].seq, kept[0].kind.as_str()), (1, 5, "status"));
+        assert_eq!((kept.len(), kept[0].seq, kept[0].kind.as_str()), (2, 5, "status"));
         assert!(kept[0].data.contains("crash"));
-        store.append_events(&id, &[running]).unwrap();
-        assert_eq!(store.events_after(&id, 0, 10).unwrap().last().unwrap().seq, 6);
+        assert_eq!(kept[1].seq, 6);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// When the database takes no writes (a full disk; here SQLite's query_only): a
+    /// job's start is not recorded in part, it stays queued with its log as it was,
+    /// and a delete still frees the job's files.
+    #[test]
+    fn a_store_that_takes_no_writes_starts_nothing_in_part_and_a_delete_frees_files() {
+        let dir = std::env::temp_dir().join(format!("granflow-store-full-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store = JobStore::open(&dir).unwrap();
+        let id = store.insert(&serde_json::json!({}), None).unwrap().0.id;
+        store.append_events(&id, &[StatusChange::queued_because("server stopped")]).unwrap();
+        let files = store.results_dir(&id);
+        std::fs::create_dir_all(&files).unwrap();
+        std::fs::write(files.join("big.csv"), vec![b'x'; 1 << 16]).unwrap();
+        store.conn().execute_batch("PRAGMA query_only = 1;").unwrap();
+        assert!(matches!(store.start_attempt(&id), Err(StoreError::Database(_))));
+        assert_eq!(store.get(&id).unwrap().unwrap().status, JobStatus::Queued);
+        assert_eq!(store.events_after(&id, 0, 10).unwrap().len(), 1);
+        assert!(store.insert(&serde_json::json!({"a": 1}), None).is_err());
+        assert!(store.delete(&id).is_err());
+        assert!(!files.exists(), "the files are freed first");
+        store.conn().execute_batch("PRAGMA query_only = 0;").unwrap();
+        store.delete(&id).unwrap();
+        assert!(store.get(&id).unwrap().is_none());
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
