@@ -408,6 +408,23 @@ mod tests {
         assert!(close_pairs > 1000);
     }
 
+    /// The nearest image lies within half a box, for distances of many boxes
+    /// either way.
+    #[test]
+    fn wrap_distance_is_the_nearest_image() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let l = 0.0317;
+        for _ in 0..100_000 {
+            let d: f64 = rng.gen_range(-50.0..50.0) * l;
+            let w = wrap_distance(d, l);
+            assert!(((d - w) / l - ((d - w) / l).round()).abs() < 1e-9, "{d}: not a whole number of boxes");
+            assert!(w.abs() <= 0.5 * l * (1.0 + 1e-12), "{d} -> {w}");
+        }
+        assert_eq!(wrap_distance(0.0, l), 0.0);
+        assert_eq!(wrap_distance(-0.75 * l, l), -0.75 * l + l);
+    }
+
     #[test]
     fn periodic_neighbourhoods_are_complete() {
         neighbourhoods_cover_all_close_pairs(&Periodic::new([5.0, 6.0, 7.0]), [5.0, 6.0, 7.0], 1.0);
