@@ -282,6 +282,10 @@ pub struct ObserveSpec {
     /// couette: the layer profiles
     #[serde(default)]
     pub profiles: ProfilesSpec,
+    /// removed (it never had an effect): only null is taken, as specs stored by
+    /// earlier versions hold it
+    #[serde(default, skip_serializing)]
+    pub snapshot_every_t_star: Option<f64>,
     /// couette: diameter of a stress transducer at the centre of each plate, m. It
     /// moves with its plate and takes the impulses on the hemispheres whose centres
     /// lie on it (`stress_transducer.csv`, `summary.transducer`).
@@ -296,6 +300,7 @@ impl Default for ObserveSpec {
             sample_every: None,
             q6: Q6Spec::default(),
             profiles: ProfilesSpec::default(),
+            snapshot_every_t_star: None,
             transducer_diameter: None,
         }
     }
@@ -614,6 +619,9 @@ impl JobSpec {
                 c.fail("observe.transducer_diameter", d, "null (a transducer needs the plates of kind \"couette\")");
             }
         }
+        if let Some(every) = o.snapshot_every_t_star {
+            c.fail("observe.snapshot_every_t_star", every, "null: the field was removed (it never had an effect)");
+        }
         let gamma = s.shear_rate;
         match o.sample_every {
             Some(Until::T(t)) => {
@@ -818,5 +826,17 @@ mod tests {
         )
         .unwrap();
         assert!(short.validate(Capacity::default()).is_ok());
+    }
+
+    /// A spec stored by an earlier version, with the removed field as null, still
+    /// reads as the same spec; a value in it is refused by name.
+    #[test]
+    fn the_removed_snapshot_field_is_taken_only_as_null() {
+        let old = JobSpec::from_json(r#"{"scene": {"kind": "box"}, "observe": {"snapshot_every_t_star": null}}"#);
+        assert_eq!(old.unwrap(), JobSpec::from_json(r#"{"scene": {"kind": "box"}}"#).unwrap());
+        let set = JobSpec::from_json(r#"{"scene": {"kind": "box"}, "observe": {"snapshot_every_t_star": 1}}"#).unwrap();
+        let errors = set.validate(Capacity::default()).unwrap_err();
+        assert_eq!(errors[0].path, "observe.snapshot_every_t_star");
+        assert!(!serde_json::to_string(&set).unwrap().contains("snapshot"));
     }
 }
