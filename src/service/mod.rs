@@ -484,8 +484,11 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     tracing::info!(job = %id, "running");
     let mut last = Instant::now();
     let mut streamed_stress = 0;
+    // the fraction reached, for the last word of a run that did not finish
+    let mut fraction_reached = 0.0;
     let mut on_progress = |u: &job::Update| {
         let p = &u.progress;
+        fraction_reached = p.fraction;
         let mut events = Vec::new();
         if !u.stress.is_empty() {
             events.push(JobEvent::Stress(StressBatch::new(u.stress)));
@@ -540,7 +543,7 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     let status = JobStatus::from(outcome.summary.status);
     let error = outcome.summary.error.clone();
     // the last word on progress is the run's own
-    let progress = Progress::finished(&outcome.summary, record_fraction(store, id));
+    let progress = Progress::finished(&outcome.summary, fraction_reached);
     logged(id, "set_progress", store.set_progress(id, &progress));
     let code = error.as_ref().map_or("", |e| e.code.as_str());
     tracing::info!(job = %id, status = status.as_str(), code, wall_seconds = progress.wall_seconds, "finished");
@@ -551,11 +554,6 @@ fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: 
     }
     last_events.push(JobEvent::Progress(progress));
     logged(id, "finish", store.finish(id, status, error.as_ref(), &last_events));
-}
-
-/// The fraction done that a job last reported (0 before its first report).
-fn record_fraction(store: &JobStore, id: &str) -> f64 {
-    store.get(id).ok().flatten().and_then(|r| r.progress).map_or(0.0, |p| p.fraction)
 }
 
 #[cfg(test)]
