@@ -15,6 +15,9 @@ pub struct WallQuery {
     pub v: Vec3,
     /// its cell coordinates, the number of cell layers in z and their height
     pub cell: [usize; 3],
+    /// how far outside its cell the particle may move before its next event (the
+    /// shell radius with neighbour lists; zero with cells)
+    pub slack: f64,
     pub n_z: usize,
     pub cell_height: f64,
     pub t: f64,
@@ -73,6 +76,13 @@ pub trait Boundary {
     /// a pair can meet through the image that was the farther when predicted).
     const MIN_CELLS: [usize; 3] = [4, 4, 4];
 
+    /// True when images move relative to the box (Lees–Edwards): a pair's nearest
+    /// image then changes with time alone, which neighbour lists cannot follow.
+    const MOVING_IMAGES: bool = false;
+
+    /// The engine's cells, for a boundary that looks its walls up on the same cells.
+    fn bind_cells(&mut self, _grid: &CellGrid) {}
+
     /// Turns `dr = r_j − r_i` and `dv = v_j − v_i` into those of the image of j nearest
     /// to i at time `t`.
     fn nearest_image(&self, dr: &mut Vec3, dv: &mut Vec3, t: f64);
@@ -117,8 +127,9 @@ pub trait Boundary {
         None
     }
 
-    /// The lowest cell layer whose particles the top wall can reach this epoch.
-    fn lowest_top_layer(&self, grid: &CellGrid) -> usize {
+    /// The lowest cell layer whose particles (at most `slack` outside their cells)
+    /// the top wall can reach this epoch.
+    fn lowest_top_layer(&self, grid: &CellGrid, _slack: f64) -> usize {
         grid.n[2] - 1
     }
 
@@ -290,6 +301,8 @@ impl Boundary for LeesEdwards {
     /// the image during an epoch, and each partner by up to a cell in its own: it is
     /// under 4 cells at prediction, nearest only with 8 cells along x.
     const MIN_CELLS: [usize; 3] = [8, 4, 4];
+
+    const MOVING_IMAGES: bool = true;
 
     fn lengths(&self) -> [f64; 3] {
         self.l.into()

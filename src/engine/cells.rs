@@ -54,9 +54,9 @@ pub struct CellGrid {
 }
 
 impl CellGrid {
-    /// Grid over a box of `lengths` with cells at least `min_width` wide.
-    pub fn new(lengths: [f64; 3], min_width: f64, particles: usize) -> Self {
-        assert!(particles <= MAX_PARTICLES, "a cell grid names at most {MAX_PARTICLES} particles");
+    /// Cells per axis and their widths over a box of `lengths`, each at least
+    /// `min_width` wide (or one cell, when the axis is narrower).
+    pub fn shape(lengths: [f64; 3], min_width: f64) -> ([usize; 3], [f64; 3]) {
         let mut n = [1; 3];
         let mut width = [0.0; 3];
         for d in 0..3 {
@@ -68,6 +68,13 @@ impl CellGrid {
                 width[d] = lengths[d] / n[d] as f64;
             }
         }
+        (n, width)
+    }
+
+    /// Grid over a box of `lengths` with cells at least `min_width` wide.
+    pub fn new(lengths: [f64; 3], min_width: f64, particles: usize) -> Self {
+        assert!(particles <= MAX_PARTICLES, "a cell grid names at most {MAX_PARTICLES} particles");
+        let (n, width) = Self::shape(lengths, min_width);
         CellGrid {
             n,
             width,

@@ -1,12 +1,13 @@
 //! Event-driven core: particles move freely between events; the queue holds one
 //! entry per particle, the earliest of its predicted collision and its cell
-//! crossing. Predictions are lazy: a particle is brought to the current time only
+//! crossing (or, with neighbour lists, its shell exit). Predictions are lazy: a particle is brought to the current time only
 //! when it takes part in an event, and a prediction that names a partner is checked
 //! against the partner's collision counter when it comes due.
 
 pub mod boundary;
 pub mod cells;
 pub mod field;
+pub mod lists;
 pub mod memory;
 pub mod queue;
 pub mod walls;
@@ -18,6 +19,8 @@ use boundary::{Boundary, WallQuery, MAX_NEIGHBOUR_CELLS};
 use boundary::{Plate, WallHit};
 use cells::{CellGrid, Member};
 use field::{Field, NoGravity};
+use lists::{shell_exit, NeighbourLists, Search};
+pub use lists::{Cells, Lists};
 use queue::EventQueue;
 
 use crate::physics::collision::{contact_velocity, Partner};
@@ -34,6 +37,7 @@ pub struct Particle {
     pub t: f64,
     /// Collisions so far: a prediction naming this particle is valid while unchanged.
     pub collisions: u32,
+    /// the cell holding the particle (with neighbour lists: holding its shell's centre)
     pub cell: u32,
 }
 
@@ -59,7 +63,7 @@ const GATHER: usize = 8 * LANES;
 /// Neighbourhoods of at least this many candidates have their contact times computed
 /// in vectors (`PairBatch`): +20 % at φ = 0.5 (about 27 candidates), while one by one
 /// is faster for the few of a dilute gas.
-const BATCH_FROM: usize = 2 * LANES;
+const BATCH_FROM: usize = LANES;
 
 /// Asks the cache for the line holding `p` without waiting for it.
 #[inline(always)]
@@ -75,8 +79,16 @@ fn prefetch<T>(p: &T) {
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Next {
-    Collision { partner: u32, partner_collisions: u32 },
-    Crossing { dim: u8, up: bool },
+    Collision {
+        partner: u32,
+        partner_collisions: u32,
+    },
+    Crossing {
+        dim: u8,
+        up: bool,
+    },
+    /// leaves its neighbour-list shell
+    Exit,
     Wall(WallHit),
     Idle,
 }
@@ -220,6 +232,8 @@ pub struct Counters {
     /// collisions with wall spheres and plate planes
     pub wall_collisions: u64,
     pub crossings: u64,
+    /// Neighbour lists rebuilt because their particle left its shell.
+    pub rebuilds: u64,
     /// Predictions found stale when due (not counted as events).
     pub stale: u64,
     pub rescans: u64,
@@ -243,9 +257,9 @@ pub struct Counters {
 }
 
 impl Counters {
-    /// Events executed: collisions (pair and wall) and cell crossings.
+    /// Events executed: collisions (pair and wall), cell crossings and shell exits.
     pub fn events(&self) -> u64 {
-        self.collisions + self.wall_collisions + self.crossings
+        self.collisions + self.wall_collisions + self.crossings + self.rebuilds
     }
 }
 
@@ -258,13 +272,20 @@ pub struct Spheres {
     pub tc: Option<f64>,
 }
 
-pub struct Engine<B: Boundary, S: Surface, F: Field = NoGravity> {
+pub struct Engine<B: Boundary, S: Surface, F: Field = NoGravity, N: Search = Cells> {
     particles: Vec<Particle>,
     spins: Vec<Vec3>,
     last_collision: Vec<f64>,
     next: Vec<Next>,
     queue: EventQueue,
     grid: CellGrid,
+    /// shells and neighbours (empty with `Cells`)
+    lists: NeighbourLists,
+    search: N,
+    /// the shell's radius ρ and the squared range of a list, (σ + 2ρ)² with a margin
+    /// for roundoff in the positions
+    shell_radius: f64,
+    list_range2: f64,
     /// the neighbourhood's relative motions, kept between predictions (filling them
     /// anew for each would cost more than the computing)
     pairs: Box<PairBatch<GATHER>>,
@@ -291,6 +312,12 @@ struct CollapseWindow {
     longest: f64,
 }
 
+/// Whether a box of `lengths` holds as many cells of width `range` as the boundary
+/// needs along each axis.
+pub fn cells_fit<B: Boundary>(lengths: [f64; 3], range: f64) -> bool {
+    CellGrid::shape(lengths, range).0.iter().zip(B::MIN_CELLS).all(|(&n, least)| n >= least)
+}
+
 /// The initial state of a run.
 #[derive(Clone, Copy, Debug)]
 pub struct Start<'a> {
@@ -300,7 +327,7 @@ pub struct Start<'a> {
     pub spins: &'a [Vec3],
 }
 
-impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
+impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
     /// Starts at t = 0 from positions inside the box, velocities and (rough) spins.
     pub fn new(
         start: Start,
@@ -309,14 +336,22 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         law: ContactLaw,
         spheres: Spheres,
         limits: Limits,
+        search: N,
     ) -> Result<Self, Failure> {
+        const {
+            assert!(!(N::LISTS && B::MOVING_IMAGES), "neighbour lists need images that keep their places");
+        }
         let Start { positions, velocities, spins } = start;
         let n = positions.len();
+        let mut boundary = boundary;
         let lengths = boundary.lengths();
-        let grid = CellGrid::new(lengths, spheres.diameter, n);
-        if grid.n.iter().zip(B::MIN_CELLS).any(|(&n, least)| n < least) {
-            return Err(Failure::BoxTooSmall { lengths, sigma: spheres.diameter, cells: B::MIN_CELLS });
+        let shell_radius = 0.5 * search.shell() * spheres.diameter;
+        let range = spheres.diameter + 2.0 * shell_radius;
+        if !cells_fit::<B>(lengths, range) {
+            return Err(Failure::BoxTooSmall { lengths, sigma: range, cells: B::MIN_CELLS });
         }
+        let grid = CellGrid::new(lengths, range, n);
+        boundary.bind_cells(&grid);
         let particles = memory::collected(positions.iter().zip(velocities).map(|(r, v)| Particle {
             r: *r,
             v: *v,
@@ -332,6 +367,10 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             next: memory::filled(n, Next::Idle),
             queue: EventQueue::new(n),
             grid,
+            lists: if N::LISTS { NeighbourLists::new(positions) } else { NeighbourLists::default() },
+            search,
+            shell_radius,
+            list_range2: range * range * (1.0 + 1e-9),
             pairs: Box::default(),
             boundary,
             field,
@@ -351,10 +390,20 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             let cell = engine.particles[i].cell as usize;
             engine.grid.insert(i, cell);
         }
+        if N::LISTS {
+            for i in 0..n {
+                engine.find_neighbours(i, |j| j < i);
+            }
+        }
         for i in 0..n {
             engine.predict(i);
         }
         Ok(engine)
+    }
+
+    /// The search's shell width s, in σ (zero for the cells).
+    pub fn shell(&self) -> f64 {
+        self.search.shell()
     }
 
     pub fn time(&self) -> f64 {
@@ -369,10 +418,14 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         &self.boundary
     }
 
-    /// Brings every particle to the current time (its stored state changes, not its motion).
+    /// Brings every particle to the current time (its stored state changes, not its
+    /// motion), inside the box.
     pub fn sync(&mut self) {
         for i in 0..self.particles.len() {
             self.move_to_now(i);
+            if N::LISTS {
+                self.bring_into_box(i);
+            }
         }
     }
 
@@ -395,6 +448,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             + self.next.capacity() * size_of::<Next>()
             + self.queue.heap_bytes()
             + self.grid.heap_bytes()
+            + self.lists.heap_bytes()
             + size_of::<PairBatch<GATHER>>()
     }
 
@@ -437,6 +491,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
                     }
                 }
                 Next::Crossing { dim, up } => self.cross(i, dim as usize, up),
+                Next::Exit => self.rebuild(i),
                 Next::Wall(hit) => self.collide_with_wall(i, hit, observer)?,
                 Next::Idle => {
                     self.queue.set(i, f64::INFINITY);
@@ -484,7 +539,37 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
     fn predict(&mut self, i: usize) {
         self.move_to_now(i);
         let p = self.particles[i];
-        let (mut horizon, mut next) = self.crossing(&p);
+        let (mut horizon, mut next) = if N::LISTS { self.shell_exit(i, &p) } else { self.crossing(&p) };
+        if N::LISTS {
+            self.scan_list(i, &p, &mut horizon, &mut next);
+        } else {
+            self.scan_cells(&p, &mut horizon, &mut next);
+        }
+        if B::WALLS {
+            let query = WallQuery {
+                r: p.r,
+                v: p.v,
+                cell: self.grid.coords(p.cell as usize),
+                slack: self.shell_radius,
+                n_z: self.grid.n[2],
+                cell_height: self.grid.width[2],
+                t: self.t,
+                epoch: self.epoch,
+                g: self.field.g(),
+                horizon,
+            };
+            if let Some((dt, hit)) = self.boundary.predict_wall(&query) {
+                horizon = dt;
+                next = Next::Wall(hit);
+            }
+        }
+        self.next[i] = next;
+        self.queue.set(i, self.t + horizon);
+    }
+
+    /// Earliest contact of `p` with the particles of the cells around its own.
+    #[inline]
+    fn scan_cells(&mut self, p: &Particle, horizon: &mut f64, next: &mut Next) {
         // Gather the neighbours and prefetch their states before reading any: in a
         // large system each is a cache miss, and this lets the misses overlap. The
         // cells' heads are read first, all together (none waits on another), and
@@ -504,7 +589,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
             let mut m = first;
             loop {
                 if found == GATHER {
-                    self.scan(&p, &neighbours, &mut horizon, &mut next);
+                    self.scan(p, &neighbours, horizon, next);
                     found = 0;
                 }
                 let j = m.index();
@@ -517,26 +602,90 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
                 m = self.grid.next_member(m);
             }
         }
-        self.scan(&p, &neighbours[..found], &mut horizon, &mut next);
-        if B::WALLS {
-            let query = WallQuery {
-                r: p.r,
-                v: p.v,
-                cell: self.grid.coords(p.cell as usize),
-                n_z: self.grid.n[2],
-                cell_height: self.grid.width[2],
-                t: self.t,
-                epoch: self.epoch,
-                g: self.field.g(),
-                horizon,
-            };
-            if let Some((dt, hit)) = self.boundary.predict_wall(&query) {
-                horizon = dt;
-                next = Next::Wall(hit);
+        self.scan(p, &neighbours[..found], horizon, next);
+    }
+
+    /// Earliest contact of `p` (particle `i`) with its neighbour list.
+    #[inline]
+    fn scan_list(&mut self, i: usize, p: &Particle, horizon: &mut f64, next: &mut Next) {
+        let count = self.lists.of(i).len();
+        let mut neighbours = [0u32; GATHER];
+        for first in (0..count).step_by(GATHER) {
+            let chunk = &self.lists.of(i)[first..count.min(first + GATHER)];
+            for (slot, &j) in neighbours.iter_mut().zip(chunk) {
+                prefetch(&self.particles[j as usize]);
+                *slot = j;
+            }
+            let found = chunk.len();
+            self.scan(p, &neighbours[..found], horizon, next);
+        }
+    }
+
+    /// Time until `p` (particle `i`) leaves its shell.
+    #[inline]
+    fn shell_exit(&self, i: usize, p: &Particle) -> (f64, Next) {
+        let mut d = p.r - self.lists.centres[i];
+        self.boundary.nearest_image(&mut d, &mut Vec3::zeros(), self.t);
+        (shell_exit(&d, &p.v, self.field.g(), self.shell_radius), Next::Exit)
+    }
+
+    /// `i` has left its shell: a new one where it is now, and its list found anew.
+    fn rebuild(&mut self, i: usize) {
+        self.move_to_now(i);
+        self.counters.rebuilds += 1;
+        self.bring_into_box(i);
+        let r = self.particles[i].r;
+        let (old, new) = (self.particles[i].cell as usize, self.grid.cell_of(&r));
+        if new != old {
+            self.grid.remove(i, old);
+            self.grid.insert(i, new);
+            self.particles[i].cell = new as u32;
+        }
+        self.lists.centres[i] = r;
+        self.lists.unlink_all(i);
+        self.find_neighbours(i, |_| true);
+        self.predict(i);
+    }
+
+    /// Links `i` with each particle `j` that `admit`s whose shell's centre is within a
+    /// list's range of its own (the cells hold the shells' centres).
+    fn find_neighbours(&mut self, i: usize, admit: impl Fn(usize) -> bool) {
+        let centre = self.lists.centres[i];
+        let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
+        let count = self.boundary.neighbour_cells(&self.grid, self.particles[i].cell as usize, self.epoch, &mut cells);
+        for &cell in &cells[..count] {
+            for j in self.grid.members(cell as usize) {
+                if j == i || !admit(j) {
+                    continue;
+                }
+                let mut d = self.lists.centres[j] - centre;
+                self.boundary.nearest_image(&mut d, &mut Vec3::zeros(), self.t);
+                if d.norm_squared() < self.list_range2 {
+                    self.lists.link(i, j);
+                }
             }
         }
-        self.next[i] = next;
-        self.queue.set(i, self.t + horizon);
+    }
+
+    /// Brings `i` back through the faces it has drifted past: with neighbour lists a
+    /// particle crosses no cell faces, so it may be up to ρ outside the box.
+    fn bring_into_box(&mut self, i: usize) {
+        let lengths = self.boundary.lengths();
+        let p = &mut self.particles[i];
+        for (d, &l) in lengths.iter().enumerate() {
+            let up = p.r[d] >= l;
+            if !up && p.r[d] >= 0.0 {
+                continue;
+            }
+            if B::WALLS && d == 2 {
+                self.counters.wall_escapes += 1;
+            }
+            let v_before = p.v;
+            self.boundary.reenter(d, up, &mut p.r, &mut p.v, self.t);
+            if p.v != v_before {
+                self.counters.boundary_work += 0.5 * self.spheres.mass * (p.v.norm_squared() - v_before.norm_squared());
+            }
+        }
     }
 
     /// Earliest contact of `p` with `candidates` before `horizon`. The particle itself
@@ -651,7 +800,7 @@ impl<B: Boundary, S: Surface, F: Field> Engine<B, S, F> {
         }
         let [nx, ny, nz] = self.grid.n;
         let mut members = Vec::new();
-        let top = self.boundary.lowest_top_layer(&self.grid).max(1);
+        let top = self.boundary.lowest_top_layer(&self.grid, self.shell_radius).max(1);
         for z in std::iter::once(0).chain(top..nz) {
             for y in 0..ny {
                 for x in 0..nx {

@@ -128,32 +128,45 @@ pub struct Couette {
 impl Couette {
     /// `bottom` and `top`: (plate velocity, hemisphere centres in the plate frame).
     pub fn new(lengths: [f64; 3], sigma: f64, bottom: (f64, Vec<[f64; 2]>), top: (f64, Vec<[f64; 2]>)) -> Self {
-        let grid = CellGrid::new(lengths, sigma, 0);
-        let (nx, ny) = (grid.n[0], grid.n[1]);
-        let width = grid.width;
+        let plate = |(velocity, spheres): (f64, Vec<[f64; 2]>)| PlateSpheres {
+            velocity,
+            spheres,
+            start: Vec::new(),
+            members: Vec::new(),
+        };
+        let mut walls =
+            Couette { l: Vec3::from(lengths), sigma, plates: [plate(bottom), plate(top)], load: None, nx: 0, ny: 0 };
+        walls.bind_cells(&CellGrid::new(lengths, sigma, 0));
+        walls
+    }
+
+    /// Sorts each plate's hemispheres by the x–y cells of `grid`.
+    fn bin(&mut self, grid: &CellGrid) {
+        let [nx, ny, _] = grid.n;
+        let (lx, ly) = (self.l.x, self.l.y);
         let index = |p: &[f64; 2]| {
-            let cx = ((p[0].rem_euclid(lengths[0]) / width[0]) as usize).min(nx - 1);
-            let cy = ((p[1].rem_euclid(lengths[1]) / width[1]) as usize).min(ny - 1);
+            let cx = ((p[0].rem_euclid(lx) / grid.width[0]) as usize).min(nx - 1);
+            let cy = ((p[1].rem_euclid(ly) / grid.width[1]) as usize).min(ny - 1);
             cx + nx * cy
         };
-        let build = |(velocity, spheres): (f64, Vec<[f64; 2]>)| {
-            let mut counts = vec![0u32; nx * ny + 1];
-            for s in &spheres {
-                counts[index(s) + 1] += 1;
+        for plate in &mut self.plates {
+            let mut start = vec![0u32; nx * ny + 1];
+            for s in &plate.spheres {
+                start[index(s) + 1] += 1;
             }
-            for c in 1..counts.len() {
-                counts[c] += counts[c - 1];
+            for c in 1..start.len() {
+                start[c] += start[c - 1];
             }
-            let mut fill = counts.clone();
-            let mut members = vec![0u32; spheres.len()];
-            for (k, s) in spheres.iter().enumerate() {
+            let mut fill = start.clone();
+            plate.members = vec![0u32; plate.spheres.len()];
+            for (k, s) in plate.spheres.iter().enumerate() {
                 let c = index(s);
-                members[fill[c] as usize] = k as u32;
+                plate.members[fill[c] as usize] = k as u32;
                 fill[c] += 1;
             }
-            PlateSpheres { velocity, spheres, start: counts, members }
-        };
-        Couette { l: Vec3::from(lengths), sigma, plates: [build(bottom), build(top)], load: None, nx, ny }
+            plate.start = start;
+        }
+        (self.nx, self.ny) = (nx, ny);
     }
 
     /// The top plate under load control instead of at constant speed.
@@ -201,8 +214,9 @@ impl Couette {
             .collect()
     }
 
-    /// Plate-frame x cells a particle in x cell `cx` must scan during `epoch`.
-    fn plate_x_cells(&self, plate: Plate, cx: usize, epoch: u64) -> (isize, usize) {
+    /// Plate-frame x cells a particle in x cell `cx` (or `slack` outside it) must scan
+    /// during `epoch`.
+    fn plate_x_cells(&self, plate: Plate, cx: usize, slack: f64, epoch: u64) -> (isize, usize) {
         let u = self.plates[plate as usize].velocity;
         let nx = self.nx as isize;
         if let (Plate::Top, Some(load)) = (plate, &self.load) {
@@ -210,8 +224,9 @@ impl Couette {
             let w = self.l.x / self.nx as f64;
             let (a, b) = (load.x, load.x + load.u * load.interval);
             let (lo, hi) = (a.min(b), a.max(b));
-            let first = ((cx as f64 * w - hi - self.sigma) / w).floor() as isize;
-            let last = (((cx + 1) as f64 * w - lo + self.sigma) / w).floor() as isize;
+            let reach = self.sigma + slack;
+            let first = ((cx as f64 * w - hi - reach) / w).floor() as isize;
+            let last = (((cx + 1) as f64 * w - lo + reach) / w).floor() as isize;
             let count = ((last - first + 1) as usize).min(self.nx);
             return (first.rem_euclid(nx), count);
         }
@@ -221,7 +236,9 @@ impl Couette {
         if self.nx <= 4 {
             return (0, self.nx);
         }
-        // the plate's shift is in [k w, (k + 1) w) (u > 0) or (−(k + 1) w, −k w] (u < 0)
+        // the plate's shift is in [k w, (k + 1) w) (u > 0) or (−(k + 1) w, −k w] (u < 0);
+        // a cell is at least σ + slack wide, so a hemisphere within reach lies in
+        // one of 4 plate-frame cells
         let k = (epoch % self.nx as u64) as isize;
         let first = if u > 0.0 { cx as isize - k - 2 } else { cx as isize + k - 1 };
         (first.rem_euclid(nx), 4)
@@ -237,6 +254,10 @@ impl Boundary for Couette {
     const MIN_CELLS: [usize; 3] = [4, 4, 3];
 
     const WALLS: bool = true;
+
+    fn bind_cells(&mut self, grid: &CellGrid) {
+        self.bin(grid);
+    }
 
     fn lengths(&self) -> [f64; 3] {
         self.l.into()
@@ -308,10 +329,10 @@ impl Boundary for Couette {
         self.load.as_ref().map(|l| l.report)
     }
 
-    fn lowest_top_layer(&self, grid: &CellGrid) -> usize {
+    fn lowest_top_layer(&self, grid: &CellGrid, slack: f64) -> usize {
         match &self.load {
             Some(load) => {
-                let lowest = load.z.min(load.z + load.w * load.interval) - self.sigma;
+                let lowest = load.z.min(load.z + load.w * load.interval) - self.sigma - slack;
                 ((lowest / grid.width[2]).floor().max(0.0) as usize).min(grid.n[2] - 1)
             }
             None => grid.n[2] - 1,
@@ -325,12 +346,12 @@ impl Boundary for Couette {
     }
 
     fn predict_wall(&self, q: &WallQuery) -> Option<(f64, WallHit)> {
-        let WallQuery { r, v, cell, n_z, cell_height, t, epoch, g, horizon } = *q;
+        let WallQuery { r, v, cell, slack, n_z, cell_height, t, epoch, g, horizon } = *q;
         let near_top = match &self.load {
             // any layer the plate can come within σ of during this interval
             Some(load) => {
                 let lowest = load.z.min(load.z + load.w * load.interval);
-                (cell[2] + 1) as f64 * cell_height >= lowest - self.sigma
+                (cell[2] + 1) as f64 * cell_height + slack >= lowest - self.sigma
             }
             None => cell[2] + 1 == n_z,
         };
@@ -376,7 +397,7 @@ impl Boundary for Couette {
         let plate_z = self.plate_z(plate, t);
         let dv = plate_velocity - v;
         let accel = Vec3::new(0.0, 0.0, g);
-        let (x_first, x_count) = self.plate_x_cells(plate, cell[0], epoch);
+        let (x_first, x_count) = self.plate_x_cells(plate, cell[0], slack, epoch);
         for dy in 0..3 {
             let cy = wrap_index(cell[1] as isize - 1, dy, self.ny);
             for dx in 0..x_count {
@@ -439,6 +460,7 @@ mod tests {
             r,
             v,
             cell,
+            slack: 0.0,
             n_z: grid.n[2],
             cell_height: grid.width[2],
             t: 0.0,

@@ -11,6 +11,7 @@ use super::report::*;
 use super::schedule::{fraction_done, halfway, next_sample_stop};
 use crate::engine::boundary::Boundary;
 use crate::engine::field::Field;
+use crate::engine::lists::Search;
 use crate::engine::{Engine, Failure, Start, Stop, Surface};
 use crate::observe::free_times::{FreeTimes, Hertz};
 use crate::observe::progress::ProgressWatch;
@@ -24,14 +25,15 @@ use crate::spec::{JobSpec, SceneKind};
 const EVENTS_PER_CHUNK: u64 = 100_000;
 
 /// Runs a built scene to its end (or its failure, or a cancel) and reports it.
-pub(super) fn drive<B: Boundary, S: Surface, F: Field>(
+pub(super) fn drive<B: Boundary, S: Surface, F: Field, N: Search>(
     spec: &JobSpec,
     scene: &Scene,
     boundary: B,
     field: F,
+    search: N,
     on_progress: &mut dyn FnMut(&Update) -> Control,
 ) -> Outcome {
-    match Run::<B, S, F>::start(spec, scene, boundary, field) {
+    match Run::<B, S, F, N>::start(spec, scene, boundary, field, search) {
         Ok(mut run) => {
             let ending = run.advance(on_progress);
             run.finish(ending)
@@ -57,10 +59,10 @@ fn failure_report(f: &Failure) -> ErrorReport {
 }
 
 /// A run in progress: the engine, what it reports to, and the series so far.
-struct Run<'a, B: Boundary, S: Surface, F: Field> {
+struct Run<'a, B: Boundary, S: Surface, F: Field, N: Search> {
     spec: &'a JobSpec,
     scene: &'a Scene,
-    engine: Engine<B, S, F>,
+    engine: Engine<B, S, F, N>,
     recorder: Recorder,
     snapshots: Snapshots,
     series: Vec<SeriesRow>,
@@ -74,8 +76,8 @@ struct Run<'a, B: Boundary, S: Surface, F: Field> {
     started: Instant,
 }
 
-impl<'a, B: Boundary, S: Surface, F: Field> Run<'a, B, S, F> {
-    fn start(spec: &'a JobSpec, scene: &'a Scene, boundary: B, field: F) -> Result<Self, Failure> {
+impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
+    fn start(spec: &'a JobSpec, scene: &'a Scene, boundary: B, field: F, search: N) -> Result<Self, Failure> {
         let started = Instant::now();
         let derived = &scene.derived;
         let sigma = scene.spheres.diameter;
@@ -87,7 +89,7 @@ impl<'a, B: Boundary, S: Surface, F: Field> Run<'a, B, S, F> {
         let t_star_scale = 0.5 * derived.shear_rate;
         let p_star_scale = 1.0 / (spec.scene.density * sigma * sigma * derived.shear_rate.powi(2));
         let start = Start { positions: &scene.positions, velocities: &scene.velocities, spins: &scene.spins };
-        let engine = Engine::<B, S, F>::new(start, boundary, field, scene.law, scene.spheres, scene.limits)?;
+        let engine = Engine::new(start, boundary, field, scene.law, scene.spheres, scene.limits, search)?;
         let mut snapshots = Snapshots::new(spec, derived);
         if derived.kind == SceneKind::Couette {
             snapshots.start(engine.time(), engine.particles(), engine.boundary());
@@ -292,6 +294,8 @@ impl<'a, B: Boundary, S: Surface, F: Field> Run<'a, B, S, F> {
             collisions: c.collisions,
             wall_collisions: c.wall_collisions,
             cell_crossings: c.crossings,
+            list_rebuilds: c.rebuilds,
+            neighbour_shell: (N::LISTS).then(|| self.engine.shell()),
             stale_predictions: c.stale,
             rescans: c.rescans,
             wall_seconds,

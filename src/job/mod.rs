@@ -16,9 +16,10 @@ use std::time::Instant;
 
 use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
 use crate::engine::field::{Field, Gravity, NoGravity};
-use crate::engine::{Rough, Smooth};
+use crate::engine::lists::Search;
+use crate::engine::{cells_fit, Cells, Lists, Rough, Smooth};
 use crate::scene::{self, Geometry, Scene, SceneError, Snapshot};
-use crate::spec::{Capacity, JobSpec};
+use crate::spec::{Capacity, JobSpec, SearchSpec};
 use drive::drive;
 
 /// Runs `spec` to its end, calling `on_progress` about every 0.1 s of work with the
@@ -35,29 +36,55 @@ pub fn run(
     let mut stop = || on_progress(&Update::setup(setup.elapsed().as_secs_f64())) == Control::Cancel;
     let scene = scene::build_stoppable(spec, capacity, restart, &mut stop)?;
     let outcome = match &scene.geometry {
-        Geometry::Periodic { lengths } => with_surface(spec, &scene, Periodic::new(*lengths), NoGravity, on_progress),
+        Geometry::Periodic { lengths } => searched(spec, &scene, Periodic::new(*lengths), NoGravity, on_progress),
         Geometry::LeesEdwards { lengths, shear_rate } => {
-            with_surface(spec, &scene, LeesEdwards::new(*lengths, *shear_rate), NoGravity, on_progress)
+            let boundary = LeesEdwards::new(*lengths, *shear_rate);
+            with_surface(spec, &scene, boundary, NoGravity, Cells, on_progress)
         }
         Geometry::Couette { walls, gravity } if *gravity > 0.0 => {
-            with_surface(spec, &scene, (**walls).clone(), Gravity(*gravity), on_progress)
+            searched(spec, &scene, (**walls).clone(), Gravity(*gravity), on_progress)
         }
-        Geometry::Couette { walls, .. } => with_surface(spec, &scene, (**walls).clone(), NoGravity, on_progress),
+        Geometry::Couette { walls, .. } => searched(spec, &scene, (**walls).clone(), NoGravity, on_progress),
     };
     Ok(outcome)
 }
 
-/// Rough spheres only when there is friction: smooth ones never touch spins.
-fn with_surface<B: Boundary, F: Field>(
+/// The search the spec asks for; with `auto`, neighbour lists where they were
+/// measured faster and the box holds their wider cells, the cells otherwise.
+fn searched<B: Boundary, F: Field>(
     spec: &JobSpec,
     scene: &Scene,
     boundary: B,
     field: F,
     on_progress: &mut dyn FnMut(&Update) -> Control,
 ) -> Outcome {
-    if scene.law.is_smooth() {
-        drive::<B, Smooth, F>(spec, scene, boundary, field, on_progress)
+    let phi = scene.derived.solid_fraction;
+    let lists = Lists { shell: spec.run.shell.unwrap_or_else(|| Lists::tuned(phi).shell) };
+    let fits = cells_fit::<B>(boundary.lengths(), (1.0 + lists.shell) * scene.spheres.diameter);
+    let use_lists = match spec.run.search {
+        SearchSpec::Cells => false,
+        SearchSpec::Lists => true,
+        SearchSpec::Auto => phi >= Lists::PAYS_FROM && fits,
+    };
+    if use_lists {
+        with_surface(spec, scene, boundary, field, lists, on_progress)
     } else {
-        drive::<B, Rough, F>(spec, scene, boundary, field, on_progress)
+        with_surface(spec, scene, boundary, field, Cells, on_progress)
+    }
+}
+
+/// Rough spheres only when there is friction: smooth ones never touch spins.
+fn with_surface<B: Boundary, F: Field, N: Search>(
+    spec: &JobSpec,
+    scene: &Scene,
+    boundary: B,
+    field: F,
+    search: N,
+    on_progress: &mut dyn FnMut(&Update) -> Control,
+) -> Outcome {
+    if scene.law.is_smooth() {
+        drive::<B, Smooth, F, N>(spec, scene, boundary, field, search, on_progress)
+    } else {
+        drive::<B, Rough, F, N>(spec, scene, boundary, field, search, on_progress)
     }
 }

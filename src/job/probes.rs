@@ -4,6 +4,7 @@
 use super::report::{ProfileRow, Q6Row};
 use crate::engine::boundary::Boundary;
 use crate::engine::field::Field;
+use crate::engine::lists::Search;
 use crate::engine::{Engine, Particle, Surface};
 use crate::observe::bond_order::{for_each_bond, BondOrder};
 use crate::observe::profiles;
@@ -71,7 +72,7 @@ impl Snapshots {
 
     /// Takes the snapshots due at the engine's time, bringing its particles there
     /// first if one is.
-    pub(super) fn take_due<B: Boundary, S: Surface, F: Field>(&mut self, engine: &mut Engine<B, S, F>) {
+    pub(super) fn take_due<B: Boundary, S: Surface, F: Field, N: Search>(&mut self, engine: &mut Engine<B, S, F, N>) {
         let t = engine.time();
         let q6_due = t >= self.next_q6;
         let profile_due = t >= self.next_profile;

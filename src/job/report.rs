@@ -73,6 +73,10 @@ pub struct Summary {
     pub collisions: u64,
     pub wall_collisions: u64,
     pub cell_crossings: u64,
+    /// shell exits, each a rebuild of a neighbour list
+    pub list_rebuilds: u64,
+    /// the neighbour lists' shell width s in σ (none: the cells were searched)
+    pub neighbour_shell: Option<f64>,
     pub stale_predictions: u64,
     /// rescans of the particles beside sliding faces or moving plates
     pub rescans: u64,
@@ -189,6 +193,8 @@ impl Summary {
             collisions: 0,
             wall_collisions: 0,
             cell_crossings: 0,
+            list_rebuilds: 0,
+            neighbour_shell: None,
             stale_predictions: 0,
             rescans: 0,
             wall_seconds: 0.0,

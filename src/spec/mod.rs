@@ -251,6 +251,27 @@ pub struct RunSpec {
     /// largest overlap at a collision, relative to σ, before the run fails
     #[serde(default = "defaults::overlap_tolerance")]
     pub overlap_tolerance: f64,
+    /// how predictions find their candidates
+    #[serde(default)]
+    pub search: SearchSpec,
+    /// the neighbour lists' shell width s in σ; default: the fastest measured at the
+    /// scene's solid fraction
+    #[serde(default)]
+    pub shell: Option<f64>,
+}
+
+/// `run.search`: where a prediction looks for the particles it may meet.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SearchSpec {
+    /// neighbour lists where they were measured faster (solid fraction 0.43 and up,
+    /// in a box that holds their wider cells), the cells otherwise
+    #[default]
+    Auto,
+    /// the 27 cells around the particle's own
+    Cells,
+    /// neighbour lists (box and couette: Lees–Edwards images move)
+    Lists,
 }
 
 impl Default for RunSpec {
@@ -261,6 +282,8 @@ impl Default for RunSpec {
             max_events: None,
             max_wall_seconds: None,
             overlap_tolerance: defaults::overlap_tolerance(),
+            search: SearchSpec::Auto,
+            shell: None,
         }
     }
 }
@@ -779,6 +802,20 @@ impl JobSpec {
             }
         }
         c.range("run.overlap_tolerance", r.overlap_tolerance, 0.0, 0.5, true);
+        if r.search == SearchSpec::Lists && s.kind == SceneKind::LeesEdwards {
+            c.fail(
+                "run.search",
+                r.search,
+                "auto or cells for lees_edwards: its images move, which lists cannot follow",
+            );
+        }
+        if let Some(shell) = r.shell {
+            if r.search == SearchSpec::Cells {
+                c.fail("run.shell", shell, "null with search cells (a shell is the lists')");
+            } else {
+                c.range("run.shell", shell, 0.01, 2.0, false);
+            }
+        }
         self.check_observe(&mut c);
         if c.errors.is_empty() {
             Ok(())
@@ -838,5 +875,23 @@ mod tests {
         let errors = set.validate(Capacity::default()).unwrap_err();
         assert_eq!(errors[0].path, "observe.snapshot_every_t_star");
         assert!(!serde_json::to_string(&set).unwrap().contains("snapshot"));
+    }
+
+    /// The search: lists only where images keep their places, a shell only for lists,
+    /// and within its range; a stored spec without the fields reads as `auto`.
+    #[test]
+    fn the_search_and_its_shell_are_checked() {
+        let paths = |scene: &str, run: &str| -> Vec<String> {
+            let spec = JobSpec::from_json(&format!(r#"{{"scene": {{"kind": "{scene}"}}, "run": {run}}}"#)).unwrap();
+            spec.validate(Capacity::default()).err().unwrap_or_default().into_iter().map(|e| e.path).collect()
+        };
+        assert!(paths("couette", r#"{"search": "lists", "shell": 0.4}"#).is_empty());
+        assert!(paths("box", r#"{"search": "auto", "shell": 0.01}"#).is_empty());
+        assert_eq!(paths("lees_edwards", r#"{"search": "lists", "until": {"t": 1}}"#), ["run.search"]);
+        assert_eq!(paths("box", r#"{"search": "cells", "shell": 0.4}"#), ["run.shell"]);
+        assert_eq!(paths("box", r#"{"shell": 0}"#), ["run.shell"]);
+        assert_eq!(paths("box", r#"{"shell": 2.5}"#), ["run.shell"]);
+        let old = JobSpec::from_json(r#"{"scene": {"kind": "box"}}"#).unwrap();
+        assert_eq!((old.run.search, old.run.shell), (SearchSpec::Auto, None));
     }
 }
