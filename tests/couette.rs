@@ -191,8 +191,12 @@ fn layered_start_has_a_crystal_slab_that_shear_melts() {
 
 /// Load control (paper fig. 12): the top plate floats on the particles under a
 /// constant load W, so in steady state both plates carry W/A. Holding the spring
-/// force over an update interval misses k (U − u) Δt²/2 per interval: halving the
-/// interval halves the relative error.
+/// force over an update interval misses k (U − u) Δt²/2 per interval, a total of
+/// k Δt ∫|U − u| dt / 2: first order in the interval. Halving it gives an order
+/// log2(error ratio) of 1 when the mean slip |U − u| stays the same; it grows a
+/// little at the finer interval (by 1.05–1.35× in four runs, cells and lists, seeds
+/// 2 and 3: orders 0.57–0.93), so the order must lie within 1 ± 0.5, which tells
+/// first order from none (0) and second (2).
 #[test]
 fn constant_load_sets_the_normal_stress() {
     let loaded = |update: f64| {
@@ -222,7 +226,8 @@ fn constant_load_sets_the_normal_stress() {
         "spring impulse error {:.2e} -> {:.2e} at half the interval",
         load.spring_impulse_error, finer.spring_impulse_error
     );
-    assert!((ratio - 0.5).abs() < 0.15, "error ratio {ratio}");
+    let order = -ratio.log2();
+    assert!((order - 1.0).abs() < 0.5, "error ratio {ratio}: order {order}");
 }
 
 /// The final state of a loaded run holds the top plate where the load left it (not

@@ -13,13 +13,10 @@ pub const MAX_NEIGHBOUR_CELLS: usize = 36;
 pub struct WallQuery {
     pub r: Vec3,
     pub v: Vec3,
-    /// its cell coordinates, the number of cell layers in z and their height
-    pub cell: [usize; 3],
-    /// how far outside its cell the particle may move before its next event (the
-    /// shell radius with neighbour lists; zero with cells)
-    pub slack: f64,
-    pub n_z: usize,
-    pub cell_height: f64,
+    /// the box the centre stays in until its next event (its cell; with neighbour
+    /// lists the cube around its shell)
+    pub lo: Vec3,
+    pub hi: Vec3,
     pub t: f64,
     pub epoch: u64,
     /// acceleration along −z
@@ -80,7 +77,8 @@ pub trait Boundary {
     /// image then changes with time alone, which neighbour lists cannot follow.
     const MOVING_IMAGES: bool = false;
 
-    /// The engine's cells, for a boundary that looks its walls up on the same cells.
+    /// The engine's cells, which set its rescan interval: a wall prediction must hold
+    /// until the next rescan.
     fn bind_cells(&mut self, _grid: &CellGrid) {}
 
     /// Turns `dr = r_j − r_i` and `dv = v_j − v_i` into those of the image of j nearest

@@ -546,18 +546,15 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
             self.scan_cells(&p, &mut horizon, &mut next);
         }
         if B::WALLS {
-            let query = WallQuery {
-                r: p.r,
-                v: p.v,
-                cell: self.grid.coords(p.cell as usize),
-                slack: self.shell_radius,
-                n_z: self.grid.n[2],
-                cell_height: self.grid.width[2],
-                t: self.t,
-                epoch: self.epoch,
-                g: self.field.g(),
-                horizon,
+            let (lo, hi) = if N::LISTS {
+                let centre = self.lists.centres[i];
+                (centre.add_scalar(-self.shell_radius), centre.add_scalar(self.shell_radius))
+            } else {
+                let c = self.grid.coords(p.cell as usize);
+                let corner = |k: usize| Vec3::from(std::array::from_fn(|d| (c[d] + k) as f64 * self.grid.width[d]));
+                (corner(0), corner(1))
             };
+            let query = WallQuery { r: p.r, v: p.v, lo, hi, t: self.t, epoch: self.epoch, g: self.field.g(), horizon };
             if let Some((dt, hit)) = self.boundary.predict_wall(&query) {
                 horizon = dt;
                 next = Next::Wall(hit);

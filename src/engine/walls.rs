@@ -4,13 +4,14 @@
 //! at z = 0 and z = Lz; a sphere centre never comes closer to a plane than σ/2.
 //!
 //! Wall spheres move with their plate (at `velocity` along x) and are looked up in
-//! the plate's frame on the same x–y cells as the particles. As the plate slides by
-//! one cell, the neighbourhoods of the particles next to it change: the engine
-//! rescans them every `epoch_duration` (the same mechanism as Lees–Edwards).
+//! the plate's frame on fine x–y cells of their own (about σ/2): a query scans the
+//! cells within σ of the region the centre stays in until its next event, widened
+//! by the plate's slide until the engine's next rescan. The engine rescans the
+//! particles next to a plate every `epoch_duration` (the time the plate takes to
+//! slide by one of the engine's cells; the same mechanism as Lees–Edwards).
 
 use super::boundary::{
-    column_neighbourhood, wrap_distance, wrap_index, Boundary, LoadReport, Plate, WallHit, WallQuery,
-    MAX_NEIGHBOUR_CELLS, PLANE,
+    column_neighbourhood, wrap_index, Boundary, LoadReport, Plate, WallHit, WallQuery, MAX_NEIGHBOUR_CELLS, PLANE,
 };
 use super::cells::CellGrid;
 use super::field::level_time;
@@ -23,9 +24,12 @@ pub struct PlateSpheres {
     pub velocity: f64,
     /// (x, y) of each hemisphere centre at t = 0
     pub spheres: Vec<[f64; 2]>,
-    /// spheres of x–y cell c are `members[start[c]..start[c + 1]]`
+    /// spheres of x–y cell c are `members[start[c]..start[c + 1]]`, at `sorted`
+    /// positions (wrapped into the box) in the same order, so that a row of cells is
+    /// one run of both
     start: Vec<u32>,
     members: Vec<u32>,
+    sorted: Vec<[f64; 2]>,
 }
 
 /// A top plate under a constant normal load (paper fig. 12): it moves in z under the
@@ -120,9 +124,13 @@ pub struct Couette {
     sigma: f64,
     plates: [PlateSpheres; 2],
     load: Option<LoadedPlate>,
-    /// x–y cell grid shared with the particles' grid
+    /// the fine x–y cells the hemispheres are sorted on, in the plate frame: about
+    /// σ/2 wide, so that a query scans little beyond the reach of a contact
     nx: usize,
     ny: usize,
+    cell: [f64; 2],
+    /// the engine's rescan interval: how long a wall prediction must hold
+    epoch_length: f64,
 }
 
 impl Couette {
@@ -133,20 +141,34 @@ impl Couette {
             spheres,
             start: Vec::new(),
             members: Vec::new(),
+            sorted: Vec::new(),
         };
-        let mut walls =
-            Couette { l: Vec3::from(lengths), sigma, plates: [plate(bottom), plate(top)], load: None, nx: 0, ny: 0 };
+        let mut walls = Couette {
+            l: Vec3::from(lengths),
+            sigma,
+            plates: [plate(bottom), plate(top)],
+            load: None,
+            nx: 0,
+            ny: 0,
+            cell: [0.0; 2],
+            epoch_length: 0.0,
+        };
+        walls.bin();
         walls.bind_cells(&CellGrid::new(lengths, sigma, 0));
         walls
     }
 
-    /// Sorts each plate's hemispheres by the x–y cells of `grid`.
-    fn bin(&mut self, grid: &CellGrid) {
-        let [nx, ny, _] = grid.n;
+    /// Sorts each plate's hemispheres on fine x–y cells: σ/2 wide, or half the
+    /// hemispheres' spacing where that is wider (a sparse plate needs no finer).
+    fn bin(&mut self) {
+        let count = self.plates.iter().map(|p| p.spheres.len()).max().unwrap_or(0).max(1);
         let (lx, ly) = (self.l.x, self.l.y);
+        let width = (0.5 * self.sigma).max(0.5 * (lx * ly / count as f64).sqrt());
+        let (n, cell) = CellGrid::shape([lx, ly, 1.0], width);
+        let (nx, ny) = (n[0], n[1]);
         let index = |p: &[f64; 2]| {
-            let cx = ((p[0].rem_euclid(lx) / grid.width[0]) as usize).min(nx - 1);
-            let cy = ((p[1].rem_euclid(ly) / grid.width[1]) as usize).min(ny - 1);
+            let cx = ((p[0].rem_euclid(lx) / cell[0]) as usize).min(nx - 1);
+            let cy = ((p[1].rem_euclid(ly) / cell[1]) as usize).min(ny - 1);
             cx + nx * cy
         };
         for plate in &mut self.plates {
@@ -164,9 +186,15 @@ impl Couette {
                 plate.members[fill[c] as usize] = k as u32;
                 fill[c] += 1;
             }
+            plate.sorted = plate
+                .members
+                .iter()
+                .map(|&k| plate.spheres[k as usize])
+                .map(|[x, y]| [x.rem_euclid(lx), y.rem_euclid(ly)])
+                .collect();
             plate.start = start;
         }
-        (self.nx, self.ny) = (nx, ny);
+        (self.nx, self.ny, self.cell) = (nx, ny, [cell[0], cell[1]]);
     }
 
     /// The top plate under load control instead of at constant speed.
@@ -214,35 +242,44 @@ impl Couette {
             .collect()
     }
 
-    /// Plate-frame x cells a particle in x cell `cx` (or `slack` outside it) must scan
-    /// during `epoch`.
-    fn plate_x_cells(&self, plate: Plate, cx: usize, slack: f64, epoch: u64) -> (isize, usize) {
-        let u = self.plates[plate as usize].velocity;
-        let nx = self.nx as isize;
-        if let (Plate::Top, Some(load)) = (plate, &self.load) {
-            // the shift spans [lo, hi] over this interval: plate-frame x within σ
-            let w = self.l.x / self.nx as f64;
-            let (a, b) = (load.x, load.x + load.u * load.interval);
-            let (lo, hi) = (a.min(b), a.max(b));
-            let reach = self.sigma + slack;
-            let first = ((cx as f64 * w - hi - reach) / w).floor() as isize;
-            let last = (((cx + 1) as f64 * w - lo + reach) / w).floor() as isize;
-            let count = ((last - first + 1) as usize).min(self.nx);
-            return (first.rem_euclid(nx), count);
-        }
-        if u == 0.0 {
-            return (cx as isize - 1, 3);
-        }
-        if self.nx <= 4 {
-            return (0, self.nx);
-        }
-        // the plate's shift is in [k w, (k + 1) w) (u > 0) or (−(k + 1) w, −k w] (u < 0);
-        // a cell is at least σ + slack wide, so a hemisphere within reach lies in
-        // one of 4 plate-frame cells
-        let k = (epoch % self.nx as u64) as isize;
-        let first = if u > 0.0 { cx as isize - k - 2 } else { cx as isize + k - 1 };
-        (first.rem_euclid(nx), 4)
+    /// The plate's shift along x from `t` to the end of the present epoch (when the
+    /// engine predicts again), lower first.
+    fn shift_range(&self, plate: Plate, t: f64, epoch: u64) -> (f64, f64) {
+        let end = match (plate, &self.load) {
+            (Plate::Top, Some(load)) => load.t_ref + load.interval,
+            _ if self.plates[plate as usize].velocity == 0.0 => t,
+            _ => (epoch + 1) as f64 * self.epoch_length,
+        };
+        let (a, b) = (self.plate_shift(plate, t), self.plate_shift(plate, end.max(t)));
+        (a.min(b), a.max(b))
     }
+}
+
+/// `d` brought to within half a box `l` of zero, for |d| < 2.5 l.
+#[inline]
+fn nearest(d: f64, l: f64) -> f64 {
+    let mut d = d;
+    if d > 0.5 * l {
+        d -= l;
+        if d > 0.5 * l {
+            d -= l;
+        }
+    } else if d < -0.5 * l {
+        d += l;
+        if d < -0.5 * l {
+            d += l;
+        }
+    }
+    d
+}
+
+/// The fine cells along an axis of `n` cells `width` wide that cover [a, b]:
+/// the first (wrapped into the axis) and how many, at most the whole axis.
+#[inline]
+fn cover(a: f64, b: f64, width: f64, n: usize) -> (isize, usize) {
+    let first = (a / width).floor();
+    let count = (((b / width).floor() - first) as usize + 1).min(n);
+    ((first as i64).rem_euclid(n as i64) as isize, count)
 }
 
 impl Boundary for Couette {
@@ -256,7 +293,7 @@ impl Boundary for Couette {
     const WALLS: bool = true;
 
     fn bind_cells(&mut self, grid: &CellGrid) {
-        self.bin(grid);
+        self.epoch_length = self.epoch_duration(grid);
     }
 
     fn lengths(&self) -> [f64; 3] {
@@ -346,16 +383,15 @@ impl Boundary for Couette {
     }
 
     fn predict_wall(&self, q: &WallQuery) -> Option<(f64, WallHit)> {
-        let WallQuery { r, v, cell, slack, n_z, cell_height, t, epoch, g, horizon } = *q;
-        let near_top = match &self.load {
-            // any layer the plate can come within σ of during this interval
-            Some(load) => {
-                let lowest = load.z.min(load.z + load.w * load.interval);
-                (cell[2] + 1) as f64 * cell_height + slack >= lowest - self.sigma
-            }
-            None => cell[2] + 1 == n_z,
+        let WallQuery { r, v, lo, hi, t, epoch, g, horizon } = *q;
+        // the lowest the top plate's plane comes during this interval
+        let lowest = match &self.load {
+            Some(load) => load.z.min(load.z + load.w * load.interval),
+            None => self.l.z,
         };
-        let plate = if cell[2] == 0 {
+        // a centre touches a hemisphere only within σ of its plate's plane
+        let near_top = hi.z >= lowest - self.sigma;
+        let plate = if lo.z <= self.sigma {
             Plate::Bottom
         } else if near_top {
             Plate::Top
@@ -397,29 +433,40 @@ impl Boundary for Couette {
         let plate_z = self.plate_z(plate, t);
         let dv = plate_velocity - v;
         let accel = Vec3::new(0.0, 0.0, g);
-        let (x_first, x_count) = self.plate_x_cells(plate, cell[0], slack, epoch);
-        for dy in 0..3 {
-            let cy = wrap_index(cell[1] as isize - 1, dy, self.ny);
-            for dx in 0..x_count {
-                let cx = wrap_index(x_first, dx, self.nx);
-                let c = cx + self.nx * cy;
-                for &k in &p.members[p.start[c] as usize..p.start[c + 1] as usize] {
-                    let [x, y] = p.spheres[k as usize];
-                    let mut dr = Vec3::new(x + shift, y, plate_z) - r;
-                    dr.x = wrap_distance(dr.x, self.l.x);
-                    dr.y = wrap_distance(dr.y, self.l.y);
-                    let hit = if g == 0.0 {
-                        quadratic_contact(&dr, &dv, sigma2, horizon)
-                    } else {
-                        quartic_contact(&dr, &dv, &accel, sigma2, horizon)
-                    };
-                    if let Some(dt) = hit {
-                        if dt < horizon {
-                            horizon = dt;
-                            best = Some((dt, WallHit { plate, sphere: k }));
-                        }
+        // the plate-frame cells of every hemisphere within σ of the region the centre
+        // stays in, wherever the plate slides before the next rescan
+        let (low_shift, high_shift) = self.shift_range(plate, t, epoch);
+        let x_cells = cover(lo.x - self.sigma - high_shift, hi.x + self.sigma - low_shift, self.cell[0], self.nx);
+        let y_cells = cover(lo.y - self.sigma, hi.y + self.sigma, self.cell[1], self.ny);
+        // with the shift taken into the box, a sorted position is at most two boxes
+        // from the centre: two comparisons bring it to the nearest image
+        let shift = shift.rem_euclid(self.l.x);
+        let (lx, ly) = (self.l.x, self.l.y);
+        let mut scan = |cells: std::ops::Range<usize>| {
+            let (first, last) = (p.start[cells.start] as usize, p.start[cells.end] as usize);
+            for (&[x, y], &k) in p.sorted[first..last].iter().zip(&p.members[first..last]) {
+                let dr = Vec3::new(nearest(x + shift - r.x, lx), nearest(y - r.y, ly), plate_z - r.z);
+                let hit = if g == 0.0 {
+                    quadratic_contact(&dr, &dv, sigma2, horizon)
+                } else {
+                    quartic_contact(&dr, &dv, &accel, sigma2, horizon)
+                };
+                if let Some(dt) = hit {
+                    if dt < horizon {
+                        horizon = dt;
+                        best = Some((dt, WallHit { plate, sphere: k }));
                     }
                 }
+            }
+        };
+        for dy in 0..y_cells.1 {
+            // a row's cells are one run, or two where it wraps around x
+            let row = self.nx * wrap_index(y_cells.0, dy, self.ny);
+            let (first, count) = (x_cells.0 as usize, x_cells.1);
+            let end = first + count;
+            scan(row + first..row + end.min(self.nx));
+            if end > self.nx {
+                scan(row..row + end - self.nx);
             }
         }
         best
@@ -444,6 +491,7 @@ impl Boundary for Couette {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::boundary::wrap_distance;
 
     const SIGMA: f64 = 1.0;
     const L: [f64; 3] = [4.0, 4.0, 6.0];
@@ -455,14 +503,12 @@ mod tests {
 
     fn query(walls: &Couette, r: Vec3, v: Vec3, g: f64) -> Option<(f64, WallHit)> {
         let grid = CellGrid::new(L, SIGMA, 0);
-        let cell = grid.coords(grid.cell_of(&r));
+        let c = grid.coords(grid.cell_of(&r));
         let q = WallQuery {
             r,
             v,
-            cell,
-            slack: 0.0,
-            n_z: grid.n[2],
-            cell_height: grid.width[2],
+            lo: Vec3::from(std::array::from_fn(|d| c[d] as f64 * grid.width[d])),
+            hi: Vec3::from(std::array::from_fn(|d| (c[d] + 1) as f64 * grid.width[d])),
             t: 0.0,
             epoch: 0,
             g,
@@ -523,5 +569,67 @@ mod tests {
         assert!((t - 1.2 / u).abs() < 1e-12, "{t}");
         assert!((walls.sphere_position(Plate::Bottom, 0, 4.0) - Vec3::new(0.5, 1.5, 0.0)).norm() < 1e-12);
         assert_eq!(walls.hemispheres(0.0), vec![(Vec3::new(2.5, 1.5, 0.0), Vec3::new(u, 0.0, 0.0))]);
+    }
+
+    /// The fine-cell lookup finds every hemisphere contact that happens while the
+    /// centre stays in its region and before the epoch ends: random queries on a
+    /// jittered 12 × 12 plate of a wider box (its cells hold several hemispheres),
+    /// sliding at ±u, against a scan of all of them; what the lookup reports is a
+    /// real contact and no later than the guaranteed one.
+    #[test]
+    fn the_fine_cells_hold_every_reachable_hemisphere() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let l = [9.0, 7.5, 6.0];
+        let spheres: Vec<[f64; 2]> = (0..144)
+            .map(|k| {
+                [(k % 12) as f64 * 0.75 + rng.gen_range(-0.2..0.2), (k / 12) as f64 * 0.625 + rng.gen_range(-0.2..0.2)]
+            })
+            .collect();
+        let mut found = 0;
+        for (case, u) in [0.7, -0.7, 0.0].into_iter().cycle().take(3000).enumerate() {
+            let mut walls = Couette::new(l, SIGMA, (u, spheres.clone()), (0.0, Vec::new()));
+            let grid = CellGrid::new(l, 1.4 * SIGMA, 0);
+            walls.bind_cells(&grid);
+            let epoch = case as u64 % 50;
+            let t = (epoch as f64 + rng.gen_range(0.0..1.0)) * walls.epoch_length.min(10.0);
+            let slack = 0.2 * rng.gen_range(0.0..1.0);
+            let centre = Vec3::new(rng.gen_range(0.0..l[0]), rng.gen_range(0.0..l[1]), rng.gen_range(0.5..1.3));
+            let r = centre + Vec3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), 0.0) * slack * 0.5;
+            let v = Vec3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+            let (lo, hi) = (centre.add_scalar(-slack), centre.add_scalar(slack));
+            let q = WallQuery { r, v, lo, hi, t, epoch, g: 0.0, horizon: f64::INFINITY };
+            let lookup = walls.predict_wall(&q).filter(|(_, hit)| hit.sphere != PLANE).map(|(dt, _)| dt);
+            // every hemisphere: contacts inside the region before the epoch's end
+            let end = if u == 0.0 { f64::INFINITY } else { (epoch + 1) as f64 * walls.epoch_length - t };
+            let mut guaranteed = f64::INFINITY;
+            let mut earliest = f64::INFINITY;
+            for k in 0..spheres.len() {
+                let mut dr = walls.sphere_position(Plate::Bottom, k, t) - r;
+                dr.x = wrap_distance(dr.x, l[0]);
+                dr.y = wrap_distance(dr.y, l[1]);
+                let dv = Vec3::new(u, 0.0, 0.0) - v;
+                if let Some(dt) = quadratic_contact(&dr, &dv, SIGMA * SIGMA, f64::INFINITY) {
+                    earliest = earliest.min(dt);
+                    let at = r + v * dt;
+                    let inside = (0..3).all(|d| at[d] >= lo[d] && at[d] <= hi[d]);
+                    if inside && dt <= end {
+                        guaranteed = guaranteed.min(dt);
+                    }
+                }
+            }
+            let plane = walls.predict_wall(&q).filter(|(_, hit)| hit.sphere == PLANE).map(|(dt, _)| dt);
+            if guaranteed < plane.unwrap_or(f64::INFINITY) {
+                found += 1;
+                let dt = lookup.unwrap_or_else(|| panic!("case {case}: missed a contact at {guaranteed}"));
+                // the two place the hemisphere by different roundings
+                let ulps = 1e-12 * guaranteed;
+                assert!(
+                    dt <= guaranteed + ulps && dt >= earliest - ulps,
+                    "case {case}: {dt} against {guaranteed} (earliest {earliest})"
+                );
+            }
+        }
+        assert!(found > 200, "only {found} cases had a reachable hemisphere");
     }
 }
