@@ -36,7 +36,10 @@ fn random_box(n: u64, phi: f64) -> (scene::Scene, [f64; 3]) {
     ))
     .expect("bench spec");
     let s = scene::build(&spec, Capacity::default(), cached.as_ref()).expect("bench scene");
-    if cached.is_none() {
+    // the snapshot's copy of the state is not needed past here (at 10⁶, 48 MB of peak memory)
+    let was_cached = cached.is_some();
+    drop(cached);
+    if !was_cached {
         let snapshot = Snapshot {
             lengths: [s.derived.lx, s.derived.ly, s.derived.lz],
             positions: s.positions.clone(),

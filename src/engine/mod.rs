@@ -474,6 +474,10 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
                 prefetch(&self.next[k]);
                 prefetch(&self.last_collision[k]);
                 self.queue.prefetch(k);
+                if N::LISTS {
+                    prefetch(self.lists.head(k));
+                    prefetch(&self.lists.centres[k]);
+                }
             }
             if t_rescan < t_event {
                 self.rescan_sliding_faces()?;
@@ -868,6 +872,10 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
     fn collide<O: Observer>(&mut self, i: usize, j: usize, observer: &mut O) -> Result<(), Failure> {
         // j's queue key is set last, after both predictions
         self.queue.prefetch(j);
+        if N::LISTS {
+            prefetch(self.lists.head(j));
+            prefetch(&self.lists.centres[j]);
+        }
         self.move_to_now(i);
         self.move_to_now(j);
         let (pi, pj) = (self.particles[i], self.particles[j]);
