@@ -73,13 +73,17 @@ impl Lists {
 
 /// Entries in one 64-byte line: a list's count and the first 15 neighbours.
 const LINE: usize = 16;
+/// Room left in each row beyond the longest first list: lists lengthen as a random
+/// start settles, and each widening copies every row.
+const HEADROOM: usize = 4;
 
 /// Every particle's shell centre and neighbours. Particle i's list is the row
-/// `rows[offset + i·stride ..][..stride]`: its count, then its neighbours. A row of
-/// one line holds 15 neighbours; a row that would overflow doubles every row's width.
+/// `rows[offset + i·stride ..][..stride]`: its count, then its neighbours. Rows are
+/// whole 64-byte lines, sized for the longest first list with room to spare; a row
+/// that would overflow widens every row by a line (which copies them all, rarely).
 #[derive(Clone, Debug, Default)]
 pub struct NeighbourLists {
-    pub centres: Vec<Vec3>,
+    particles: usize,
     rows: Vec<u32>,
     stride: usize,
     /// puts the rows on 64-byte lines whatever the allocation's alignment
@@ -87,17 +91,16 @@ pub struct NeighbourLists {
 }
 
 impl NeighbourLists {
-    /// Empty lists, each shell centred at its particle.
-    pub fn new(centres: &[Vec3]) -> Self {
-        let mut lists =
-            NeighbourLists { centres: super::memory::collected(centres.iter().copied()), ..Self::default() };
-        lists.lay_out(LINE);
+    /// Empty lists of `particles` with room for `longest` neighbours and a few more.
+    pub fn new(particles: usize, longest: usize) -> Self {
+        let mut lists = NeighbourLists { particles, ..Self::default() };
+        lists.lay_out((longest + 1 + HEADROOM).next_multiple_of(LINE));
         lists
     }
 
     /// Allocates empty rows `stride` wide.
     fn lay_out(&mut self, stride: usize) {
-        let n = self.centres.len();
+        let n = self.particles;
         self.rows = super::memory::filled(n * stride + LINE, 0);
         let misalignment = self.rows.as_ptr() as usize % 64;
         self.offset = if misalignment == 0 { 0 } else { (64 - misalignment) / 4 };
@@ -141,8 +144,8 @@ impl NeighbourLists {
     /// Doubles every row's width, keeping the lists.
     fn widen(&mut self) {
         let (old, old_offset, old_stride) = (std::mem::take(&mut self.rows), self.offset, self.stride);
-        self.lay_out(2 * old_stride);
-        for i in 0..self.centres.len() {
+        self.lay_out(old_stride + LINE);
+        for i in 0..self.particles {
             let (from, to) = (old_offset + i * old_stride, self.row(i));
             let len = 1 + old[from] as usize;
             self.rows[to..to + len].copy_from_slice(&old[from..from + len]);
@@ -165,9 +168,9 @@ impl NeighbourLists {
         self.rows[row] = 0;
     }
 
-    /// Bytes held by the lists and shell centres.
+    /// Bytes held by the lists.
     pub fn heap_bytes(&self) -> usize {
-        self.centres.capacity() * std::mem::size_of::<Vec3>() + self.rows.capacity() * 4
+        self.rows.capacity() * 4
     }
 }
 
@@ -211,7 +214,7 @@ mod tests {
     fn lists_match_a_reference_through_widening() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let n = 40;
-        let mut lists = NeighbourLists::new(&vec![Vec3::zeros(); n]);
+        let mut lists = NeighbourLists::new(n, 3);
         let mut reference = vec![std::collections::BTreeSet::new(); n];
         for _ in 0..5000 {
             let i = rng.gen_range(0..n);

@@ -279,7 +279,8 @@ pub struct Engine<B: Boundary, S: Surface, F: Field = NoGravity, N: Search = Cel
     next: Vec<Next>,
     queue: EventQueue,
     grid: CellGrid,
-    /// shells and neighbours (empty with `Cells`)
+    /// shells' centres and neighbours (empty with `Cells`)
+    centres: Vec<Vec3>,
     lists: NeighbourLists,
     search: N,
     /// the shell's radius ρ and the squared range of a list, (σ + 2ρ)² with a margin
@@ -316,6 +317,28 @@ struct CollapseWindow {
 /// needs along each axis.
 pub fn cells_fit<B: Boundary>(lengths: [f64; 3], range: f64) -> bool {
     CellGrid::shape(lengths, range).0.iter().zip(B::MIN_CELLS).all(|(&n, least)| n >= least)
+}
+
+/// The particles other than `i` (whose shell's centre is in `cell`) with shells'
+/// centres less than `range2`'s root from its own; the cells hold the centres.
+fn within_range<'a, B: Boundary>(
+    grid: &'a CellGrid,
+    boundary: &'a B,
+    centres: &'a [Vec3],
+    i: usize,
+    cell: usize,
+    epoch: u64,
+    range2: f64,
+) -> impl Iterator<Item = usize> + 'a {
+    let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
+    let count = boundary.neighbour_cells(grid, cell, epoch, &mut cells);
+    let centre = centres[i];
+    cells.into_iter().take(count).flat_map(move |c| grid.members(c as usize)).filter(move |&j| {
+        // images keep their places (no Lees–Edwards): the time is not needed
+        let mut d = centres[j] - centre;
+        boundary.nearest_image(&mut d, &mut Vec3::zeros(), 0.0);
+        j != i && d.norm_squared() < range2
+    })
 }
 
 /// The initial state of a run.
@@ -367,7 +390,8 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
             next: memory::filled(n, Next::Idle),
             queue: EventQueue::new(n),
             grid,
-            lists: if N::LISTS { NeighbourLists::new(positions) } else { NeighbourLists::default() },
+            centres: if N::LISTS { memory::collected(positions.iter().copied()) } else { Vec::new() },
+            lists: NeighbourLists::default(),
             search,
             shell_radius,
             list_range2: range * range * (1.0 + 1e-9),
@@ -391,8 +415,10 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
             engine.grid.insert(i, cell);
         }
         if N::LISTS {
+            let longest = (0..n).map(|i| engine.shell_neighbours(i).count()).max().unwrap_or(0);
+            engine.lists = NeighbourLists::new(n, longest);
             for i in 0..n {
-                engine.find_neighbours(i, |j| j < i);
+                engine.link_neighbours(i, |j| j < i);
             }
         }
         for i in 0..n {
@@ -448,6 +474,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
             + self.next.capacity() * size_of::<Next>()
             + self.queue.heap_bytes()
             + self.grid.heap_bytes()
+            + self.centres.capacity() * size_of::<Vec3>()
             + self.lists.heap_bytes()
             + size_of::<PairBatch<GATHER>>()
     }
@@ -476,7 +503,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
                 self.queue.prefetch(k);
                 if N::LISTS {
                     prefetch(self.lists.head(k));
-                    prefetch(&self.lists.centres[k]);
+                    prefetch(&self.centres[k]);
                 }
             }
             if t_rescan < t_event {
@@ -551,7 +578,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
         }
         if B::WALLS {
             let (lo, hi) = if N::LISTS {
-                let centre = self.lists.centres[i];
+                let centre = self.centres[i];
                 (centre.add_scalar(-self.shell_radius), centre.add_scalar(self.shell_radius))
             } else {
                 let c = self.grid.coords(p.cell as usize);
@@ -625,7 +652,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
     /// Time until `p` (particle `i`) leaves its shell.
     #[inline]
     fn shell_exit(&self, i: usize, p: &Particle) -> (f64, Next) {
-        let mut d = p.r - self.lists.centres[i];
+        let mut d = p.r - self.centres[i];
         self.boundary.nearest_image(&mut d, &mut Vec3::zeros(), self.t);
         (shell_exit(&d, &p.v, self.field.g(), self.shell_radius), Next::Exit)
     }
@@ -642,29 +669,24 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
             self.grid.insert(i, new);
             self.particles[i].cell = new as u32;
         }
-        self.lists.centres[i] = r;
+        self.centres[i] = r;
         self.lists.unlink_all(i);
-        self.find_neighbours(i, |_| true);
+        self.link_neighbours(i, |_| true);
         self.predict(i);
     }
 
-    /// Links `i` with each particle `j` that `admit`s whose shell's centre is within a
-    /// list's range of its own (the cells hold the shells' centres).
-    fn find_neighbours(&mut self, i: usize, admit: impl Fn(usize) -> bool) {
-        let centre = self.lists.centres[i];
-        let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
-        let count = self.boundary.neighbour_cells(&self.grid, self.particles[i].cell as usize, self.epoch, &mut cells);
-        for &cell in &cells[..count] {
-            for j in self.grid.members(cell as usize) {
-                if j == i || !admit(j) {
-                    continue;
-                }
-                let mut d = self.lists.centres[j] - centre;
-                self.boundary.nearest_image(&mut d, &mut Vec3::zeros(), self.t);
-                if d.norm_squared() < self.list_range2 {
-                    self.lists.link(i, j);
-                }
-            }
+    /// The particles whose shells' centres are within a list's range of `i`'s.
+    fn shell_neighbours(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
+        let cell = self.particles[i].cell as usize;
+        within_range(&self.grid, &self.boundary, &self.centres, i, cell, self.epoch, self.list_range2)
+    }
+
+    /// Links `i` with each of its shell neighbours that `admit` takes.
+    fn link_neighbours(&mut self, i: usize, admit: impl Fn(usize) -> bool) {
+        let Engine { grid, boundary, centres, lists, particles, epoch, list_range2, .. } = self;
+        let cell = particles[i].cell as usize;
+        for j in within_range(grid, boundary, centres, i, cell, *epoch, *list_range2).filter(|&j| admit(j)) {
+            lists.link(i, j);
         }
     }
 
@@ -874,7 +896,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
         self.queue.prefetch(j);
         if N::LISTS {
             prefetch(self.lists.head(j));
-            prefetch(&self.lists.centres[j]);
+            prefetch(&self.centres[j]);
         }
         self.move_to_now(i);
         self.move_to_now(j);
