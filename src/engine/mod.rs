@@ -61,8 +61,9 @@ pub const HOP: f64 = 1e-6;
 /// number of vectors.
 const GATHER: usize = 8 * LANES;
 /// Neighbourhoods of at least this many candidates have their contact times computed
-/// in vectors (`PairBatch`): +20 % at φ = 0.5 (about 27 candidates), while one by one
-/// is faster for the few of a dilute gas.
+/// in vectors (`PairBatch`): +20 % at φ = 0.5 (about 27 cell candidates), while one by
+/// one is faster for the few of a dilute gas. From 8 rather than 16: +38 % with
+/// neighbour lists (N = 4000, φ = 0.5, s = 0.55), equal with the cells.
 const BATCH_FROM: usize = LANES;
 
 /// Asks the cache for the line holding `p` without waiting for it.
