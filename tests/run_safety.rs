@@ -161,27 +161,35 @@ fn unknown_fields_are_rejected() {
 
 /// With 3 cells along a periodic axis a pair can meet through the image that was the
 /// farther one when it was predicted: such runs failed with overlaps of 0.1–0.5 σ.
-/// The box must be 4 cells wide (8 along the sliding direction of Lees–Edwards), and
-/// the error says how many particles make it so.
+/// The box must be 4 cells wide (8 along the sliding direction of Lees–Edwards), of
+/// σ for the cells and of (1 + s)σ for neighbour lists, and the error says how many
+/// particles make it so.
 #[test]
 fn boxes_too_narrow_for_the_cell_lists_are_refused_and_the_narrowest_allowed_run_clean() {
     let phi: f64 = 0.3;
-    for (kind, across) in [("box", 4.04f64), ("lees_edwards", 8.08)] {
+    for (kind, search, across) in
+        [("box", "cells", 4.04f64), ("box", "lists", 4.04 * 1.5), ("lees_edwards", "cells", 8.08)]
+    {
         let needed = (across.powi(3) * phi * 6.0 / std::f64::consts::PI).ceil() as u64;
         let narrow = |n: u64| {
             let mut s = box_spec(phi, n, 1.0, json!({"events": 200_000}));
             s["scene"]["kind"] = json!(kind);
+            s["run"]["search"] = json!(search);
+            if search == "lists" {
+                s["run"]["shell"] = json!(0.5);
+            }
             if kind == "lees_edwards" {
                 s["scene"]["shear_rate"] = json!(2.0);
             }
             s
         };
         let errors = scene::derive(&spec(narrow(needed - 1)), Capacity::default()).unwrap_err();
-        assert_eq!(errors[0].path, "scene.particles", "{kind}");
-        assert!(errors[0].allowed.contains(&format!("at least {needed} ")), "{kind}: {}", errors[0].allowed);
+        assert_eq!(errors[0].path, "scene.particles", "{kind} {search}");
+        assert!(errors[0].allowed.contains(&format!("at least {needed} ")), "{kind} {search}: {}", errors[0].allowed);
         let out = run(narrow(needed));
-        assert_eq!(out.summary.status, Status::Succeeded, "{kind}: {:?}", out.summary.error);
-        assert_eq!(out.summary.overlap.corrections, 0, "{kind}");
+        assert_eq!(out.summary.status, Status::Succeeded, "{kind} {search}: {:?}", out.summary.error);
+        assert_eq!(out.summary.overlap.corrections, 0, "{kind} {search}");
+        assert_eq!(out.summary.neighbour_shell, (search == "lists").then_some(0.5), "{kind} {search}");
     }
 }
 

@@ -59,7 +59,7 @@ fn searched<B: Boundary, F: Field>(
     on_progress: &mut dyn FnMut(&Update) -> Control,
 ) -> Outcome {
     let phi = scene.derived.solid_fraction;
-    let lists = Lists { shell: spec.run.shell.unwrap_or_else(|| Lists::tuned(phi).shell) };
+    let lists = Lists { shell: scene::list_shell(spec) };
     let fits = cells_fit::<B>(boundary.lengths(), (1.0 + lists.shell) * scene.spheres.diameter);
     let use_lists = match spec.run.search {
         SearchSpec::Cells => false,

@@ -7,9 +7,11 @@ use serde::Serialize;
 use super::lattice::fcc_slab;
 use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
 use crate::engine::walls::Couette;
+use crate::engine::Lists;
 use crate::physics::kinetic::{enskog_rate, sphere_volume};
 use crate::spec::{
-    Capacity, Drive, FieldError, InitialSpec, JobSpec, RestitutionSpec, SceneKind, MAX_RANDOM_SOLID_FRACTION_WITH_WALLS,
+    Capacity, Drive, FieldError, InitialSpec, JobSpec, RestitutionSpec, SceneKind, SearchSpec,
+    MAX_RANDOM_SOLID_FRACTION_WITH_WALLS,
 };
 
 /// What `granflow validate` prints and `summary.json` keeps under `scene`.
@@ -127,18 +129,26 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
     })
 }
 
-/// The box must hold the cell lists' least cells per axis (with 1 % to spare for
-/// the packing's inflated spheres): a smaller box could miss collisions.
+/// The neighbour lists' shell width s in σ for `spec`: its `run.shell`, or the
+/// fastest measured at its solid fraction.
+pub fn list_shell(spec: &JobSpec) -> f64 {
+    spec.run.shell.unwrap_or_else(|| Lists::tuned(spec.scene.solid_fraction).shell)
+}
+
+/// The box must hold the engine's least cells per axis (with 1 % to spare for the
+/// packing's inflated spheres): a smaller box could miss collisions. The cells are σ
+/// wide, or (1 + s)σ when the spec asks for neighbour lists.
 fn box_errors(spec: &JobSpec, l: f64, lz: f64) -> Vec<FieldError> {
     let s = &spec.scene;
     let sigma = s.diameter;
+    let width = if spec.run.search == SearchSpec::Lists { (1.0 + list_shell(spec)) * sigma } else { sigma };
     let couette = s.kind == SceneKind::Couette;
     let cells = match s.kind {
         SceneKind::Box => Periodic::MIN_CELLS,
         SceneKind::LeesEdwards => LeesEdwards::MIN_CELLS,
         SceneKind::Couette => Couette::MIN_CELLS,
     };
-    let least = |cells: usize| 1.01 * cells as f64 * sigma;
+    let least = |cells: usize| 1.01 * cells as f64 * width;
     let mut errors = Vec::new();
     if couette && lz < least(cells[2]) {
         errors.push(FieldError {

@@ -14,7 +14,7 @@ use crate::engine::{Limits, Spheres, Stop};
 use crate::physics::restitution::{ContactLaw, Restitution};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
 use crate::spec::{defaults, Capacity, Drive, FieldError, InitialSpec, JobSpec, RestitutionSpec, SceneKind, Until};
-pub use derive::{derive, Derived, MAX_LOAD_P_STAR};
+pub use derive::{derive, list_shell, Derived, MAX_LOAD_P_STAR};
 use init::PackingError;
 use lattice::{closest_pair, wall_lattice};
 pub use lattice::{fcc_slab, FccSlab, FluidRegion};

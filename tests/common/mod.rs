@@ -7,8 +7,20 @@ use granflow::spec::{Capacity, JobSpec};
 /// Mass 1 for σ = 1: ρ = 6/π.
 pub const UNIT_DENSITY: f64 = 6.0 / std::f64::consts::PI;
 
+/// The spec, with `run.search` set for box and couette when GRANFLOW_TEST_SEARCH
+/// names one (`cells` or `lists`) and the test names none: so the physics suites run
+/// on either engine.
 pub fn spec(json: serde_json::Value) -> JobSpec {
-    serde_json::from_value(json).expect("test spec parses")
+    let forced = std::env::var("GRANFLOW_TEST_SEARCH").ok().filter(|_| json.pointer("/run/search").is_none());
+    let mut spec: JobSpec = serde_json::from_value(json).expect("test spec parses");
+    if let Some(search) = forced {
+        let search =
+            serde_json::from_value(serde_json::Value::String(search)).expect("GRANFLOW_TEST_SEARCH: cells or lists");
+        if spec.scene.kind != granflow::spec::SceneKind::LeesEdwards {
+            spec.run.search = search;
+        }
+    }
+    spec
 }
 
 pub fn run(json: serde_json::Value) -> Outcome {
