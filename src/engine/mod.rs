@@ -1,8 +1,9 @@
 //! Event-driven core: particles move freely between events; the queue holds one
 //! entry per particle, the earliest of its predicted collision and its cell
-//! crossing (or, with neighbour lists, its shell exit). Predictions are lazy: a particle is brought to the current time only
-//! when it takes part in an event, and a prediction that names a partner is checked
-//! against the partner's collision counter when it comes due.
+//! crossing (or, with neighbour lists, its shell exit). Predictions are lazy: a
+//! particle is brought to the current time only when it takes part in an event, and
+//! a prediction that names a partner is checked against the partner's collision
+//! counter when it comes due.
 
 pub mod boundary;
 pub mod cells;
