@@ -269,3 +269,18 @@ fn a_cancel_during_packing_stops_the_packing() {
     assert!(matches!(result, Err(SceneError::Packing(PackingError::Stopped))), "{:?}", result.err());
     assert_eq!(asked, 1, "the packing stops at its first question");
 }
+
+/// Shell centres are single precision: a shell thinner than 100 roundings of the
+/// box's largest coordinate is refused for lists, with the least shell named, and
+/// `auto` takes the cells there.
+#[test]
+fn a_shell_too_thin_for_its_box_is_refused() {
+    let mut s = box_spec(1e-6, 1000, 1.0, json!({"events": 1000}));
+    s["run"]["search"] = json!("lists");
+    s["run"]["shell"] = json!(0.01);
+    let errors = scene::derive(&spec(s.clone()), Capacity::default()).unwrap_err();
+    assert_eq!(errors[0].path, "run.shell");
+    assert!(errors[0].allowed.contains("single precision"), "{}", errors[0].allowed);
+    s["run"]["shell"] = json!(0.1);
+    assert!(scene::derive(&spec(s), Capacity::default()).is_ok());
+}

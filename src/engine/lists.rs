@@ -71,6 +71,32 @@ impl Lists {
     }
 }
 
+/// A shell's centre, in single precision (12 bytes per particle fewer than double).
+/// A centre is only where a shell is, and every use reads it as stored, so the
+/// rounding (at most 2⁻²⁴ of the box) costs nothing while it is small beside the
+/// shell: `holds` asks it to be under 1 % of the radius.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Centre([f32; 3]);
+
+impl Centre {
+    #[inline]
+    pub fn new(r: &Vec3) -> Self {
+        Centre([r.x as f32, r.y as f32, r.z as f32])
+    }
+
+    #[inline]
+    pub fn get(&self) -> Vec3 {
+        Vec3::new(self.0[0] as f64, self.0[1] as f64, self.0[2] as f64)
+    }
+
+    /// Whether centres in a box of `lengths` (and up to a shell beyond) round by
+    /// less than 1 % of a shell of `radius`.
+    pub fn holds(lengths: [f64; 3], radius: f64) -> bool {
+        let largest = lengths.iter().fold(0.0f64, |a, &l| a.max(l)) + radius;
+        largest * f32::EPSILON as f64 <= 0.01 * radius
+    }
+}
+
 /// Entries in one 64-byte line: a list's count and the first 15 neighbours.
 const LINE: usize = 16;
 /// Room left in each row beyond the longest first list: lists lengthen as a random

@@ -20,7 +20,7 @@ use boundary::{Boundary, WallQuery, MAX_NEIGHBOUR_CELLS};
 use boundary::{Plate, WallHit};
 use cells::{CellGrid, Member};
 use field::{Field, NoGravity};
-use lists::{shell_exit, NeighbourLists, Search};
+use lists::{shell_exit, Centre, NeighbourLists, Search};
 pub use lists::{Cells, Lists};
 use queue::EventQueue;
 
@@ -160,6 +160,8 @@ pub enum Failure {
     NonFinite { i: usize, t: f64 },
     #[error("box of {lengths:?} m holds fewer cells of {sigma} m than {cells:?} along an axis")]
     BoxTooSmall { lengths: [f64; 3], sigma: f64, cells: [usize; 3] },
+    #[error("a shell of {shell} σ is too thin for a box of {lengths:?} m: its centre's rounding would fill it")]
+    ShellTooThin { shell: f64, lengths: [f64; 3] },
     #[error(
         "the load-controlled plate left its range at t = {t} s (crushed onto the particles or lifted off the grid)"
     )]
@@ -175,6 +177,7 @@ impl Failure {
             Failure::MaxWallSeconds { .. } => "max_wall_seconds",
             Failure::NonFinite { .. } => "non_finite",
             Failure::BoxTooSmall { .. } => "box_too_small",
+            Failure::ShellTooThin { .. } => "shell_too_thin",
             Failure::PlateOutOfRange { .. } => "plate_out_of_range",
         }
     }
@@ -282,7 +285,7 @@ pub struct Engine<B: Boundary, S: Surface, F: Field = NoGravity, N: Search = Cel
     queue: EventQueue,
     grid: CellGrid,
     /// shells' centres and neighbours (empty with `Cells`)
-    centres: Vec<Vec3>,
+    centres: Vec<Centre>,
     lists: NeighbourLists,
     search: N,
     /// the shell's radius ρ and the squared range of a list, (σ + 2ρ)² with a margin
@@ -326,7 +329,7 @@ pub fn cells_fit<B: Boundary>(lengths: [f64; 3], range: f64) -> bool {
 fn within_range<'a, B: Boundary>(
     grid: &'a CellGrid,
     boundary: &'a B,
-    centres: &'a [Vec3],
+    centres: &'a [Centre],
     i: usize,
     cell: usize,
     epoch: u64,
@@ -334,10 +337,10 @@ fn within_range<'a, B: Boundary>(
 ) -> impl Iterator<Item = usize> + 'a {
     let mut cells = [0u32; MAX_NEIGHBOUR_CELLS];
     let count = boundary.neighbour_cells(grid, cell, epoch, &mut cells);
-    let centre = centres[i];
+    let centre = centres[i].get();
     cells.into_iter().take(count).flat_map(move |c| grid.members(c as usize)).filter(move |&j| {
         // images keep their places (no Lees–Edwards): the time is not needed
-        let mut d = centres[j] - centre;
+        let mut d = centres[j].get() - centre;
         boundary.nearest_image(&mut d, &mut Vec3::zeros(), 0.0);
         j != i && d.norm_squared() < range2
     })
@@ -375,6 +378,9 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
         if !cells_fit::<B>(lengths, range) {
             return Err(Failure::BoxTooSmall { lengths, sigma: range, cells: B::MIN_CELLS });
         }
+        if N::LISTS && !Centre::holds(lengths, shell_radius) {
+            return Err(Failure::ShellTooThin { shell: search.shell(), lengths });
+        }
         let grid = CellGrid::new(lengths, range, n);
         boundary.bind_cells(&grid);
         let particles = memory::collected(positions.iter().zip(velocities).map(|(r, v)| Particle {
@@ -392,7 +398,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
             next: memory::filled(n, Next::Idle),
             queue: EventQueue::new(n),
             grid,
-            centres: if N::LISTS { memory::collected(positions.iter().copied()) } else { Vec::new() },
+            centres: if N::LISTS { memory::collected(positions.iter().map(Centre::new)) } else { Vec::new() },
             lists: NeighbourLists::default(),
             search,
             shell_radius,
@@ -413,6 +419,10 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
             _surface: PhantomData,
         };
         for i in 0..n {
+            if N::LISTS {
+                // the cells hold the centres as stored
+                engine.particles[i].cell = engine.grid.cell_of(&engine.centres[i].get()) as u32;
+            }
             let cell = engine.particles[i].cell as usize;
             engine.grid.insert(i, cell);
         }
@@ -476,7 +486,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
             + self.next.capacity() * size_of::<Next>()
             + self.queue.heap_bytes()
             + self.grid.heap_bytes()
-            + self.centres.capacity() * size_of::<Vec3>()
+            + self.centres.capacity() * size_of::<Centre>()
             + self.lists.heap_bytes()
             + size_of::<PairBatch<GATHER>>()
     }
@@ -580,7 +590,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
         }
         if B::WALLS {
             let (lo, hi) = if N::LISTS {
-                let centre = self.centres[i];
+                let centre = self.centres[i].get();
                 (centre.add_scalar(-self.shell_radius), centre.add_scalar(self.shell_radius))
             } else {
                 let c = self.grid.coords(p.cell as usize);
@@ -654,7 +664,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
     /// Time until `p` (particle `i`) leaves its shell.
     #[inline]
     fn shell_exit(&self, i: usize, p: &Particle) -> (f64, Next) {
-        let mut d = p.r - self.centres[i];
+        let mut d = p.r - self.centres[i].get();
         self.boundary.nearest_image(&mut d, &mut Vec3::zeros(), self.t);
         (shell_exit(&d, &p.v, self.field.g(), self.shell_radius), Next::Exit)
     }
@@ -664,14 +674,13 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
         self.move_to_now(i);
         self.counters.rebuilds += 1;
         self.bring_into_box(i);
-        let r = self.particles[i].r;
-        let (old, new) = (self.particles[i].cell as usize, self.grid.cell_of(&r));
+        self.centres[i] = Centre::new(&self.particles[i].r);
+        let (old, new) = (self.particles[i].cell as usize, self.grid.cell_of(&self.centres[i].get()));
         if new != old {
             self.grid.remove(i, old);
             self.grid.insert(i, new);
             self.particles[i].cell = new as u32;
         }
-        self.centres[i] = r;
         self.lists.unlink_all(i);
         self.link_neighbours(i, |_| true);
         self.predict(i);

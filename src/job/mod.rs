@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
 use crate::engine::field::{Field, Gravity, NoGravity};
-use crate::engine::lists::Search;
+use crate::engine::lists::{Centre, Search};
 use crate::engine::{cells_fit, Cells, Lists, Rough, Smooth};
 use crate::scene::{self, Geometry, Scene, SceneError, Snapshot};
 use crate::spec::{Capacity, JobSpec, SearchSpec};
@@ -60,7 +60,9 @@ fn searched<B: Boundary, F: Field>(
 ) -> Outcome {
     let phi = scene.derived.solid_fraction;
     let lists = Lists { shell: scene::list_shell(spec) };
-    let fits = cells_fit::<B>(boundary.lengths(), (1.0 + lists.shell) * scene.spheres.diameter);
+    let sigma = scene.spheres.diameter;
+    let fits = cells_fit::<B>(boundary.lengths(), (1.0 + lists.shell) * sigma)
+        && Centre::holds(boundary.lengths(), 0.5 * lists.shell * sigma);
     let use_lists = match spec.run.search {
         SearchSpec::Cells => false,
         SearchSpec::Lists => true,

@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use super::lattice::fcc_slab;
 use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
+use crate::engine::lists::Centre;
 use crate::engine::walls::Couette;
 use crate::engine::Lists;
 use crate::physics::kinetic::{enskog_rate, sphere_volume};
@@ -150,6 +151,19 @@ fn box_errors(spec: &JobSpec, l: f64, lz: f64) -> Vec<FieldError> {
     };
     let least = |cells: usize| 1.01 * cells as f64 * width;
     let mut errors = Vec::new();
+    let radius = 0.5 * list_shell(spec) * sigma;
+    if spec.run.search == SearchSpec::Lists && !Centre::holds([l, l, lz], radius) {
+        // the least radius is 100 times the rounding of the largest coordinate
+        let least_shell = 2.0 * 100.0 * (l.max(lz) + radius) * f32::EPSILON as f64 / sigma;
+        errors.push(FieldError {
+            path: "run.shell".into(),
+            value: list_shell(spec).into(),
+            allowed: format!(
+                "at least {least_shell:.3} for a box {:.0} diameters wide (shell centres are single precision)",
+                l.max(lz) / sigma
+            ),
+        });
+    }
     if couette && lz < least(cells[2]) {
         errors.push(FieldError {
             path: "scene.gap".into(),
