@@ -83,7 +83,7 @@ fn compare<B: Boundary + Clone, S: Surface, F: Field>(scene: &Scene, boundary: B
 }
 
 /// An elastic box of 2000 spheres at φ = 0.5 from a random start: the first 20,000
-/// events (10 collisions per particle) agree; they part after 38,578.
+/// events (10 collisions per particle) agree; they part after 38,394.
 #[test]
 fn the_box_collides_as_with_cells() {
     let scene = build(json!({
@@ -99,7 +99,7 @@ fn the_box_collides_as_with_cells() {
 
 /// The paper's kind of cell, rough inelastic spheres between sliding hemisphere
 /// plates: with and without gravity, and under a load on a spring. The first 15,000
-/// events agree; they part after 52,037, 27,202 and 26,308.
+/// events agree; they part after 47,655, 27,202 and 24,157.
 #[test]
 fn the_couette_cell_collides_as_with_cells() {
     let cell = |extra: Value| {

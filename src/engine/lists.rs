@@ -44,10 +44,6 @@ impl Search for Lists {
 }
 
 impl Lists {
-    /// The narrowest shell a run may use: a thinner one would rebuild at nearly every
-    /// move.
-    pub const THINNEST: f64 = 0.01;
-
     /// Below this solid fraction the cells are faster (elastic box, N = 4000, the
     /// README's performance table): a particle leaves a shell thin enough to pay
     /// more often than its list saves.
