@@ -1,7 +1,8 @@
 //! granflow: event-driven hard-sphere simulation of dense sheared granular flow.
 //!
 //! Data flow: `spec` → `scene` → `engine` (driven by `physics`) → `observe` → results;
-//! `study` runs many jobs and reports them as one.
+//! `study` runs many jobs and reports them as one; `sweep` expands one spec over axes of
+//! values into many.
 
 pub mod engine;
 pub mod job;
@@ -12,3 +13,4 @@ pub mod service;
 pub mod spec;
 pub mod store;
 pub mod study;
+pub mod sweep;

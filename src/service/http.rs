@@ -55,6 +55,11 @@ pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
         .route("/v1/jobs/{id}/events", get(events))
         .route("/v1/jobs/{id}/results", get(summary))
         .route("/v1/jobs/{id}/results/{file}", get(result_file))
+        .route("/v1/sweeps", post(submit_sweep))
+        .route("/v1/sweeps/{id}", get(sweep_status).delete(remove_sweep))
+        .route("/v1/sweeps/{id}/cancel", post(cancel_sweep))
+        .route("/v1/sweeps/{id}/table", get(sweep_table))
+        .route("/v1/sweeps/{id}/events", get(sweep_events))
         .layer(DefaultBodyLimit::max(super::grpc::MAX_REQUEST_BYTES))
         .layer(axum::middleware::from_fn(move |request: axum::extract::Request, next: axum::middleware::Next| {
             let token = token.clone();
@@ -160,4 +165,76 @@ async fn result_file(State(s): Shared, Path((id, file)): Path<(String, String)>)
     let mut headers = HeaderMap::new();
     headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(kind));
     Ok((headers, bytes).into_response())
+}
+
+async fn submit_sweep(State(s): Shared, body: Bytes) -> Result<Response, ServiceError> {
+    let text = String::from_utf8_lossy(&body).into_owned();
+    let record = blocking(move || s.submit_sweep(&text)).await?;
+    let location = format!("/v1/sweeps/{}", record.id);
+    let mut r = (StatusCode::ACCEPTED, Json(record)).into_response();
+    if let Ok(v) = HeaderValue::from_str(&location) {
+        r.headers_mut().insert(header::LOCATION, v);
+    }
+    Ok(r)
+}
+
+async fn sweep_status(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
+    Ok(Json(blocking(move || s.get_sweep(&id)).await?).into_response())
+}
+
+async fn cancel_sweep(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
+    Ok((StatusCode::ACCEPTED, Json(blocking(move || s.cancel_sweep(&id)).await?)).into_response())
+}
+
+async fn remove_sweep(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
+    blocking(move || s.delete_sweep(&id)).await?;
+    Ok(StatusCode::NO_CONTENT.into_response())
+}
+
+#[derive(Deserialize)]
+struct TableQuery {
+    /// summary fields by path, comma-separated
+    columns: Option<String>,
+    /// `json` (default) or `csv`
+    format: Option<String>,
+}
+
+/// One row per point; CSV with `?format=csv` or `Accept: text/csv`.
+async fn sweep_table(
+    State(s): Shared,
+    Path(id): Path<String>,
+    Query(q): Query<TableQuery>,
+    headers: HeaderMap,
+) -> Result<Response, ServiceError> {
+    let accepts_csv = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok()).is_some_and(|v| v.contains("text/csv"));
+    let csv = match q.format.as_deref() {
+        None => accepts_csv,
+        Some("csv") => true,
+        Some("json") => false,
+        Some(other) => {
+            let allowed = "json or csv".into();
+            return Err(ServiceError::Invalid(vec![FieldError {
+                path: "format".into(),
+                value: json!(other),
+                allowed,
+            }]));
+        }
+    };
+    let columns = crate::sweep::columns(q.columns.as_deref());
+    let table = blocking(move || s.sweep_table(&id, &columns)).await?;
+    Ok(if csv {
+        ([(header::CONTENT_TYPE, "text/csv")], table.csv()).into_response()
+    } else {
+        Json(table).into_response()
+    })
+}
+
+/// Server-sent events: the sweep's status now and at each change, until it finishes.
+async fn sweep_events(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
+    let stream = s.watch_sweep(&id).await?;
+    let events = stream.map(|r| {
+        let data = serde_json::to_string(&r).unwrap_or_default();
+        Ok::<_, Infallible>(Event::default().event("sweep").data(data))
+    });
+    Ok(Sse::new(events).keep_alive(KeepAlive::default()).into_response())
 }

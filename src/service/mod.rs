@@ -8,6 +8,7 @@ mod error_code;
 pub mod grpc;
 pub mod http;
 pub mod server;
+pub mod sweeps;
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -34,7 +35,8 @@ pub enum ServiceError {
     Malformed(#[from] ParseError),
     #[error("invalid request ({} error{})", .0.len(), if .0.len() == 1 { "" } else { "s" })]
     Invalid(Vec<FieldError>),
-    #[error("no job {0}")]
+    /// what was not found: `job <id>` or `sweep <id>`
+    #[error("no {0}")]
     NotFound(String),
     #[error("the queue is full ({0} jobs waiting)")]
     QueueFull(usize),
@@ -229,7 +231,7 @@ impl Service {
     }
 
     pub fn get(&self, id: &str) -> Result<JobRecord, ServiceError> {
-        self.store.get(id)?.ok_or_else(|| ServiceError::NotFound(id.into()))
+        self.store.get(id)?.ok_or_else(|| ServiceError::NotFound(format!("job {id}")))
     }
 
     pub fn list(
@@ -343,9 +345,7 @@ impl Service {
         let (counts, rate) = self.store.counts()?;
         let count = |status: JobStatus| counts.iter().find(|(s, _)| *s == status).map_or(0, |(_, n)| *n);
         let mut out = String::from("# HELP granflow_jobs Jobs by status.\n# TYPE granflow_jobs gauge\n");
-        for status in
-            [JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded, JobStatus::Failed, JobStatus::Canceled]
-        {
+        for status in JobStatus::ALL {
             let _ = writeln!(out, "granflow_jobs{{status=\"{}\"}} {}", status.as_str(), count(status));
         }
         let _ = writeln!(out, "# HELP granflow_events_per_second Events per second of the running jobs.\n# TYPE granflow_events_per_second gauge\ngranflow_events_per_second {rate}");

@@ -589,7 +589,10 @@ impl Checker {
         let ok = x.is_finite() && if open_lo { x > lo } else { x >= lo } && x <= hi;
         if !ok {
             let bracket = if open_lo { "(" } else { "[" };
-            self.fail(path, x, format!("{bracket}{lo}, {hi}]"));
+            // no upper bound but finiteness: say so, not 1.8e308 in full
+            let allowed =
+                if hi == f64::MAX { format!("{bracket}{lo}, ∞), finite") } else { format!("{bracket}{lo}, {hi}]") };
+            self.fail(path, x, allowed);
         }
     }
 }

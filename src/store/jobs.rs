@@ -30,6 +30,9 @@ pub enum JobStatus {
 }
 
 impl JobStatus {
+    pub const ALL: [JobStatus; 5] =
+        [JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded, JobStatus::Failed, JobStatus::Canceled];
+
     pub fn as_str(self) -> &'static str {
         match self {
             JobStatus::Queued => "queued",
@@ -41,9 +44,7 @@ impl JobStatus {
     }
 
     pub fn parse(s: &str) -> Option<Self> {
-        [JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded, JobStatus::Failed, JobStatus::Canceled]
-            .into_iter()
-            .find(|x| x.as_str() == s)
+        JobStatus::ALL.into_iter().find(|x| x.as_str() == s)
     }
 
     pub fn finished(self) -> bool {
@@ -123,11 +124,23 @@ impl JobStore {
                 PRIMARY KEY (job, seq)
             );",
         )?;
-        // the crash count came after the first stores: add it where it is missing
-        let has_crashes = conn.prepare("SELECT crashes FROM jobs LIMIT 0").is_ok();
-        if !has_crashes {
-            conn.execute_batch("ALTER TABLE jobs ADD COLUMN crashes INTEGER NOT NULL DEFAULT 0;")?;
+        // columns that came after the first stores: added where they are missing
+        for (column, added) in [
+            ("crashes", "ALTER TABLE jobs ADD COLUMN crashes INTEGER NOT NULL DEFAULT 0;"),
+            ("sweep", "ALTER TABLE jobs ADD COLUMN sweep TEXT; ALTER TABLE jobs ADD COLUMN point INTEGER;"),
+        ] {
+            if conn.prepare(&format!("SELECT {column} FROM jobs LIMIT 0")).is_err() {
+                conn.execute_batch(added)?;
+            }
         }
+        conn.execute_batch(
+            "CREATE TABLE IF NOT EXISTS sweeps (
+                seq INTEGER PRIMARY KEY AUTOINCREMENT,
+                id TEXT UNIQUE NOT NULL,
+                spec TEXT NOT NULL
+            );
+            CREATE INDEX IF NOT EXISTS jobs_by_sweep ON jobs (sweep, point);",
+        )?;
         // a job running now was interrupted by a crash: it runs again, unless it was
         // running at each of the last MAX_CRASHES crashes (it may be their cause)
         let error = ErrorReport {
@@ -171,18 +184,59 @@ impl JobStore {
             }
         }
         let tx = conn.unchecked_transaction()?;
+        let id = insert_job(&tx, spec, idempotency_key, None)?;
+        tx.commit()?;
+        Ok((JobRecord { id, status: JobStatus::Queued, spec: spec.clone(), progress: None, error: None }, true))
+    }
+
+    /// Adds a sweep and one queued job per point, in one transaction: all or none.
+    /// Returns the sweep's id and its jobs' ids in the points' order.
+    pub fn insert_sweep(
+        &self,
+        sweep: &serde_json::Value,
+        points: &[serde_json::Value],
+    ) -> Result<(String, Vec<String>), StoreError> {
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
         let next: i64 = tx.query_row(
-            "SELECT MAX(COALESCE((SELECT seq FROM sqlite_sequence WHERE name = 'jobs'), 0), COALESCE(MAX(seq), 0)) + 1 FROM jobs",
+            "SELECT MAX(COALESCE((SELECT seq FROM sqlite_sequence WHERE name = 'sweeps'), 0), COALESCE(MAX(seq), 0)) + 1 FROM sweeps",
             [],
             |r| r.get(0),
         )?;
-        let id = format!("job-{next:08}");
-        tx.execute(
-            "INSERT INTO jobs (seq, id, status, spec, idempotency_key) VALUES (?1, ?2, 'queued', ?3, ?4)",
-            params![next, id, spec.to_string(), idempotency_key],
-        )?;
+        let id = format!("sweep-{next:08}");
+        tx.execute("INSERT INTO sweeps (seq, id, spec) VALUES (?1, ?2, ?3)", params![next, id, sweep.to_string()])?;
+        let jobs = points
+            .iter()
+            .enumerate()
+            .map(|(k, spec)| insert_job(&tx, spec, None, Some((&id, k))))
+            .collect::<rusqlite::Result<Vec<_>>>()?;
         tx.commit()?;
-        Ok((JobRecord { id, status: JobStatus::Queued, spec: spec.clone(), progress: None, error: None }, true))
+        Ok((id, jobs))
+    }
+
+    /// A sweep's spec as submitted.
+    pub fn sweep(&self, id: &str) -> Result<Option<serde_json::Value>, StoreError> {
+        let spec: Option<String> =
+            self.conn().query_row("SELECT spec FROM sweeps WHERE id = ?1", [id], |r| r.get(0)).optional()?;
+        Ok(spec.and_then(|s| serde_json::from_str(&s).ok()))
+    }
+
+    /// A sweep's jobs with their points' numbers, in the points' order.
+    pub fn sweep_jobs(&self, id: &str) -> Result<Vec<(usize, JobRecord)>, StoreError> {
+        let conn = self.conn();
+        let mut stmt =
+            conn.prepare("SELECT id, status, spec, progress, error, point FROM jobs WHERE sweep = ?1 ORDER BY point")?;
+        let rows = stmt.query_map([id], |r| Ok((r.get::<_, i64>(5)? as usize, record(r)?)))?;
+        Ok(rows.collect::<Result<Vec<_>, _>>()?)
+    }
+
+    /// Removes a sweep and its jobs with their files.
+    pub fn delete_sweep(&self, id: &str) -> Result<(), StoreError> {
+        for (_, job) in self.sweep_jobs(id)? {
+            self.delete(&job.id)?;
+        }
+        self.conn().execute("DELETE FROM sweeps WHERE id = ?1", [id])?;
+        Ok(())
     }
 
     pub fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
@@ -364,6 +418,27 @@ impl JobStore {
     pub fn results_dir(&self, id: &str) -> PathBuf {
         self.dir.join("jobs").join(id)
     }
+}
+
+/// Adds a queued job (of a sweep's point, if given) and returns its id. Ids count up
+/// from the highest ever given (SQLite's AUTOINCREMENT sequence).
+fn insert_job(
+    tx: &rusqlite::Transaction,
+    spec: &serde_json::Value,
+    idempotency_key: Option<&str>,
+    point: Option<(&str, usize)>,
+) -> rusqlite::Result<String> {
+    let next: i64 = tx.query_row(
+        "SELECT MAX(COALESCE((SELECT seq FROM sqlite_sequence WHERE name = 'jobs'), 0), COALESCE(MAX(seq), 0)) + 1 FROM jobs",
+        [],
+        |r| r.get(0),
+    )?;
+    let id = format!("job-{next:08}");
+    tx.execute(
+        "INSERT INTO jobs (seq, id, status, spec, idempotency_key, sweep, point) VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6)",
+        params![next, id, spec.to_string(), idempotency_key, point.map(|p| p.0), point.map(|p| p.1 as i64)],
+    )?;
+    Ok(id)
 }
 
 /// Appends events to a job's log after its last.

@@ -1,0 +1,185 @@
+//! Sweeps over HTTP against the real server on an ephemeral loopback port: a sweep
+//! runs one job per point with its axes' values, its table and CSV hold every point;
+//! a sweep with bad points queues nothing and names each; cancel and delete.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use granflow::service::{http, Config, Service};
+use serde_json::{json, Value};
+
+async fn start(name: &str, workers: usize) -> String {
+    let data = std::env::temp_dir().join(format!("granflow-sweeps-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    let service: Arc<Service> = Service::start(&data, Config { workers, ..Config::default() }).expect("store opens");
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let base = format!("http://{}", listener.local_addr().unwrap());
+    tokio::spawn(async move { axum::serve(listener, http::router(service, None)).await.unwrap() });
+    base
+}
+
+/// An elastic box of 300 spheres: a fraction of a second a run.
+fn small_box(collisions_per_particle: f64) -> Value {
+    json!({
+        "scene": {"kind": "box", "particles": 300, "diameter": 1.0, "density": 1.909859317102744,
+                  "solid_fraction": 0.3, "temperature": 1.0},
+        "material": {"restitution": {"model": "constant", "e0": 1.0}},
+        "run": {"until": {"collisions_per_particle": collisions_per_particle}, "seed": 11}
+    })
+}
+
+async fn wait_finished(client: &reqwest::Client, url: &str) -> Value {
+    for _ in 0..1200 {
+        let sweep: Value = client.get(url).send().await.unwrap().json().await.unwrap();
+        if sweep["finished"] == true {
+            return sweep;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    panic!("sweep at {url} did not finish in 60 s");
+}
+
+/// Each point runs with its own values: the table's summary column of the swept
+/// field equals the point's axis value, and every seed of the count is there once.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_sweep_runs_every_point_and_tabulates_them() {
+    let base = start("run", 2).await;
+    let client = reqwest::Client::new();
+    let body = json!({"base": small_box(5.0), "axes": {
+        "scene.solid_fraction": {"range": [0.2, 0.3], "points": 2},
+        "run.seed": {"count": 3}
+    }});
+    let r = client.post(format!("{base}/v1/sweeps")).json(&body).send().await.unwrap();
+    assert_eq!(r.status(), 202);
+    let location = r.headers()["location"].to_str().unwrap().to_string();
+    let sweep: Value = r.json().await.unwrap();
+    assert_eq!(sweep["points"], 6);
+    assert_eq!(location, format!("/v1/sweeps/{}", sweep["id"].as_str().unwrap()));
+    assert_eq!(sweep["axes"]["run.seed"], json!([11, 12, 13]));
+
+    let done = wait_finished(&client, &format!("{base}{location}")).await;
+    assert_eq!(done["status"]["succeeded"], 6, "{done}");
+    assert_eq!(done["fraction"], 1.0);
+
+    let url = format!("{base}{location}/table?columns=scene.solid_fraction,collisions,wall_seconds");
+    let table: Value = client.get(&url).send().await.unwrap().json().await.unwrap();
+    let columns: Vec<&str> = table["columns"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    assert_eq!(
+        columns,
+        [
+            "point",
+            "job",
+            "status",
+            "run.seed",
+            "scene.solid_fraction",
+            "scene.solid_fraction",
+            "collisions",
+            "wall_seconds"
+        ]
+    );
+    let rows = table["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    let mut seeds = Vec::new();
+    for (k, row) in rows.iter().enumerate() {
+        assert_eq!(row[0], k);
+        assert_eq!(row[2], "succeeded");
+        // the summary's solid fraction is the point's axis value
+        let (asked, ran) = (row[4].as_f64().unwrap(), row[5].as_f64().unwrap());
+        assert!((asked - ran).abs() < 1e-12, "point {k}: asked {asked}, ran {ran}");
+        assert!(row[6].as_u64().unwrap() >= 5 * 300 / 2, "point {k}: {row:?}");
+        let job: Value = client
+            .get(format!("{base}/v1/jobs/{}", row[1].as_str().unwrap()))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        assert_eq!(job["spec"]["run"]["seed"], row[3]);
+        seeds.push((row[3].as_u64().unwrap(), row[4].as_f64().unwrap().to_bits()));
+    }
+    seeds.sort();
+    seeds.dedup();
+    assert_eq!(seeds.len(), 6, "every point is its own");
+
+    let csv = client.get(format!("{url}&format=csv")).send().await.unwrap();
+    assert_eq!(csv.headers()["content-type"], "text/csv");
+    let text = csv.text().await.unwrap();
+    assert_eq!(text.lines().count(), 7);
+    assert!(text.starts_with("point,job,status,run.seed,scene.solid_fraction,"), "{text}");
+
+    let r = client.get(format!("{url}&format=xml")).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+
+    // its status stream says it has finished, and ends
+    let events = client.get(format!("{base}{location}/events")).send().await.unwrap().text().await.unwrap();
+    assert!(events.contains("event: sweep") && events.contains("\"finished\":true"), "{events}");
+
+    let r = client.delete(format!("{base}{location}")).send().await.unwrap();
+    assert_eq!(r.status(), 204);
+    assert_eq!(client.get(format!("{base}{location}")).send().await.unwrap().status(), 404);
+    let jobs: Value = client.get(format!("{base}/v1/jobs")).send().await.unwrap().json().await.unwrap();
+    assert_eq!(jobs["results"], json!([]), "the sweep's jobs went with it");
+}
+
+/// A sweep whose points are not all valid queues none, and names each bad field of
+/// each bad point with where it lies; bad axes are named as axes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_points_are_each_named_and_nothing_is_queued() {
+    let base = start("bad", 1).await;
+    let client = reqwest::Client::new();
+    let body = json!({"base": small_box(5.0), "axes": {
+        "scene.solid_fraction": [0.3, 0.9],
+        "material.friction": [0, -1]
+    }});
+    let r = client.post(format!("{base}/v1/sweeps")).json(&body).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    let error: Value = r.json().await.unwrap();
+    let paths: Vec<&str> = error["errors"].as_array().unwrap().iter().map(|e| e["path"].as_str().unwrap()).collect();
+    assert_eq!(
+        paths,
+        [
+            "points[1].scene.solid_fraction",
+            "points[2].material.friction",
+            "points[3].scene.solid_fraction",
+            "points[3].material.friction"
+        ],
+        "{error}"
+    );
+    // the points are the product in the axes' sorted order, the last fastest
+    let allowed = error["errors"][0]["allowed"].as_str().unwrap();
+    assert!(allowed.ends_with("(at material.friction = 0, scene.solid_fraction = 0.9)"), "{allowed}");
+    assert_eq!(error["errors"][1]["allowed"], "[0, ∞), finite (at material.friction = -1, scene.solid_fraction = 0.3)");
+    let jobs: Value = client.get(format!("{base}/v1/jobs")).send().await.unwrap().json().await.unwrap();
+    assert_eq!(jobs["results"], json!([]));
+
+    let bad_axis = json!({"base": small_box(5.0), "axes": {"scene.particles": {"log": [0, 10], "points": 2}}});
+    let r = client.post(format!("{base}/v1/sweeps")).json(&bad_axis).send().await.unwrap();
+    let error: Value = r.json().await.unwrap();
+    assert_eq!(error["errors"][0]["path"], "axes.scene.particles", "{error}");
+    let unknown = json!({"base": small_box(5.0), "axes": {"scene.no_such_field": [1]}});
+    let r = client.post(format!("{base}/v1/sweeps")).json(&unknown).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    let error: Value = r.json().await.unwrap();
+    assert!(error["errors"][0]["allowed"].as_str().unwrap().contains("no_such_field"), "{error}");
+    let r = client.post(format!("{base}/v1/sweeps")).body("{\"base\": {}}").send().await.unwrap();
+    assert_eq!(r.status(), 400);
+    assert_eq!(client.get(format!("{base}/v1/sweeps/sweep-nope")).send().await.unwrap().status(), 404);
+}
+
+/// Cancel stops a sweep's running point and its queued ones; a sweep still running
+/// cannot be deleted.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_sweep_is_canceled_whole() {
+    let base = start("cancel", 1).await;
+    let client = reqwest::Client::new();
+    let body = json!({"base": small_box(1e6), "axes": {"run.seed": {"count": 4}}});
+    let sweep: Value = client.post(format!("{base}/v1/sweeps")).json(&body).send().await.unwrap().json().await.unwrap();
+    let url = format!("{base}/v1/sweeps/{}", sweep["id"].as_str().unwrap());
+    assert_eq!(client.delete(&url).send().await.unwrap().status(), 409);
+    let r = client.post(format!("{url}/cancel")).send().await.unwrap();
+    assert_eq!(r.status(), 202);
+    let done = wait_finished(&client, &url).await;
+    assert_eq!(done["status"]["canceled"], 4, "{done}");
+    assert_eq!(client.delete(&url).send().await.unwrap().status(), 204);
+}
