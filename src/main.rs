@@ -71,6 +71,25 @@ enum Command {
         #[command(subcommand)]
         study: StudyKind,
     },
+    /// Run a sweep on this machine without a server: one job per point of the
+    /// axes' product into OUT/runs/point-NNNN, then OUT/table.csv and OUT/table.json.
+    /// Points already run with the same spec are kept, so a stopped sweep goes on.
+    Sweep {
+        /// The base job spec (JSON).
+        spec: PathBuf,
+        /// The axes (JSON): {"<field path>": [values] | {"range": [a, b], "points": n}
+        /// | {"log": [a, b], "points": n} | {"count": n}, …}.
+        axes: PathBuf,
+        /// Folder of the runs and the table.
+        #[arg(long)]
+        out: PathBuf,
+        /// Runs at once (default: available cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Summary fields of the table, comma-separated dotted paths.
+        #[arg(long)]
+        columns: Option<String>,
+    },
     /// Exit 0 when a server answers GET /healthz with 200, else 1 (for container
     /// health checks, where no curl is installed).
     Health {
@@ -135,6 +154,7 @@ fn main() -> ExitCode {
             serve([http, grpc], &data, workers, capacity, token_file.as_deref())
         }
         Command::Health { http } => health(http),
+        Command::Sweep { spec, axes, out, jobs, columns } => sweep(&spec, &axes, &out, jobs, columns.as_deref()),
         Command::Study { study: StudyKind::Paper { out, options } } => {
             let plan = StudyPlan {
                 cases: study::paper::cases(options.quick),
@@ -186,6 +206,99 @@ fn run_study(plan: StudyPlan, out: &Path, options: &StudyOptions) -> ExitCode {
     let failed = ended.iter().filter(|e| e.is_err()).count();
     eprintln!("report in {} ({failed} of {} cases could not run)", plan.written.display(), ended.len());
     if failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+fn sweep(spec: &Path, axes: &Path, out: &Path, jobs: Option<usize>, columns: Option<&str>) -> ExitCode {
+    let read = |path: &Path| -> Result<serde_json::Value, ExitCode> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            eprintln!("cannot read {}: {e}", path.display());
+            ExitCode::from(2)
+        })?;
+        serde_json::from_str(&text).map_err(|e| {
+            eprintln!("{}: {e}", path.display());
+            ExitCode::from(2)
+        })
+    };
+    let (base, axes) = match (read(spec), read(axes)) {
+        (Ok(base), Ok(serde_json::Value::Object(axes))) => (base, axes),
+        (Ok(_), Ok(_)) => {
+            eprintln!("{}: the axes are a JSON object of field paths", axes.display());
+            return ExitCode::from(2);
+        }
+        (Err(code), _) | (_, Err(code)) => return code,
+    };
+    let request = granflow::sweep::SweepSpec { base, axes };
+    let (axes, points) = match request.points() {
+        Ok(p) => p,
+        Err(errors) => {
+            print_errors(&errors);
+            return ExitCode::from(2);
+        }
+    };
+    let mut cases = Vec::with_capacity(points.len());
+    let mut failed = Vec::new();
+    for point in &points {
+        let checked = JobSpec::from_json(&point.spec.to_string())
+            .map_err(|e| {
+                let value = granflow::sweep::get_path(&point.spec, &e.path).cloned().unwrap_or_default();
+                vec![FieldError { path: e.path, value, allowed: e.message }]
+            })
+            .and_then(|spec| scene::derive(&spec, Capacity::default()).map(|_| spec));
+        match checked {
+            Ok(spec) => cases.push(study::Case { name: format!("point-{:04}", point.index), spec }),
+            Err(errors) => failed.push((point.clone(), errors)),
+        }
+    }
+    if !failed.is_empty() {
+        print_errors(&granflow::sweep::point_errors(failed, &axes));
+        return ExitCode::from(2);
+    }
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let runs = out.join("runs");
+    eprintln!("{} points on {jobs} threads into {}", cases.len(), runs.display());
+    let log = |line: &str| eprintln!("{line}");
+    let ended = match study::run(&cases, &runs, jobs, &log) {
+        Ok(e) => e,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(1);
+        }
+    };
+    let results: Vec<granflow::sweep::PointResult> = points
+        .iter()
+        .zip(&ended)
+        .map(|(point, ended)| {
+            let name = format!("point-{:04}", point.index);
+            let summary = std::fs::read(runs.join(&name).join("summary.json"))
+                .ok()
+                .and_then(|bytes| serde_json::from_slice(&bytes).ok());
+            let status = match ended {
+                Ok(f) => serde_json::to_value(f.status).ok().and_then(|v| v.as_str().map(str::to_string)),
+                Err(_) => None,
+            };
+            granflow::sweep::PointResult {
+                index: point.index,
+                job: name,
+                status: status.unwrap_or("failed".into()),
+                summary,
+            }
+        })
+        .collect();
+    let table = granflow::sweep::Table::new(&axes, &points, &results, &granflow::sweep::columns(columns));
+    let json = serde_json::to_vec_pretty(&table).unwrap_or_default();
+    let written = results::write_atomic(out, "table.csv", table.csv().as_bytes())
+        .and_then(|_| results::write_atomic(out, "table.json", &json));
+    if let Err(e) = written {
+        eprintln!("cannot write the table in {}: {e}", out.display());
+        return ExitCode::from(1);
+    }
+    let succeeded = results.iter().filter(|r| r.status == "succeeded").count();
+    eprintln!("table in {} ({succeeded} of {} points succeeded)", out.join("table.csv").display(), results.len());
+    if succeeded == results.len() {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)

@@ -172,6 +172,7 @@ fn version_and_help_document_every_flag() {
     for (command, flags) in [
         ("run", &["--out", "--quiet"][..]),
         ("validate", &[][..]),
+        ("sweep", &["--out", "--jobs", "--columns"][..]),
         (
             "serve",
             &["--http", "--grpc", "--token-file", "--data", "--workers", "--max-particles", "--max-job-seconds"][..],
@@ -253,4 +254,53 @@ fn a_blank_token_is_refused() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("blank"), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// `granflow sweep` runs each point into its folder and tabulates them; run again, it
+/// keeps every point (same spec) and writes the same table; a bad point exits 2 and
+/// names its field and place before anything runs.
+#[test]
+fn sweep_runs_every_point_and_writes_the_table() {
+    let dir = temp_dir("sweep");
+    let spec = dir.join("base.json");
+    std::fs::write(
+        &spec,
+        r#"{"scene": {"kind": "box", "particles": 300, "diameter": 1.0, "density": 1.909859317102744,
+            "solid_fraction": 0.3, "temperature": 1.0},
+            "material": {"restitution": {"model": "constant", "e0": 1.0}},
+            "run": {"until": {"collisions_per_particle": 5}}}"#,
+    )
+    .unwrap();
+    let axes = dir.join("axes.json");
+    std::fs::write(&axes, r#"{"scene.solid_fraction": [0.2, 0.3], "run.seed": {"count": 2}}"#).unwrap();
+    let out_dir = dir.join("out");
+    let sweep = || {
+        granflow().arg("sweep").arg(&spec).arg(&axes).arg("--out").arg(&out_dir).args(["--jobs", "2"]).output().unwrap()
+    };
+    let out = sweep();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = std::fs::read_to_string(out_dir.join("table.csv")).unwrap();
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(lines.len(), 5, "{table}");
+    assert!(lines[0].starts_with("point,job,status,run.seed,scene.solid_fraction,wall_seconds,collisions"), "{table}");
+    // the axes in sorted order, the last fastest
+    assert!(lines[3].starts_with("2,point-0002,succeeded,2,0.2,"), "{table}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("runs/point-0003/summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["scene"]["solid_fraction"], 0.3);
+
+    let again = sweep();
+    assert!(again.status.success());
+    assert_eq!(String::from_utf8_lossy(&again.stderr).matches("kept from an earlier run").count(), 4);
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out_dir.join("table.json")).unwrap()).unwrap();
+    assert_eq!(json["rows"].as_array().unwrap().len(), 4);
+
+    std::fs::write(&axes, r#"{"scene.solid_fraction": [0.3, 0.8]}"#).unwrap();
+    let bad = sweep();
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("points[1].scene.solid_fraction = 0.8") && err.contains("(at scene.solid_fraction = 0.8)"),
+        "{err}"
+    );
 }
