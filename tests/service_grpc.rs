@@ -438,3 +438,43 @@ async fn a_request_that_does_not_decode_is_an_invalid_argument() {
     assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
     assert!(e.message().contains("does not decode"), "{e:?}");
 }
+
+/// A sweep over gRPC: submitted, watched to its end (the fraction never goes back,
+/// the last message is finished with every point succeeded), tabulated with the
+/// point's values; a sweep with a bad point is refused whole, the point named.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_sweep_is_submitted_watched_and_tabulated() {
+    let (addr, _service) = start("sweep", Config { workers: 2, ..Config::default() }, None).await;
+    let mut c = client(&addr).await;
+    let body = json!({"base": couette(1.0), "axes": {"scene.shear_rate": [5.0, 10.0], "run.seed": {"count": 2}}});
+    let sweep = c.submit_sweep(proto::SubmitSweepRequest { sweep_json: body.to_string() }).await.unwrap().into_inner();
+    assert_eq!((sweep.points, sweep.queued + sweep.running), (4, 4));
+    let axes: Value = serde_json::from_str(&sweep.axes_json).unwrap();
+    assert_eq!(axes["scene.shear_rate"], json!([5.0, 10.0]));
+
+    let mut stream = c.watch_sweep(proto::GetSweepRequest { id: sweep.id.clone() }).await.unwrap().into_inner();
+    let mut seen = Vec::new();
+    while let Some(message) = tokio::time::timeout(Duration::from_secs(60), stream.next()).await.expect("in 60 s") {
+        seen.push(message.unwrap());
+    }
+    assert!(seen.windows(2).all(|w| w[1].fraction >= w[0].fraction - 1e-12), "fractions went back");
+    let last = seen.last().unwrap();
+    assert!(last.finished && last.succeeded == 4 && last.fraction == 1.0, "{last:?}");
+
+    let request = proto::GetSweepTableRequest { id: sweep.id.clone(), columns: vec!["scene.shear_rate".into()] };
+    let table = c.get_sweep_table(request).await.unwrap().into_inner();
+    assert_eq!(table.columns, ["point", "job", "status", "run.seed", "scene.shear_rate", "scene.shear_rate"]);
+    assert_eq!(table.rows_json.len(), 4);
+    for row in &table.rows_json {
+        let row: Value = serde_json::from_str(row).unwrap();
+        assert_eq!(row[4], row[5], "the point ran at its own shear rate: {row}");
+    }
+    assert_eq!(table.csv.lines().count(), 5);
+
+    let bad = json!({"base": couette(1.0), "axes": {"scene.solid_fraction": [0.4, 0.95]}});
+    let refused = c.submit_sweep(proto::SubmitSweepRequest { sweep_json: bad.to_string() }).await.unwrap_err();
+    assert_eq!(refused.code(), Code::InvalidArgument);
+    assert!(refused.message().contains("points[1].scene.solid_fraction"), "{}", refused.message());
+    let missing = c.get_sweep(proto::GetSweepRequest { id: "sweep-nope".into() }).await.unwrap_err();
+    assert_eq!(missing.code(), Code::NotFound);
+}

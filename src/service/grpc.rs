@@ -171,6 +171,65 @@ impl Simulations for Grpc {
             .collect();
         Ok(Response::new(Box::pin(tokio_stream::iter(chunks.into_iter().map(Ok)))))
     }
+
+    async fn submit_sweep(
+        &self,
+        request: Request<proto::SubmitSweepRequest>,
+    ) -> Result<Response<proto::Sweep>, Status> {
+        let (s, body) = (self.0.clone(), request.into_inner().sweep_json);
+        Ok(Response::new(sweep(&blocking(move || s.submit_sweep(&body)).await?)))
+    }
+
+    async fn get_sweep(&self, request: Request<proto::GetSweepRequest>) -> Result<Response<proto::Sweep>, Status> {
+        let (s, id) = (self.0.clone(), request.into_inner().id);
+        Ok(Response::new(sweep(&blocking(move || s.get_sweep(&id)).await?)))
+    }
+
+    async fn cancel_sweep(&self, request: Request<proto::GetSweepRequest>) -> Result<Response<proto::Sweep>, Status> {
+        let (s, id) = (self.0.clone(), request.into_inner().id);
+        Ok(Response::new(sweep(&blocking(move || s.cancel_sweep(&id)).await?)))
+    }
+
+    type WatchSweepStream = Streamed<proto::Sweep>;
+
+    async fn watch_sweep(
+        &self,
+        request: Request<proto::GetSweepRequest>,
+    ) -> Result<Response<Self::WatchSweepStream>, Status> {
+        let records = self.0.watch_sweep(&request.into_inner().id).await?;
+        Ok(Response::new(Box::pin(records.map(|r| Ok(sweep(&r))))))
+    }
+
+    async fn get_sweep_table(
+        &self,
+        request: Request<proto::GetSweepTableRequest>,
+    ) -> Result<Response<proto::SweepTable>, Status> {
+        let proto::GetSweepTableRequest { id, columns } = request.into_inner();
+        let columns = if columns.is_empty() { crate::sweep::columns(None) } else { columns };
+        let s = self.0.clone();
+        let table = blocking(move || s.sweep_table(&id, &columns)).await?;
+        Ok(Response::new(proto::SweepTable {
+            csv: table.csv(),
+            rows_json: table.rows.iter().map(|r| serde_json::Value::from(r.clone()).to_string()).collect(),
+            columns: table.columns,
+        }))
+    }
+}
+
+fn sweep(record: &super::sweeps::SweepRecord) -> proto::Sweep {
+    let count = |status: JobStatus| record.status.get(status.as_str()).copied().unwrap_or(0) as u32;
+    proto::Sweep {
+        id: record.id.clone(),
+        points: record.points as u32,
+        queued: count(JobStatus::Queued),
+        running: count(JobStatus::Running),
+        succeeded: count(JobStatus::Succeeded),
+        failed: count(JobStatus::Failed),
+        canceled: count(JobStatus::Canceled),
+        fraction: record.fraction,
+        finished: record.finished,
+        axes_json: serde_json::to_string(&record.axes).unwrap_or_default(),
+    }
 }
 
 fn to_proto_status(status: JobStatus) -> proto::JobStatus {
