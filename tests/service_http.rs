@@ -6,6 +6,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use granflow::service::{http, Config, Service};
+use granflow::store::jobs::Store;
 use serde_json::{json, Value};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
@@ -193,7 +194,7 @@ async fn cancel_reaches_a_running_solver_and_queued_work_survives_a_restart() {
         assert_eq!(client.delete(&next_url).send().await.unwrap().status(), 409);
     }
     // a new server on the same store: the interrupted job is queued and runs again
-    let store = granflow::store::jobs::JobStore::open(&data).unwrap();
+    let store = granflow::store::sqlite::SqliteStore::open(&data).unwrap();
     let queued = store.queued().unwrap();
     assert_eq!(queued.len(), 1, "the running job is queued again");
 }

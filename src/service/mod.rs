@@ -13,7 +13,6 @@ pub mod sweeps;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::mpsc::{channel, Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -24,8 +23,8 @@ use crate::job::{self, Control, ErrorReport, Progress};
 use crate::scene::init::PackingError;
 use crate::scene::SceneError;
 use crate::spec::{Capacity, FieldError, InitialSpec, JobSpec, ParseError};
-use crate::store::events::{Done, JobEvent, StatusChange, StressBatch};
-use crate::store::jobs::{JobRecord, JobStatus, JobStore, StoreError, StoredEvent};
+use crate::store::events::{Done, JobEvent, StressBatch};
+use crate::store::jobs::{Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent};
 use crate::store::results;
 
 /// Every way a request can fail; each has one code of `ErrorCode`'s table.
@@ -67,23 +66,26 @@ impl ServiceError {
 /// Sizes of the service.
 #[derive(Clone, Copy, Debug)]
 pub struct Config {
+    /// worker threads running jobs (0: this server only accepts and serves them)
     pub workers: usize,
     pub queue: usize,
     pub capacity: Capacity,
+    /// how long a claimed job stays this server's without a heartbeat; on a shared
+    /// store, a job whose server died is claimed again this long after
+    pub lease: Duration,
 }
 
 impl Default for Config {
     fn default() -> Self {
         let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
-        Config { workers, queue: 256, capacity: Capacity::default() }
+        Config { workers, queue: 256, capacity: Capacity::default(), lease: Duration::from_secs(15) }
     }
 }
 
 pub struct Service {
     /// open event streams
     subscribers: AtomicUsize,
-    store: Arc<JobStore>,
-    queue: Sender<String>,
+    store: Arc<dyn Store>,
     queue_size: usize,
     capacity: Capacity,
     cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
@@ -94,8 +96,9 @@ pub struct Service {
     workers: Mutex<Vec<JoinHandle<()>>>,
 }
 
-/// How often a worker looks for shutdown.
-const POLL: Duration = Duration::from_millis(100);
+/// The longest a worker waits for work before it looks again (submits here ring it
+/// at once, and on a shared store so do other servers' NOTIFYs).
+const POLL: Duration = Duration::from_secs(1);
 
 /// The pause before a job whose start the store could not record is tried again.
 const RETRY_START: Duration = Duration::from_secs(1);
@@ -108,15 +111,17 @@ const BATCH: usize = 500;
 const IDLE: Duration = Duration::from_secs(1);
 
 impl Service {
-    /// Opens the store in `data`, queues what it holds queued, starts the workers.
+    /// Opens the embedded store in `data` and starts the workers.
     pub fn start(data: &Path, config: Config) -> Result<Arc<Self>, StoreError> {
-        let store = Arc::new(JobStore::open(data)?);
-        let pending = store.queued()?;
-        let (queue, jobs) = channel();
+        Ok(Self::with_store(Arc::new(crate::store::sqlite::SqliteStore::open(data)?), config))
+    }
+
+    /// Starts the workers on `store`: each claims the oldest waiting job, runs it
+    /// under a lease it renews, and claims the next.
+    pub fn with_store(store: Arc<dyn Store>, config: Config) -> Arc<Self> {
         let service = Arc::new(Service {
             subscribers: 0.into(),
             store,
-            queue,
             queue_size: config.queue,
             capacity: config.capacity,
             cancels: Arc::default(),
@@ -124,31 +129,30 @@ impl Service {
             stopped: AtomicBool::new(false),
             workers: Mutex::default(),
         });
-        for id in pending {
-            let _ = service.queue.send(id);
-        }
-        let jobs = Arc::new(Mutex::new(jobs));
-        let handles = (0..config.workers.max(1))
-            .map(|_| {
+        // the workers' names in the store: this host and process, and the thread
+        let host = std::fs::read_to_string("/etc/hostname").map_or_else(|_| "host".into(), |h| h.trim().to_string());
+        let handles = (0..config.workers)
+            .map(|k| {
                 let pool = Pool {
-                    jobs: jobs.clone(),
-                    requeue: service.queue.clone(),
+                    name: format!("{host}:{}:{k}", std::process::id()),
                     store: service.store.clone(),
                     cancels: service.cancels.clone(),
                     stopping: service.stopping.clone(),
                     capacity: config.capacity,
+                    lease: config.lease,
                 };
                 std::thread::spawn(move || pool.work())
             })
             .collect();
         *service.workers.lock().unwrap_or_else(|e| e.into_inner()) = handles;
-        Ok(service)
+        service
     }
 
     /// Stops taking jobs, ends the event streams and stops the solvers; their jobs go
     /// back on the queue for the next start. Returns when every worker has stopped.
     pub fn shutdown(&self) {
         self.stopping.store(true, Ordering::Relaxed);
+        self.store.ring();
         let handles = std::mem::take(&mut *self.workers.lock().unwrap_or_else(|e| e.into_inner()));
         for handle in handles {
             let _ = handle.join();
@@ -182,14 +186,6 @@ impl Service {
                 "that Idempotency-Key came with another spec",
             ));
         }
-        self.cancels
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .insert(record.id.clone(), Arc::new(AtomicBool::new(false)));
-        if waiting >= self.queue_size as u64 || self.queue.send(record.id.clone()).is_err() {
-            self.store.delete(&record.id)?;
-            return Err(ServiceError::QueueFull(self.queue_size));
-        }
         Ok(record)
     }
 
@@ -204,7 +200,7 @@ impl Service {
         }
         let id = job.as_deref().unwrap_or("");
         let finished = self.store.get(id)?.is_some_and(|r| r.status.finished());
-        let ready = finished && self.store.results_dir(id).join("final_state.xyz").is_file();
+        let ready = finished && self.store.result(id, "final_state.xyz")?.is_some();
         if !ready || id.contains('/') || id.starts_with('.') {
             return Err(invalid(serde_json::json!(id), "the id of a finished job of this server"));
         }
@@ -245,13 +241,12 @@ impl Service {
 
     /// Asks a job to stop (idempotent); a queued job is canceled at once.
     pub fn cancel(&self, id: &str) -> Result<JobRecord, ServiceError> {
-        let record = self.get(id)?;
+        self.get(id)?;
+        // a job running here stops at once; one running elsewhere at its next heartbeat
         if let Some(flag) = self.cancels.lock().unwrap_or_else(|e| e.into_inner()).get(id) {
             flag.store(true, Ordering::Relaxed);
         }
-        if record.status == JobStatus::Queued {
-            self.store.finish(id, JobStatus::Canceled, None, &[])?;
-        }
+        self.store.cancel(id)?;
         self.get(id)
     }
 
@@ -269,15 +264,12 @@ impl Service {
         let record = self.get(id)?;
         let name = name.unwrap_or("summary.json");
         let known = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.') && !name.starts_with('.');
-        let path = self.store.results_dir(id).join(name);
         // files of a run cut short by a crash are never served: only a finished job's
-        // only a regular file the job wrote: never a link placed there
-        let regular = std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_file());
-        if !record.status.finished() || !known || !regular {
+        let file = if record.status.finished() && known { self.store.result(id, name)? } else { None };
+        file.ok_or_else(|| {
             let reason = if record.status.finished() { "no such result file" } else { "results come when it finishes" };
-            return Err(ServiceError::Conflict(id.into(), record.status.as_str(), reason));
-        }
-        std::fs::read(path).map_err(|e| ServiceError::Store(e.into()))
+            ServiceError::Conflict(id.into(), record.status.as_str(), reason)
+        })
     }
 
     /// The events of a job after `after`: those stored, then new ones as the job stores
@@ -406,48 +398,79 @@ pub(crate) async fn blocking<T: Send + 'static>(
     tokio::task::spawn_blocking(f).await.unwrap_or_else(|e| Err(ServiceError::Internal(e.to_string())))
 }
 
-/// What every worker thread shares.
+/// What every worker thread shares, and its own name in the store.
 struct Pool {
-    jobs: Arc<Mutex<Receiver<String>>>,
-    /// the queue's sending end, for a job put back
-    requeue: Sender<String>,
-    store: Arc<JobStore>,
+    name: String,
+    store: Arc<dyn Store>,
     cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
     stopping: Arc<AtomicBool>,
     capacity: Capacity,
+    lease: Duration,
 }
 
 impl Pool {
-    /// Takes job ids from the queue and runs them to the end, until shutdown.
+    /// Claims jobs from the store and runs them to the end, until shutdown.
     fn work(&self) {
         while !self.stopping.load(Ordering::Relaxed) {
-            let id = match self.jobs.lock().unwrap_or_else(|e| e.into_inner()).recv_timeout(POLL) {
-                Ok(id) => id,
-                Err(RecvTimeoutError::Timeout) => continue,
-                Err(RecvTimeoutError::Disconnected) => return,
+            let record = match self.store.claim(&self.name, self.lease) {
+                Ok(Some(record)) => record,
+                Ok(None) => {
+                    self.store.wait_for_work(POLL);
+                    continue;
+                }
+                // a claim the store cannot record (a full disk, a lost database)
+                // leaves the job waiting; try again a little later
+                Err(e) => {
+                    tracing::warn!(worker = %self.name, error = %e, "cannot claim a job");
+                    std::thread::sleep(RETRY_START);
+                    continue;
+                }
             };
-            let Ok(Some(record)) = self.store.get(&id) else { continue };
-            if record.status != JobStatus::Queued {
-                continue;
-            }
-            // whatever an interrupted earlier attempt wrote goes first (it frees
-            // space); a start the store cannot record (a full disk) waits its turn again
-            let _ = std::fs::remove_dir_all(self.store.results_dir(&id));
-            if let Err(e) = self.store.start_attempt(&id) {
-                tracing::warn!(job = %id, error = %e, "cannot record the job's start: it goes back on the queue");
-                std::thread::sleep(RETRY_START);
-                let _ = self.requeue.send(id);
-                continue;
-            }
+            let id = record.id.clone();
             let flag = self.cancels.lock().unwrap_or_else(|e| e.into_inner()).entry(id.clone()).or_default().clone();
-            let run = || run_one(&self.store, &record, &flag, &self.stopping, self.capacity);
-            if let Err(panic) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
-                fail_panicked(&self.store, &id, panic.as_ref());
-            }
+            let lost = AtomicBool::new(false);
+            let (ended, ending) = std::sync::mpsc::channel::<()>();
+            std::thread::scope(|scope| {
+                scope.spawn(|| self.keep_lease(&id, &flag, &lost, ending));
+                // whatever an interrupted earlier attempt wrote here goes first
+                let _ = std::fs::remove_dir_all(self.store.scratch(&id));
+                let job = Job { store: self.store.as_ref(), worker: &self.name, record: &record };
+                let run = || job.run(&flag, &lost, &self.stopping, self.capacity);
+                if let Err(panic) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
+                    job.fail_panicked(panic.as_ref());
+                }
+                drop(ended);
+            });
             // a finished job needs no cancel flag: keep the map to the live jobs
             self.cancels.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
         }
     }
+
+    /// Renews the job's lease until the run ends (`ending` disconnects); a cancel
+    /// asked on any server, or a lease lost, stops the run.
+    fn keep_lease(&self, id: &str, cancel: &AtomicBool, lost: &AtomicBool, ending: std::sync::mpsc::Receiver<()>) {
+        let every = (self.lease / 5).min(Duration::from_secs(1));
+        while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = ending.recv_timeout(every) {
+            match self.store.heartbeat(id, &self.name, self.lease) {
+                Ok(Heartbeat::Held { cancel: true }) => cancel.store(true, Ordering::Relaxed),
+                Ok(Heartbeat::Held { cancel: false }) => {}
+                Ok(Heartbeat::Lost) => {
+                    tracing::warn!(job = id, worker = %self.name, "lease lost: the run stops and writes nothing");
+                    lost.store(true, Ordering::Relaxed);
+                    cancel.store(true, Ordering::Relaxed);
+                    return;
+                }
+                Err(e) => tracing::warn!(job = id, error = %e, "cannot renew the lease"),
+            }
+        }
+    }
+}
+
+/// One claimed job and who holds it: every store write of its run names the worker.
+struct Job<'a> {
+    store: &'a dyn Store,
+    worker: &'a str,
+    record: &'a JobRecord,
 }
 
 /// A store write while a job runs has no request to fail (it is long answered):
@@ -458,102 +481,119 @@ fn logged<T>(id: &str, what: &str, result: Result<T, StoreError>) {
     }
 }
 
-/// A job whose run panicked (a bug) fails with `internal` and the panic's message;
-/// its worker goes on with the next.
-fn fail_panicked(store: &JobStore, id: &str, panic: &(dyn std::any::Any + Send)) {
-    let what: String = panic
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| panic.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "a panic without a message".into());
-    tracing::error!(job = id, panic = %what, "the run panicked");
-    let error = ErrorReport { code: ErrorCode::Internal.as_str().into(), message: format!("the run panicked: {what}") };
-    logged(id, "finish", store.finish(id, JobStatus::Failed, Some(&error), &[]));
-}
+impl Job<'_> {
+    /// A job whose run panicked (a bug) fails with `internal` and the panic's
+    /// message; its worker goes on with the next.
+    fn fail_panicked(&self, panic: &(dyn std::any::Any + Send)) {
+        let what: String = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic without a message".into());
+        tracing::error!(job = %self.record.id, panic = %what, "the run panicked");
+        let message = format!("the run panicked: {what}");
+        self.fail(ErrorCode::Internal.as_str(), message);
+    }
 
-fn run_one(store: &JobStore, record: &JobRecord, cancel: &AtomicBool, stopping: &AtomicBool, capacity: Capacity) {
-    let id = &record.id;
-    let fail = |code: &str, message: String| {
+    fn fail(&self, code: &str, message: String) {
         let error = ErrorReport { code: code.into(), message };
-        logged(id, "finish", store.finish(id, JobStatus::Failed, Some(&error), &[]));
-    };
-    let spec: JobSpec = match serde_json::from_value(record.spec.clone()) {
-        Ok(s) => s,
-        Err(e) => return fail("invalid_spec", e.to_string()),
-    };
-    tracing::info!(job = %id, "running");
-    let mut last = Instant::now();
-    let mut streamed_stress = 0;
-    // the fraction reached, for the last word of a run that did not finish
-    let mut fraction_reached = 0.0;
-    let mut on_progress = |u: &job::Update| {
-        let p = &u.progress;
-        fraction_reached = p.fraction;
-        let mut events = Vec::new();
-        if !u.stress.is_empty() {
-            events.push(JobEvent::Stress(StressBatch::new(u.stress)));
-            streamed_stress += u.stress.len();
-        }
-        events.extend(u.q6.iter().map(|q| JobEvent::Q6(*q)));
-        if last.elapsed().as_secs_f64() >= 0.25 {
-            last = Instant::now();
-            logged(id, "set_progress", store.set_progress(id, p));
-            events.push(JobEvent::Progress(*p));
-        }
-        logged(id, "append_events", store.append_events(id, &events));
-        if cancel.load(Ordering::Relaxed) || stopping.load(Ordering::Relaxed) {
-            Control::Cancel
-        } else {
-            Control::Continue
-        }
-    };
-    // a restart continues from another job's final state
-    let restart = match &spec.scene.initial {
-        InitialSpec::Restart { job: Some(from), .. } => {
-            match results::read_state(&store.results_dir(from).join("final_state.xyz")) {
-                Ok(snapshot) => Some(snapshot),
-                Err(e) => return fail("restart", format!("job {from}: {e}")),
+        self.finish(JobStatus::Failed, Some(&error), &[]);
+    }
+
+    fn finish(&self, status: JobStatus, error: Option<&ErrorReport>, last_events: &[JobEvent]) {
+        let id = &self.record.id;
+        logged(id, "finish", self.store.finish(id, self.worker, status, error, last_events));
+    }
+
+    fn run(&self, cancel: &AtomicBool, lost: &AtomicBool, stopping: &AtomicBool, capacity: Capacity) {
+        let (store, worker, id) = (self.store, self.worker, &self.record.id);
+        let spec: JobSpec = match serde_json::from_value(self.record.spec.clone()) {
+            Ok(s) => s,
+            Err(e) => return self.fail("invalid_spec", e.to_string()),
+        };
+        tracing::info!(job = %id, worker, "running");
+        let mut last = Instant::now();
+        let mut streamed_stress = 0;
+        // the fraction reached, for the last word of a run that did not finish
+        let mut fraction_reached = 0.0;
+        let mut on_progress = |u: &job::Update| {
+            let p = &u.progress;
+            fraction_reached = p.fraction;
+            let mut events = Vec::new();
+            if !u.stress.is_empty() {
+                events.push(JobEvent::Stress(StressBatch::new(u.stress)));
+                streamed_stress += u.stress.len();
             }
-        }
-        _ => None,
-    };
-    let requeue = || {
+            events.extend(u.q6.iter().map(|q| JobEvent::Q6(*q)));
+            if last.elapsed().as_secs_f64() >= 0.25 {
+                last = Instant::now();
+                logged(id, "set_progress", store.set_progress(id, worker, p));
+                events.push(JobEvent::Progress(*p));
+            }
+            logged(id, "append_events", store.append_events(id, worker, &events));
+            if cancel.load(Ordering::Relaxed) || stopping.load(Ordering::Relaxed) {
+                Control::Cancel
+            } else {
+                Control::Continue
+            }
+        };
+        // a restart continues from another job's final state
+        let restart = match &spec.scene.initial {
+            InitialSpec::Restart { job: Some(from), .. } => {
+                let file = store.result(from, "final_state.xyz");
+                let text = match file {
+                    Ok(Some(bytes)) => String::from_utf8_lossy(&bytes).into_owned(),
+                    Ok(None) => return self.fail("restart", format!("job {from} has no final_state.xyz")),
+                    Err(e) => return self.fail("restart", format!("job {from}: {e}")),
+                };
+                match results::read_extended_xyz(&text) {
+                    Ok(snapshot) => Some(snapshot),
+                    Err(e) => return self.fail("restart", format!("job {from}: final_state.xyz: {e}")),
+                }
+            }
+            _ => None,
+        };
         // interrupted by shutdown, not by its owner: it runs again at the next start
-        logged(id, "set_status", store.set_status(id, JobStatus::Queued, None));
-        logged(id, "append_events", store.append_events(id, &[StatusChange::queued_because("server stopped")]));
-    };
-    // interrupted by shutdown and not also cancelled by its owner
-    let interrupted = || stopping.load(Ordering::Relaxed) && !cancel.load(Ordering::Relaxed);
-    let mut outcome = match job::run(&spec, capacity, restart.as_ref(), &mut on_progress) {
-        Ok(o) => o,
-        // stopped while it packed: no run to write
-        Err(SceneError::Packing(PackingError::Stopped)) if interrupted() => return requeue(),
-        Err(SceneError::Packing(PackingError::Stopped)) => {
-            return logged(id, "finish", store.finish(id, JobStatus::Canceled, None, &[]));
+        let requeue = || logged(id, "requeue", store.requeue(id, worker, "server stopped"));
+        // interrupted by shutdown and not also cancelled by its owner
+        let interrupted = || stopping.load(Ordering::Relaxed) && !cancel.load(Ordering::Relaxed);
+        let outcome = job::run(&spec, capacity, restart.as_ref(), &mut on_progress);
+        // another worker holds the job now: this run's end is not its to write
+        if lost.load(Ordering::Relaxed) {
+            return;
         }
-        Err(e) => return fail("scene", e.to_string()),
-    };
-    if interrupted() && outcome.summary.status == job::Status::Canceled {
-        return requeue();
+        let mut outcome = match outcome {
+            Ok(o) => o,
+            // stopped while it packed: no run to write
+            Err(SceneError::Packing(PackingError::Stopped)) if interrupted() => return requeue(),
+            Err(SceneError::Packing(PackingError::Stopped)) => return self.finish(JobStatus::Canceled, None, &[]),
+            Err(e) => return self.fail("scene", e.to_string()),
+        };
+        if interrupted() && outcome.summary.status == job::Status::Canceled {
+            return requeue();
+        }
+        let dir = store.scratch(id);
+        if let Err(e) = results::write_run(&dir, &mut outcome) {
+            return self.fail("store", format!("cannot write the results to {}: {e}", dir.display()));
+        }
+        if let Err(e) = store.keep_results(id, worker) {
+            return self.fail("store", format!("cannot keep the results of {id}: {e}"));
+        }
+        let status = JobStatus::from(outcome.summary.status);
+        let error = outcome.summary.error.clone();
+        // the last word on progress is the run's own
+        let progress = Progress::finished(&outcome.summary, fraction_reached);
+        logged(id, "set_progress", store.set_progress(id, worker, &progress));
+        let code = error.as_ref().map_or("", |e| e.code.as_str());
+        tracing::info!(job = %id, status = status.as_str(), code, wall_seconds = progress.wall_seconds, "finished");
+        let rest = &outcome.stress[streamed_stress.min(outcome.stress.len())..];
+        let mut last_events = Vec::new();
+        if !rest.is_empty() {
+            last_events.push(JobEvent::Stress(StressBatch::new(rest)));
+        }
+        last_events.push(JobEvent::Progress(progress));
+        self.finish(status, error.as_ref(), &last_events);
     }
-    let dir = store.results_dir(id);
-    if let Err(e) = results::write_run(&dir, &mut outcome) {
-        return fail("store", format!("cannot write the results to {}: {e}", dir.display()));
-    }
-    let status = JobStatus::from(outcome.summary.status);
-    let error = outcome.summary.error.clone();
-    // the last word on progress is the run's own
-    let progress = Progress::finished(&outcome.summary, fraction_reached);
-    logged(id, "set_progress", store.set_progress(id, &progress));
-    let code = error.as_ref().map_or("", |e| e.code.as_str());
-    tracing::info!(job = %id, status = status.as_str(), code, wall_seconds = progress.wall_seconds, "finished");
-    let rest = &outcome.stress[streamed_stress.min(outcome.stress.len())..];
-    let mut last_events = Vec::new();
-    if !rest.is_empty() {
-        last_events.push(JobEvent::Stress(StressBatch::new(rest)));
-    }
-    last_events.push(JobEvent::Progress(progress));
-    logged(id, "finish", store.finish(id, status, error.as_ref(), &last_events));
 }
 
 #[cfg(test)]
@@ -566,11 +606,12 @@ mod tests {
     fn a_panicked_run_fails_its_job_as_internal() {
         let dir = std::env::temp_dir().join(format!("granflow-panic-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let store = JobStore::open(&dir).unwrap();
-        let id = store.insert(&serde_json::json!({}), None).unwrap().0.id;
-        store.set_status(&id, JobStatus::Running, None).unwrap();
+        let store = crate::store::sqlite::SqliteStore::open(&dir).unwrap();
+        store.insert(&serde_json::json!({}), None).unwrap();
+        let record = store.claim("w", Duration::from_secs(10)).unwrap().unwrap();
+        let id = record.id.clone();
         let panic = std::panic::catch_unwind(|| panic!("bins of {} s", 0.0)).unwrap_err();
-        fail_panicked(&store, &id, panic.as_ref());
+        Job { store: &store, worker: "w", record: &record }.fail_panicked(panic.as_ref());
         let record = store.get(&id).unwrap().unwrap();
         assert_eq!(record.status, JobStatus::Failed);
         let error = record.error.unwrap();

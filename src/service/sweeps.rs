@@ -2,7 +2,6 @@
 //! point in the store, and the sweep's status and table read from its jobs.
 
 use std::collections::BTreeMap;
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use serde::Serialize;
@@ -55,18 +54,7 @@ impl Service {
             return Err(ServiceError::QueueFull(self.queue_size));
         }
         let stored = serde_json::to_value(&request).unwrap_or(serde_json::Value::Null);
-        let (id, jobs) = self.store.insert_sweep(&stored, &specs)?;
-        {
-            let mut cancels = self.cancels.lock().unwrap_or_else(|e| e.into_inner());
-            for job in &jobs {
-                cancels.insert(job.clone(), Arc::new(AtomicBool::new(false)));
-            }
-        }
-        for job in jobs {
-            if self.queue.send(job).is_err() {
-                return Err(ServiceError::Internal("the worker pool has stopped".into()));
-            }
-        }
+        let (id, _) = self.store.insert_sweep(&stored, &specs)?;
         self.get_sweep(&id)
     }
 
@@ -103,9 +91,7 @@ impl Service {
         let mut results = Vec::new();
         for (index, job) in self.store.sweep_jobs(id)? {
             let summary = if job.status.finished() {
-                std::fs::read(self.store.results_dir(&job.id).join("summary.json"))
-                    .ok()
-                    .and_then(|bytes| serde_json::from_slice(&bytes).ok())
+                self.store.result(&job.id, "summary.json")?.and_then(|bytes| serde_json::from_slice(&bytes).ok())
             } else {
                 None
             };

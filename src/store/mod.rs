@@ -5,4 +5,6 @@ pub mod events;
 pub mod export;
 pub mod figures;
 pub mod jobs;
+pub mod postgres;
 pub mod results;
+pub mod sqlite;

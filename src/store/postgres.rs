@@ -1,0 +1,532 @@
+//! The shared store: jobs, event logs and result files in PostgreSQL, so that any
+//! server or worker on it can accept a job, run it, stream it and serve its results.
+//! Claims take the oldest waiting job with `FOR UPDATE SKIP LOCKED` under a lease the
+//! worker renews; every write of a running job checks, under the job's row lock,
+//! that its worker still holds it. Appends and new work are announced with
+//! `NOTIFY`, which a listener thread turns into the same wake-ups as the embedded
+//! store's, so a stream on one server follows a job running on another.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Weak};
+use std::time::Duration;
+
+use postgres::fallible_iterator::FallibleIterator;
+use postgres::{GenericClient, NoTls, Row, Transaction};
+use r2d2_postgres::PostgresConnectionManager;
+
+use super::events::{Done, JobEvent, StatusChange};
+use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, MAX_CRASHES};
+use crate::job::{ErrorReport, Progress};
+
+/// The schema, one step per version, applied in order under an advisory lock so
+/// that servers starting together apply each once.
+const MIGRATIONS: &[&str] = &[
+    // 1: jobs with leases, their event logs, result files, sweeps
+    "CREATE TABLE jobs (
+        seq BIGSERIAL PRIMARY KEY,
+        id TEXT UNIQUE NOT NULL,
+        status TEXT NOT NULL,
+        spec TEXT NOT NULL,
+        progress TEXT,
+        error TEXT,
+        idempotency_key TEXT UNIQUE,
+        crashes INTEGER NOT NULL DEFAULT 0,
+        sweep TEXT,
+        point INTEGER,
+        owner TEXT,
+        lease_until TIMESTAMPTZ,
+        cancel_requested BOOLEAN NOT NULL DEFAULT FALSE
+    );
+    CREATE INDEX jobs_waiting ON jobs (status, seq);
+    CREATE INDEX jobs_by_sweep ON jobs (sweep, point);
+    CREATE TABLE events (
+        job TEXT NOT NULL,
+        seq BIGINT NOT NULL,
+        kind TEXT NOT NULL,
+        data TEXT NOT NULL,
+        PRIMARY KEY (job, seq)
+    );
+    CREATE TABLE files (
+        job TEXT NOT NULL,
+        name TEXT NOT NULL,
+        data BYTEA NOT NULL,
+        PRIMARY KEY (job, name)
+    );
+    CREATE TABLE sweeps (
+        seq BIGSERIAL PRIMARY KEY,
+        id TEXT UNIQUE NOT NULL,
+        spec TEXT NOT NULL
+    );",
+];
+
+/// Channels of NOTIFY: events appended (streams wake), work to claim (workers wake).
+const EVENTS: &str = "granflow_events";
+const WORK: &str = "granflow_work";
+
+const RECORD: &str = "SELECT id, status, spec, progress, error FROM jobs";
+
+type Pool = r2d2::Pool<PostgresConnectionManager<NoTls>>;
+
+/// What the listener thread wakes; it stops once the store is gone.
+struct Wakers {
+    appended: tokio::sync::watch::Sender<u64>,
+    work: Bell,
+}
+
+pub struct PostgresStore {
+    pool: Pool,
+    wakers: Arc<Wakers>,
+    /// where runs write their files before they are kept in the database
+    scratch: PathBuf,
+}
+
+impl PostgresStore {
+    /// Connects (a pool of up to 16 connections), brings the schema up to date, and
+    /// starts listening for other servers' appends and work. Blocks: call it off the
+    /// async runtime's threads.
+    pub fn open(dsn: &str) -> Result<Self, StoreError> {
+        let config: postgres::Config = dsn.parse()?;
+        let manager = PostgresConnectionManager::new(config.clone(), NoTls);
+        let pool = r2d2::Pool::builder().max_size(16).connection_timeout(Duration::from_secs(10)).build(manager)?;
+        migrate(&mut *pool.get()?)?;
+        let wakers = Arc::new(Wakers { appended: tokio::sync::watch::Sender::new(0), work: Bell::default() });
+        listen(config, Arc::downgrade(&wakers));
+        // one folder per store: two stores of one process (tests, on two schemas) may
+        // hold jobs of the same id
+        static OPENED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = OPENED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let scratch = std::env::temp_dir().join(format!("granflow-scratch-{}-{n}", std::process::id()));
+        Ok(PostgresStore { pool, wakers, scratch })
+    }
+
+    fn client(&self) -> Result<r2d2::PooledConnection<PostgresConnectionManager<NoTls>>, StoreError> {
+        Ok(self.pool.get()?)
+    }
+
+    /// Runs `write` in a transaction if `worker` holds the running job `id` (its row
+    /// locked until the end, so no claim or other write comes between).
+    fn as_owner<T>(
+        &self,
+        id: &str,
+        worker: &str,
+        write: impl FnOnce(&mut Transaction) -> Result<T, postgres::Error>,
+    ) -> Result<T, StoreError> {
+        let mut client = self.client()?;
+        let mut tx = client.transaction()?;
+        let owner = tx.query_opt("SELECT owner FROM jobs WHERE id = $1 AND status = 'running' FOR UPDATE", &[&id])?;
+        if owner.and_then(|r| r.get::<_, Option<String>>(0)).as_deref() != Some(worker) {
+            return Err(StoreError::LeaseLost(id.into()));
+        }
+        let out = write(&mut tx)?;
+        tx.commit()?;
+        Ok(out)
+    }
+}
+
+fn migrate(client: &mut postgres::Client) -> Result<(), postgres::Error> {
+    let mut tx = client.transaction()?;
+    // one server at a time: the lock's key is this schema's name
+    tx.execute("SELECT pg_advisory_xact_lock(hashtext('granflow:' || current_schema()))", &[])?;
+    tx.batch_execute("CREATE TABLE IF NOT EXISTS granflow_migrations (version INTEGER PRIMARY KEY, applied_at TIMESTAMPTZ NOT NULL DEFAULT now())")?;
+    let applied: i32 = tx.query_one("SELECT COALESCE(MAX(version), 0) FROM granflow_migrations", &[])?.get(0);
+    for (k, sql) in MIGRATIONS.iter().enumerate().skip(applied as usize) {
+        tx.batch_execute(sql)?;
+        tx.execute("INSERT INTO granflow_migrations (version) VALUES ($1)", &[&(k as i32 + 1)])?;
+    }
+    tx.commit()
+}
+
+/// A thread on its own connection that LISTENs and wakes the store's streams and
+/// workers; it reconnects after an error, and ends when the store is dropped.
+fn listen(config: postgres::Config, wakers: Weak<Wakers>) {
+    std::thread::spawn(move || {
+        while wakers.strong_count() > 0 {
+            let Ok(mut client) = config.connect(NoTls) else {
+                std::thread::sleep(Duration::from_secs(1));
+                continue;
+            };
+            if client.batch_execute(&format!("LISTEN {EVENTS}; LISTEN {WORK};")).is_err() {
+                std::thread::sleep(Duration::from_secs(1));
+                continue;
+            }
+            // what happened while nobody listened is read by the polls this wakes
+            let mut heard = [true, true];
+            loop {
+                if let Some(w) = wakers.upgrade() {
+                    if heard[0] {
+                        w.appended.send_modify(|n| *n = n.wrapping_add(1));
+                    }
+                    if heard[1] {
+                        w.work.ring();
+                    }
+                } else {
+                    return;
+                }
+                heard = [false, false];
+                let mut notifications = client.notifications();
+                let mut arriving = notifications.timeout_iter(Duration::from_millis(500));
+                // a burst is heard at its first arrivals; the polls it wakes read the rest
+                let mut failed = false;
+                for _ in 0..64 {
+                    match arriving.next() {
+                        Ok(Some(n)) => heard[usize::from(n.channel() == WORK)] = true,
+                        Ok(None) => break,
+                        Err(_) => failed = true,
+                    }
+                    if failed || heard == [true, true] {
+                        break;
+                    }
+                }
+                drop(arriving);
+                drop(notifications);
+                if failed || client.is_closed() {
+                    break;
+                }
+            }
+        }
+    });
+}
+
+fn notify(client: &mut impl GenericClient, channel: &str) -> Result<(), postgres::Error> {
+    client.execute("SELECT pg_notify($1, '')", &[&channel]).map(|_| ())
+}
+
+fn record(r: &Row) -> JobRecord {
+    fn json<T: serde::de::DeserializeOwned>(s: Option<String>) -> Option<T> {
+        s.and_then(|s| serde_json::from_str(&s).ok())
+    }
+    let status: String = r.get(1);
+    JobRecord {
+        id: r.get(0),
+        status: JobStatus::parse(&status).unwrap_or(JobStatus::Failed),
+        spec: json(Some(r.get(2))).unwrap_or(serde_json::Value::Null),
+        progress: json(r.get(3)),
+        error: json(r.get(4)),
+    }
+}
+
+fn insert_job(
+    tx: &mut Transaction,
+    spec: &serde_json::Value,
+    idempotency_key: Option<&str>,
+    point: Option<(&str, usize)>,
+) -> Result<Option<String>, postgres::Error> {
+    let seq: i64 = tx.query_one("SELECT nextval(pg_get_serial_sequence('jobs', 'seq'))", &[])?.get(0);
+    let id = format!("job-{seq:08}");
+    let (sweep, point) = (point.map(|p| p.0), point.map(|p| p.1 as i32));
+    let inserted = tx.execute(
+        "INSERT INTO jobs (seq, id, status, spec, idempotency_key, sweep, point) VALUES ($1, $2, 'queued', $3, $4, $5, $6)
+         ON CONFLICT (idempotency_key) DO NOTHING",
+        &[&seq, &id, &spec.to_string(), &idempotency_key, &sweep, &point],
+    )?;
+    Ok((inserted == 1).then_some(id))
+}
+
+fn insert_events(tx: &mut Transaction, id: &str, events: &[JobEvent]) -> Result<(), postgres::Error> {
+    let mut seq: i64 = tx.query_one("SELECT COALESCE(MAX(seq), 0) FROM events WHERE job = $1", &[&id])?.get(0);
+    for event in events {
+        seq += 1;
+        tx.execute(
+            "INSERT INTO events (job, seq, kind, data) VALUES ($1, $2, $3, $4)",
+            &[&id, &seq, &event.kind(), &event.data()],
+        )?;
+    }
+    notify(tx, EVENTS)
+}
+
+fn start_attempt(tx: &mut Transaction, id: &str) -> Result<(), postgres::Error> {
+    let last = tx.query_opt("SELECT seq, kind FROM events WHERE job = $1 ORDER BY seq DESC LIMIT 1", &[&id])?;
+    if let Some(row) = last {
+        let (seq, kind): (i64, String) = (row.get(0), row.get(1));
+        tx.execute("DELETE FROM events WHERE job = $1 AND seq < $2", &[&id, &seq])?;
+        if kind != "status" {
+            let marker = StatusChange::queued_because("an earlier attempt was interrupted by a crash").data();
+            tx.execute(
+                "UPDATE events SET kind = 'status', data = $3 WHERE job = $1 AND seq = $2",
+                &[&id, &seq, &marker],
+            )?;
+        }
+    }
+    insert_events(tx, id, &[StatusChange::to(JobStatus::Running)])
+}
+
+fn finish_in(
+    tx: &mut Transaction,
+    id: &str,
+    status: JobStatus,
+    error: Option<&ErrorReport>,
+    last_events: &[JobEvent],
+) -> Result<(), postgres::Error> {
+    let error_json = error.and_then(|e| serde_json::to_string(e).ok());
+    tx.execute(
+        "UPDATE jobs SET status = $2, error = $3, owner = NULL, lease_until = NULL WHERE id = $1",
+        &[&id, &status.as_str(), &error_json],
+    )?;
+    let change = JobEvent::Status(StatusChange { status, error: error.cloned(), reason: None });
+    let events: Vec<JobEvent> = last_events.iter().cloned().chain([change, JobEvent::Done(Done {})]).collect();
+    insert_events(tx, id, &events)
+}
+
+fn crashed() -> ErrorReport {
+    ErrorReport {
+        code: "internal".into(),
+        message: format!("the job's lease ran out {MAX_CRASHES} times (its workers died): it is not run again"),
+    }
+}
+
+fn seconds(d: Duration) -> f64 {
+    d.as_secs_f64()
+}
+
+impl Store for PostgresStore {
+    fn insert(&self, spec: &serde_json::Value, idempotency_key: Option<&str>) -> Result<(JobRecord, bool), StoreError> {
+        let mut client = self.client()?;
+        let mut tx = client.transaction()?;
+        let Some(id) = insert_job(&mut tx, spec, idempotency_key, None)? else {
+            drop(tx);
+            let row = client.query_one(&format!("{RECORD} WHERE idempotency_key = $1"), &[&idempotency_key])?;
+            return Ok((record(&row), false));
+        };
+        notify(&mut tx, WORK)?;
+        tx.commit()?;
+        Ok((JobRecord { id, status: JobStatus::Queued, spec: spec.clone(), progress: None, error: None }, true))
+    }
+
+    fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
+        Ok(self.client()?.query_opt(&format!("{RECORD} WHERE id = $1"), &[&id])?.as_ref().map(record))
+    }
+
+    fn counts(&self) -> Result<(Vec<(JobStatus, u64)>, f64), StoreError> {
+        let mut client = self.client()?;
+        let rows = client.query("SELECT status, COUNT(*) FROM jobs GROUP BY status", &[])?;
+        let counts =
+            rows.iter().filter_map(|r| Some((JobStatus::parse(r.get(0))?, r.get::<_, i64>(1) as u64))).collect();
+        let rate: Option<f64> = client
+            .query_one(
+                "SELECT SUM((progress::json ->> 'events_per_second')::float8) FROM jobs WHERE status = 'running'",
+                &[],
+            )?
+            .get(0);
+        Ok((counts, rate.unwrap_or(0.0)))
+    }
+
+    fn list(&self, statuses: &[JobStatus], limit: usize, from: Option<&str>) -> Result<Vec<JobRecord>, StoreError> {
+        let names: Vec<&str> = statuses.iter().map(|s| s.as_str()).collect();
+        let rows = self.client()?.query(
+            &format!(
+                "{RECORD} WHERE id > $1 AND (cardinality($2::text[]) = 0 OR status = ANY($2)) ORDER BY id LIMIT $3"
+            ),
+            &[&from.unwrap_or(""), &names, &(limit as i64)],
+        )?;
+        Ok(rows.iter().map(record).collect())
+    }
+
+    fn queued(&self) -> Result<Vec<String>, StoreError> {
+        let rows = self.client()?.query("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq", &[])?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
+
+    fn delete(&self, id: &str) -> Result<(), StoreError> {
+        let mut client = self.client()?;
+        let mut tx = client.transaction()?;
+        tx.execute("DELETE FROM files WHERE job = $1", &[&id])?;
+        tx.execute("DELETE FROM events WHERE job = $1", &[&id])?;
+        tx.execute("DELETE FROM jobs WHERE id = $1", &[&id])?;
+        tx.commit()?;
+        Ok(())
+    }
+
+    fn insert_sweep(
+        &self,
+        sweep: &serde_json::Value,
+        points: &[serde_json::Value],
+    ) -> Result<(String, Vec<String>), StoreError> {
+        let mut client = self.client()?;
+        let mut tx = client.transaction()?;
+        let seq: i64 = tx.query_one("SELECT nextval(pg_get_serial_sequence('sweeps', 'seq'))", &[])?.get(0);
+        let id = format!("sweep-{seq:08}");
+        tx.execute("INSERT INTO sweeps (seq, id, spec) VALUES ($1, $2, $3)", &[&seq, &id, &sweep.to_string()])?;
+        let mut jobs = Vec::with_capacity(points.len());
+        for (k, spec) in points.iter().enumerate() {
+            jobs.extend(insert_job(&mut tx, spec, None, Some((&id, k)))?);
+        }
+        notify(&mut tx, WORK)?;
+        tx.commit()?;
+        Ok((id, jobs))
+    }
+
+    fn sweep(&self, id: &str) -> Result<Option<serde_json::Value>, StoreError> {
+        let row = self.client()?.query_opt("SELECT spec FROM sweeps WHERE id = $1", &[&id])?;
+        Ok(row.and_then(|r| serde_json::from_str(r.get(0)).ok()))
+    }
+
+    fn sweep_jobs(&self, id: &str) -> Result<Vec<(usize, JobRecord)>, StoreError> {
+        let rows = self.client()?.query(
+            "SELECT id, status, spec, progress, error, point FROM jobs WHERE sweep = $1 ORDER BY point",
+            &[&id],
+        )?;
+        Ok(rows.iter().map(|r| (r.get::<_, i32>(5) as usize, record(r))).collect())
+    }
+
+    fn forget_sweep(&self, id: &str) -> Result<(), StoreError> {
+        self.client()?.execute("DELETE FROM sweeps WHERE id = $1", &[&id])?;
+        Ok(())
+    }
+
+    fn claim(&self, worker: &str, lease: Duration) -> Result<Option<JobRecord>, StoreError> {
+        let mut client = self.client()?;
+        let mut tx = client.transaction()?;
+        let claimed = loop {
+            let next = tx.query_opt(
+                "SELECT id, status, crashes FROM jobs
+                 WHERE status = 'queued' OR (status = 'running' AND lease_until < now())
+                 ORDER BY seq LIMIT 1 FOR UPDATE SKIP LOCKED",
+                &[],
+            )?;
+            let Some(row) = next else { break None };
+            let (id, status, crashes): (String, String, i32) = (row.get(0), row.get(1), row.get(2));
+            if status == "running" {
+                tx.execute("UPDATE jobs SET crashes = crashes + 1 WHERE id = $1", &[&id])?;
+                if crashes + 1 >= MAX_CRASHES as i32 {
+                    finish_in(&mut tx, &id, JobStatus::Failed, Some(&crashed()), &[])?;
+                    continue;
+                }
+            }
+            start_attempt(&mut tx, &id)?;
+            tx.execute(
+                "UPDATE jobs SET status = 'running', error = NULL, owner = $2,
+                 lease_until = now() + make_interval(secs => $3), cancel_requested = FALSE WHERE id = $1",
+                &[&id, &worker, &seconds(lease)],
+            )?;
+            break Some(record(&tx.query_one(&format!("{RECORD} WHERE id = $1"), &[&id])?));
+        };
+        tx.commit()?;
+        Ok(claimed)
+    }
+
+    fn heartbeat(&self, id: &str, worker: &str, lease: Duration) -> Result<Heartbeat, StoreError> {
+        let row = self.client()?.query_opt(
+            "UPDATE jobs SET lease_until = now() + make_interval(secs => $3)
+             WHERE id = $1 AND owner = $2 AND status = 'running' RETURNING cancel_requested",
+            &[&id, &worker, &seconds(lease)],
+        )?;
+        Ok(row.map_or(Heartbeat::Lost, |r| Heartbeat::Held { cancel: r.get(0) }))
+    }
+
+    fn cancel(&self, id: &str) -> Result<bool, StoreError> {
+        let mut client = self.client()?;
+        let mut tx = client.transaction()?;
+        let status: Option<String> =
+            tx.query_opt("SELECT status FROM jobs WHERE id = $1 FOR UPDATE", &[&id])?.map(|r| r.get(0));
+        let canceled = match status.as_deref() {
+            Some("queued") => {
+                finish_in(&mut tx, id, JobStatus::Canceled, None, &[])?;
+                true
+            }
+            Some("running") => {
+                tx.execute("UPDATE jobs SET cancel_requested = TRUE WHERE id = $1", &[&id])?;
+                false
+            }
+            _ => false,
+        };
+        tx.commit()?;
+        Ok(canceled)
+    }
+
+    fn requeue(&self, id: &str, worker: &str, reason: &str) -> Result<(), StoreError> {
+        self.as_owner(id, worker, |tx| {
+            tx.execute("UPDATE jobs SET status = 'queued', owner = NULL, lease_until = NULL WHERE id = $1", &[&id])?;
+            insert_events(tx, id, &[StatusChange::queued_because(reason)])?;
+            notify(tx, WORK)
+        })
+    }
+
+    fn set_progress(&self, id: &str, worker: &str, progress: &Progress) -> Result<(), StoreError> {
+        let progress = serde_json::to_string(progress).unwrap_or_default();
+        self.as_owner(id, worker, |tx| {
+            tx.execute("UPDATE jobs SET progress = $2 WHERE id = $1", &[&id, &progress]).map(|_| ())
+        })
+    }
+
+    fn append_events(&self, id: &str, worker: &str, events: &[JobEvent]) -> Result<(), StoreError> {
+        if events.is_empty() {
+            return Ok(());
+        }
+        self.as_owner(id, worker, |tx| insert_events(tx, id, events))
+    }
+
+    fn finish(
+        &self,
+        id: &str,
+        worker: &str,
+        status: JobStatus,
+        error: Option<&ErrorReport>,
+        last_events: &[JobEvent],
+    ) -> Result<(), StoreError> {
+        self.as_owner(id, worker, |tx| finish_in(tx, id, status, error, last_events))
+    }
+
+    fn has_ended(&self, id: &str) -> Result<bool, StoreError> {
+        let sql = "SELECT EXISTS (SELECT 1 FROM events WHERE job = $1 AND kind = 'done')";
+        Ok(self.client()?.query_one(sql, &[&id])?.get(0))
+    }
+
+    fn events_after(&self, id: &str, after: u64, limit: usize) -> Result<Vec<StoredEvent>, StoreError> {
+        let after = after.min(i64::MAX as u64) as i64;
+        let rows = self.client()?.query(
+            "SELECT seq, kind, data FROM events WHERE job = $1 AND seq > $2 ORDER BY seq LIMIT $3",
+            &[&id, &after, &(limit as i64)],
+        )?;
+        Ok(rows
+            .iter()
+            .map(|r| StoredEvent { seq: r.get::<_, i64>(0) as u64, kind: r.get(1), data: r.get(2) })
+            .collect())
+    }
+
+    fn subscribe(&self) -> tokio::sync::watch::Receiver<u64> {
+        self.wakers.appended.subscribe()
+    }
+
+    fn wake(&self) {
+        self.wakers.appended.send_modify(|n| *n = n.wrapping_add(1));
+    }
+
+    fn wait_for_work(&self, timeout: Duration) {
+        self.wakers.work.wait(timeout);
+    }
+
+    fn ring(&self) {
+        self.wakers.work.ring();
+    }
+
+    fn scratch(&self, id: &str) -> PathBuf {
+        self.scratch.join(id)
+    }
+
+    /// Every regular file of the run's folder, in one transaction, then the folder
+    /// is removed.
+    fn keep_results(&self, id: &str, worker: &str) -> Result<(), StoreError> {
+        let dir = self.scratch(id);
+        let mut files = Vec::new();
+        for entry in std::fs::read_dir(&dir)? {
+            let entry = entry?;
+            if entry.file_type()?.is_file() {
+                files.push((entry.file_name().to_string_lossy().into_owned(), std::fs::read(entry.path())?));
+            }
+        }
+        self.as_owner(id, worker, |tx| {
+            tx.execute("DELETE FROM files WHERE job = $1", &[&id])?;
+            for (name, data) in &files {
+                tx.execute("INSERT INTO files (job, name, data) VALUES ($1, $2, $3)", &[&id, name, data])?;
+            }
+            Ok(())
+        })?;
+        std::fs::remove_dir_all(dir)?;
+        Ok(())
+    }
+
+    fn result(&self, id: &str, name: &str) -> Result<Option<Vec<u8>>, StoreError> {
+        let row = self.client()?.query_opt("SELECT data FROM files WHERE job = $1 AND name = $2", &[&id, &name])?;
+        Ok(row.map(|r| r.get(0)))
+    }
+}

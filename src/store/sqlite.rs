@@ -1,0 +1,605 @@
+//! The embedded store of one server: job records in an SQLite database (WAL) in the
+//! data directory, result files under `jobs/<id>/`. It belongs to one process: a job
+//! that was running when that process stopped is queued again when the store opens
+//! (failed at its `MAX_CRASHES`th crash), so it does not wait out its lease.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, SystemTime};
+
+use rusqlite::{params, Connection, OptionalExtension, Transaction};
+
+use super::events::{Done, JobEvent, StatusChange};
+use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, MAX_CRASHES};
+use crate::job::{ErrorReport, Progress};
+
+pub struct SqliteStore {
+    conn: Mutex<Connection>,
+    dir: PathBuf,
+    /// bumped after every append: streams wait on it instead of polling
+    appended: tokio::sync::watch::Sender<u64>,
+    work: Bell,
+}
+
+/// Seconds since 1970: one process holds the leases, so its clock is the only one.
+fn now() -> f64 {
+    SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
+}
+
+const RECORD: &str = "SELECT id, status, spec, progress, error FROM jobs";
+
+impl SqliteStore {
+    /// Opens (or creates) the store in `dir`; running jobs go back to the queue (or
+    /// fail, at their `MAX_CRASHES`th crash).
+    pub fn open(dir: &Path) -> Result<Self, StoreError> {
+        std::fs::create_dir_all(dir.join("jobs"))?;
+        let conn = Connection::open(dir.join("granflow.sqlite"))?;
+        conn.pragma_update(None, "journal_mode", "WAL")?;
+        conn.pragma_update(None, "synchronous", "FULL")?;
+        conn.execute_batch(
+            "CREATE TABLE IF NOT EXISTS jobs (
+                seq INTEGER PRIMARY KEY AUTOINCREMENT,
+                id TEXT UNIQUE NOT NULL,
+                status TEXT NOT NULL,
+                spec TEXT NOT NULL,
+                progress TEXT,
+                error TEXT,
+                idempotency_key TEXT UNIQUE
+            );
+            CREATE TABLE IF NOT EXISTS events (
+                job TEXT NOT NULL,
+                seq INTEGER NOT NULL,
+                kind TEXT NOT NULL,
+                data TEXT NOT NULL,
+                PRIMARY KEY (job, seq)
+            );",
+        )?;
+        // columns that came after the first stores: added where they are missing
+        for (column, added) in [
+            ("crashes", "ALTER TABLE jobs ADD COLUMN crashes INTEGER NOT NULL DEFAULT 0;"),
+            ("sweep", "ALTER TABLE jobs ADD COLUMN sweep TEXT; ALTER TABLE jobs ADD COLUMN point INTEGER;"),
+            (
+                "owner",
+                "ALTER TABLE jobs ADD COLUMN owner TEXT; ALTER TABLE jobs ADD COLUMN lease_until REAL;
+                 ALTER TABLE jobs ADD COLUMN cancel_requested INTEGER NOT NULL DEFAULT 0;",
+            ),
+        ] {
+            if conn.prepare(&format!("SELECT {column} FROM jobs LIMIT 0")).is_err() {
+                conn.execute_batch(added)?;
+            }
+        }
+        conn.execute_batch(
+            "CREATE TABLE IF NOT EXISTS sweeps (
+                seq INTEGER PRIMARY KEY AUTOINCREMENT,
+                id TEXT UNIQUE NOT NULL,
+                spec TEXT NOT NULL
+            );
+            CREATE INDEX IF NOT EXISTS jobs_by_sweep ON jobs (sweep, point);",
+        )?;
+        // a job running now was interrupted by a crash: it runs again, unless it was
+        // running at each of the last MAX_CRASHES crashes (it may be their cause)
+        let tx = conn.unchecked_transaction()?;
+        tx.execute("UPDATE jobs SET crashes = crashes + 1 WHERE status = 'running'", [])?;
+        let failed: Vec<String> = {
+            let mut stmt = tx.prepare("SELECT id FROM jobs WHERE status = 'running' AND crashes >= ?1")?;
+            let rows = stmt.query_map([MAX_CRASHES], |r| r.get(0))?;
+            rows.collect::<Result<_, _>>()?
+        };
+        for id in &failed {
+            finish_in(&tx, id, JobStatus::Failed, Some(&crashed()), &[])?;
+        }
+        tx.execute(
+            "UPDATE jobs SET status = 'queued', progress = NULL, owner = NULL, lease_until = NULL WHERE status = 'running'",
+            [],
+        )?;
+        tx.commit()?;
+        Ok(SqliteStore {
+            conn: Mutex::new(conn),
+            dir: dir.to_path_buf(),
+            appended: tokio::sync::watch::Sender::new(0),
+            work: Bell::default(),
+        })
+    }
+
+    fn conn(&self) -> std::sync::MutexGuard<'_, Connection> {
+        self.conn.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Runs `write` in a transaction if `worker` holds the running job `id`.
+    fn as_owner<T>(
+        &self,
+        id: &str,
+        worker: &str,
+        write: impl FnOnce(&Transaction) -> rusqlite::Result<T>,
+    ) -> Result<T, StoreError> {
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
+        let owner: Option<Option<String>> = tx
+            .query_row("SELECT owner FROM jobs WHERE id = ?1 AND status = 'running'", [id], |r| r.get(0))
+            .optional()?;
+        if owner.flatten().as_deref() != Some(worker) {
+            return Err(StoreError::LeaseLost(id.into()));
+        }
+        let out = write(&tx)?;
+        tx.commit()?;
+        Ok(out)
+    }
+
+    #[cfg(test)]
+    pub(crate) fn read_only(&self, on: bool) {
+        let _ = self.conn().execute_batch(if on { "PRAGMA query_only = 1;" } else { "PRAGMA query_only = 0;" });
+    }
+}
+
+/// The error of a job failed for the crashes it was running at.
+fn crashed() -> ErrorReport {
+    ErrorReport {
+        code: "internal".into(),
+        message: format!("the job was running at {MAX_CRASHES} crashes of the server: it is not run again"),
+    }
+}
+
+impl Store for SqliteStore {
+    /// One step under the connection's lock, so concurrent submits with one key make
+    /// one job. Ids count up from the highest ever given (SQLite's AUTOINCREMENT
+    /// sequence), so a deleted job's id is never given again.
+    fn insert(&self, spec: &serde_json::Value, idempotency_key: Option<&str>) -> Result<(JobRecord, bool), StoreError> {
+        let conn = self.conn();
+        if let Some(key) = idempotency_key {
+            let sql = format!("{RECORD} WHERE idempotency_key = ?1");
+            if let Some(existing) = conn.query_row(&sql, [key], record).optional()? {
+                return Ok((existing, false));
+            }
+        }
+        let tx = conn.unchecked_transaction()?;
+        let id = insert_job(&tx, spec, idempotency_key, None)?;
+        tx.commit()?;
+        drop(conn);
+        self.work.ring();
+        Ok((JobRecord { id, status: JobStatus::Queued, spec: spec.clone(), progress: None, error: None }, true))
+    }
+
+    fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
+        Ok(self.conn().query_row(&format!("{RECORD} WHERE id = ?1"), [id], record).optional()?)
+    }
+
+    /// Counted by the database, no job read.
+    fn counts(&self) -> Result<(Vec<(JobStatus, u64)>, f64), StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare("SELECT status, COUNT(*) FROM jobs GROUP BY status")?;
+        let rows = stmt.query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, u64>(1)?)))?;
+        let mut counts = Vec::new();
+        for row in rows {
+            let (status, n) = row?;
+            if let Some(status) = JobStatus::parse(&status) {
+                counts.push((status, n));
+            }
+        }
+        let rate: Option<f64> = conn.query_row(
+            "SELECT SUM(json_extract(progress, '$.events_per_second')) FROM jobs WHERE status = 'running'",
+            [],
+            |r| r.get(0),
+        )?;
+        Ok((counts, rate.unwrap_or(0.0)))
+    }
+
+    fn list(&self, statuses: &[JobStatus], limit: usize, from: Option<&str>) -> Result<Vec<JobRecord>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare(&format!("{RECORD} WHERE id > ?1 ORDER BY id"))?;
+        let rows = stmt.query_map([from.unwrap_or("")], record)?;
+        let mut out = Vec::new();
+        for r in rows {
+            let r = r?;
+            if statuses.is_empty() || statuses.contains(&r.status) {
+                out.push(r);
+                if out.len() == limit {
+                    break;
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn queued(&self) -> Result<Vec<String>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq")?;
+        let ids = stmt.query_map([], |r| r.get(0))?.collect::<Result<Vec<String>, _>>()?;
+        Ok(ids)
+    }
+
+    fn delete(&self, id: &str) -> Result<(), StoreError> {
+        let dir = self.scratch(id);
+        if dir.exists() {
+            std::fs::remove_dir_all(dir)?;
+        }
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
+        tx.execute("DELETE FROM events WHERE job = ?1", [id])?;
+        tx.execute("DELETE FROM jobs WHERE id = ?1", [id])?;
+        tx.commit()?;
+        Ok(())
+    }
+
+    fn insert_sweep(
+        &self,
+        sweep: &serde_json::Value,
+        points: &[serde_json::Value],
+    ) -> Result<(String, Vec<String>), StoreError> {
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
+        let next: i64 = tx.query_row(
+            "SELECT MAX(COALESCE((SELECT seq FROM sqlite_sequence WHERE name = 'sweeps'), 0), COALESCE(MAX(seq), 0)) + 1 FROM sweeps",
+            [],
+            |r| r.get(0),
+        )?;
+        let id = format!("sweep-{next:08}");
+        tx.execute("INSERT INTO sweeps (seq, id, spec) VALUES (?1, ?2, ?3)", params![next, id, sweep.to_string()])?;
+        let jobs = points
+            .iter()
+            .enumerate()
+            .map(|(k, spec)| insert_job(&tx, spec, None, Some((&id, k))))
+            .collect::<rusqlite::Result<Vec<_>>>()?;
+        tx.commit()?;
+        drop(conn);
+        self.work.ring();
+        Ok((id, jobs))
+    }
+
+    fn sweep(&self, id: &str) -> Result<Option<serde_json::Value>, StoreError> {
+        let spec: Option<String> =
+            self.conn().query_row("SELECT spec FROM sweeps WHERE id = ?1", [id], |r| r.get(0)).optional()?;
+        Ok(spec.and_then(|s| serde_json::from_str(&s).ok()))
+    }
+
+    fn sweep_jobs(&self, id: &str) -> Result<Vec<(usize, JobRecord)>, StoreError> {
+        let conn = self.conn();
+        let mut stmt =
+            conn.prepare("SELECT id, status, spec, progress, error, point FROM jobs WHERE sweep = ?1 ORDER BY point")?;
+        let rows = stmt.query_map([id], |r| Ok((r.get::<_, i64>(5)? as usize, record(r)?)))?;
+        Ok(rows.collect::<Result<Vec<_>, _>>()?)
+    }
+
+    fn forget_sweep(&self, id: &str) -> Result<(), StoreError> {
+        self.conn().execute("DELETE FROM sweeps WHERE id = ?1", [id])?;
+        Ok(())
+    }
+
+    fn claim(&self, worker: &str, lease: Duration) -> Result<Option<JobRecord>, StoreError> {
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
+        let now = now();
+        let claimed = loop {
+            let next: Option<(String, String, u32)> = tx
+                .query_row(
+                    "SELECT id, status, crashes FROM jobs
+                     WHERE status = 'queued' OR (status = 'running' AND lease_until < ?1) ORDER BY seq LIMIT 1",
+                    [now],
+                    |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+                )
+                .optional()?;
+            let Some((id, status, crashes)) = next else { break None };
+            if status == "running" {
+                tx.execute("UPDATE jobs SET crashes = crashes + 1 WHERE id = ?1", [&id])?;
+                if crashes + 1 >= MAX_CRASHES {
+                    finish_in(&tx, &id, JobStatus::Failed, Some(&crashed()), &[])?;
+                    continue;
+                }
+            }
+            start_attempt(&tx, &id)?;
+            tx.execute(
+                "UPDATE jobs SET status = 'running', error = NULL, owner = ?2, lease_until = ?3, cancel_requested = 0
+                 WHERE id = ?1",
+                params![id, worker, now + lease.as_secs_f64()],
+            )?;
+            break Some(tx.query_row(&format!("{RECORD} WHERE id = ?1"), [&id], record)?);
+        };
+        tx.commit()?;
+        drop(conn);
+        if claimed.is_some() {
+            self.wake();
+        }
+        Ok(claimed)
+    }
+
+    fn heartbeat(&self, id: &str, worker: &str, lease: Duration) -> Result<Heartbeat, StoreError> {
+        let cancel: Option<bool> = self
+            .conn()
+            .query_row(
+                "UPDATE jobs SET lease_until = ?3 WHERE id = ?1 AND owner = ?2 AND status = 'running'
+                 RETURNING cancel_requested",
+                params![id, worker, now() + lease.as_secs_f64()],
+                |r| r.get(0),
+            )
+            .optional()?;
+        Ok(cancel.map_or(Heartbeat::Lost, |cancel| Heartbeat::Held { cancel }))
+    }
+
+    fn cancel(&self, id: &str) -> Result<bool, StoreError> {
+        let conn = self.conn();
+        let tx = conn.unchecked_transaction()?;
+        let status: Option<String> =
+            tx.query_row("SELECT status FROM jobs WHERE id = ?1", [id], |r| r.get(0)).optional()?;
+        let canceled = match status.as_deref() {
+            Some("queued") => {
+                finish_in(&tx, id, JobStatus::Canceled, None, &[])?;
+                true
+            }
+            Some("running") => {
+                tx.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ?1", [id])?;
+                false
+            }
+            _ => false,
+        };
+        tx.commit()?;
+        drop(conn);
+        self.wake();
+        Ok(canceled)
+    }
+
+    fn requeue(&self, id: &str, worker: &str, reason: &str) -> Result<(), StoreError> {
+        self.as_owner(id, worker, |tx| {
+            tx.execute("UPDATE jobs SET status = 'queued', owner = NULL, lease_until = NULL WHERE id = ?1", [id])?;
+            insert_events(tx, id, &[StatusChange::queued_because(reason)])
+        })?;
+        self.wake();
+        self.work.ring();
+        Ok(())
+    }
+
+    fn set_progress(&self, id: &str, worker: &str, progress: &Progress) -> Result<(), StoreError> {
+        let progress = serde_json::to_string(progress).unwrap_or_default();
+        self.as_owner(id, worker, |tx| {
+            tx.execute("UPDATE jobs SET progress = ?2 WHERE id = ?1", params![id, progress])
+        })?;
+        Ok(())
+    }
+
+    fn append_events(&self, id: &str, worker: &str, events: &[JobEvent]) -> Result<(), StoreError> {
+        if events.is_empty() {
+            return Ok(());
+        }
+        self.as_owner(id, worker, |tx| insert_events(tx, id, events))?;
+        self.wake();
+        Ok(())
+    }
+
+    fn finish(
+        &self,
+        id: &str,
+        worker: &str,
+        status: JobStatus,
+        error: Option<&ErrorReport>,
+        last_events: &[JobEvent],
+    ) -> Result<(), StoreError> {
+        self.as_owner(id, worker, |tx| finish_in(tx, id, status, error, last_events))?;
+        self.wake();
+        Ok(())
+    }
+
+    fn has_ended(&self, id: &str) -> Result<bool, StoreError> {
+        let sql = "SELECT EXISTS (SELECT 1 FROM events WHERE job = ?1 AND kind = 'done')";
+        Ok(self.conn().query_row(sql, [id], |r| r.get(0))?)
+    }
+
+    fn events_after(&self, id: &str, after: u64, limit: usize) -> Result<Vec<StoredEvent>, StoreError> {
+        let conn = self.conn();
+        let mut stmt =
+            conn.prepare("SELECT seq, kind, data FROM events WHERE job = ?1 AND seq > ?2 ORDER BY seq LIMIT ?3")?;
+        let after = after.min(i64::MAX as u64) as i64;
+        let rows = stmt.query_map(params![id, after, limit as i64], |r| {
+            Ok(StoredEvent { seq: r.get::<_, i64>(0)? as u64, kind: r.get(1)?, data: r.get(2)? })
+        })?;
+        Ok(rows.collect::<Result<Vec<_>, _>>()?)
+    }
+
+    fn subscribe(&self) -> tokio::sync::watch::Receiver<u64> {
+        self.appended.subscribe()
+    }
+
+    fn wake(&self) {
+        self.appended.send_modify(|n| *n = n.wrapping_add(1));
+    }
+
+    fn wait_for_work(&self, timeout: Duration) {
+        self.work.wait(timeout);
+    }
+
+    fn ring(&self) {
+        self.work.ring();
+    }
+
+    fn scratch(&self, id: &str) -> PathBuf {
+        self.dir.join("jobs").join(id)
+    }
+
+    /// The files stay where the run wrote them.
+    fn keep_results(&self, _id: &str, _worker: &str) -> Result<(), StoreError> {
+        Ok(())
+    }
+
+    fn result(&self, id: &str, name: &str) -> Result<Option<Vec<u8>>, StoreError> {
+        let path = self.scratch(id).join(name);
+        let regular = std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_file());
+        if !regular {
+            return Ok(None);
+        }
+        Ok(Some(std::fs::read(path)?))
+    }
+}
+
+/// Adds a queued job (of a sweep's point, if given) and returns its id. Ids count up
+/// from the highest ever given (SQLite's AUTOINCREMENT sequence).
+fn insert_job(
+    tx: &Transaction,
+    spec: &serde_json::Value,
+    idempotency_key: Option<&str>,
+    point: Option<(&str, usize)>,
+) -> rusqlite::Result<String> {
+    let next: i64 = tx.query_row(
+        "SELECT MAX(COALESCE((SELECT seq FROM sqlite_sequence WHERE name = 'jobs'), 0), COALESCE(MAX(seq), 0)) + 1 FROM jobs",
+        [],
+        |r| r.get(0),
+    )?;
+    let id = format!("job-{next:08}");
+    tx.execute(
+        "INSERT INTO jobs (seq, id, status, spec, idempotency_key, sweep, point) VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6)",
+        params![next, id, spec.to_string(), idempotency_key, point.map(|p| p.0), point.map(|p| p.1 as i64)],
+    )?;
+    Ok(id)
+}
+
+/// Starts a job's log again: the events of the attempts before are dropped but for
+/// their last, which stays as a `status` marker (after a crash, a `queued` that says
+/// so), then `running`.
+fn start_attempt(tx: &Transaction, id: &str) -> rusqlite::Result<()> {
+    let last: Option<(i64, String)> = tx
+        .query_row("SELECT seq, kind FROM events WHERE job = ?1 ORDER BY seq DESC LIMIT 1", [id], |r| {
+            Ok((r.get(0)?, r.get(1)?))
+        })
+        .optional()?;
+    if let Some((seq, kind)) = last {
+        tx.execute("DELETE FROM events WHERE job = ?1 AND seq < ?2", params![id, seq])?;
+        if kind != "status" {
+            let marker = StatusChange::queued_because("an earlier attempt was interrupted by a crash").data();
+            tx.execute(
+                "UPDATE events SET kind = 'status', data = ?3 WHERE job = ?1 AND seq = ?2",
+                params![id, seq, marker],
+            )?;
+        }
+    }
+    insert_events(tx, id, &[StatusChange::to(JobStatus::Running)])
+}
+
+/// Appends events to a job's log after its last.
+fn insert_events(tx: &Transaction, id: &str, events: &[JobEvent]) -> rusqlite::Result<()> {
+    let mut seq: i64 = tx.query_row("SELECT COALESCE(MAX(seq), 0) FROM events WHERE job = ?1", [id], |r| r.get(0))?;
+    for event in events {
+        seq += 1;
+        tx.execute(
+            "INSERT INTO events (job, seq, kind, data) VALUES (?1, ?2, ?3, ?4)",
+            params![id, seq, event.kind(), event.data()],
+        )?;
+    }
+    Ok(())
+}
+
+fn finish_in(
+    tx: &Transaction,
+    id: &str,
+    status: JobStatus,
+    error: Option<&ErrorReport>,
+    last_events: &[JobEvent],
+) -> rusqlite::Result<()> {
+    tx.execute(
+        "UPDATE jobs SET status = ?2, error = ?3, owner = NULL, lease_until = NULL WHERE id = ?1",
+        params![id, status.as_str(), error.and_then(|e| serde_json::to_string(e).ok())],
+    )?;
+    let change = JobEvent::Status(StatusChange { status, error: error.cloned(), reason: None });
+    let events: Vec<JobEvent> = last_events.iter().cloned().chain([change, JobEvent::Done(Done {})]).collect();
+    insert_events(tx, id, &events)
+}
+
+fn record(r: &rusqlite::Row) -> rusqlite::Result<JobRecord> {
+    fn json<T: serde::de::DeserializeOwned>(s: Option<String>) -> Option<T> {
+        s.and_then(|s| serde_json::from_str(&s).ok())
+    }
+    let status: String = r.get(1)?;
+    Ok(JobRecord {
+        id: r.get(0)?,
+        status: JobStatus::parse(&status).unwrap_or(JobStatus::Failed),
+        spec: json(Some(r.get(2)?)).unwrap_or(serde_json::Value::Null),
+        progress: json(r.get(3)?),
+        error: json(r.get(4)?),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fresh(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("granflow-sqlite-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    const LEASE: Duration = Duration::from_secs(60);
+
+    /// The embedded store belongs to one process: a job running when it stopped is
+    /// queued again at the next open, without waiting out its lease.
+    #[test]
+    fn running_jobs_are_queued_again_on_reopen() {
+        let dir = fresh("reopen");
+        let store = SqliteStore::open(&dir).unwrap();
+        let a = store.insert(&serde_json::json!({"scene": {"kind": "box"}}), None).unwrap().0;
+        let b = store.insert(&serde_json::json!({"scene": {"kind": "box"}}), None).unwrap().0;
+        assert_eq!(store.claim("w", LEASE).unwrap().unwrap().id, a.id);
+        assert_eq!(store.claim("w2", LEASE).unwrap().unwrap().id, b.id);
+        store.finish(&b.id, "w2", JobStatus::Succeeded, None, &[]).unwrap();
+        drop(store);
+        let store = SqliteStore::open(&dir).unwrap();
+        assert_eq!(store.get(&a.id).unwrap().unwrap().status, JobStatus::Queued);
+        assert_eq!(store.get(&b.id).unwrap().unwrap().status, JobStatus::Succeeded);
+        assert_eq!(store.queued().unwrap(), vec![a.id.clone()]);
+        // the old worker's writes are refused: it no longer holds the job
+        assert!(matches!(store.set_progress(&a.id, "w", &progress()), Err(StoreError::LeaseLost(_))));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    fn progress() -> Progress {
+        Progress {
+            t: 0.0,
+            t_star: None,
+            events: 0,
+            events_per_second: 0.0,
+            fraction: 0.0,
+            wall_seconds: 1.0,
+            eta_seconds: None,
+        }
+    }
+
+    /// A job running at each of MAX_CRASHES crashes fails with `internal` and its
+    /// stream ends, instead of running again at every start.
+    #[test]
+    fn a_job_running_at_every_crash_is_failed_not_rerun() {
+        let dir = fresh("crash");
+        let id = SqliteStore::open(&dir).unwrap().insert(&serde_json::json!({}), None).unwrap().0.id;
+        for crash in 1..=MAX_CRASHES {
+            let store = SqliteStore::open(&dir).unwrap();
+            let status = store.get(&id).unwrap().unwrap().status;
+            assert_eq!(status, JobStatus::Queued, "before crash {crash}");
+            store.claim("w", LEASE).unwrap().unwrap();
+        }
+        let store = SqliteStore::open(&dir).unwrap();
+        let record = store.get(&id).unwrap().unwrap();
+        assert_eq!(record.status, JobStatus::Failed);
+        assert_eq!(record.error.unwrap().code, "internal");
+        assert_eq!(store.events_after(&id, 0, 10).unwrap().last().unwrap().kind, "done");
+        assert!(store.queued().unwrap().is_empty());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// When the database takes no writes (a full disk; here SQLite's query_only): a
+    /// claim is not recorded in part, the job stays queued with its log as it was,
+    /// and a delete still frees the job's files.
+    #[test]
+    fn a_store_that_takes_no_writes_claims_nothing_in_part_and_a_delete_frees_files() {
+        let dir = fresh("full");
+        let store = SqliteStore::open(&dir).unwrap();
+        let id = store.insert(&serde_json::json!({}), None).unwrap().0.id;
+        let files = store.scratch(&id);
+        std::fs::create_dir_all(&files).unwrap();
+        std::fs::write(files.join("big.csv"), vec![b'x'; 1 << 16]).unwrap();
+        store.read_only(true);
+        assert!(matches!(store.claim("w", LEASE), Err(StoreError::Database(_))));
+        assert_eq!(store.get(&id).unwrap().unwrap().status, JobStatus::Queued);
+        assert!(store.events_after(&id, 0, 10).unwrap().is_empty());
+        assert!(store.insert(&serde_json::json!({"a": 1}), None).is_err());
+        assert!(store.delete(&id).is_err());
+        assert!(!files.exists(), "the files are freed first");
+        store.read_only(false);
+        store.delete(&id).unwrap();
+        assert!(store.get(&id).unwrap().is_none());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

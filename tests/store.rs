@@ -1,0 +1,258 @@
+//! One behavioural suite of the job store, run against both implementations: the
+//! embedded SQLite store and PostgreSQL (at 127.0.0.1:5432, database `test`, or
+//! GRANFLOW_TEST_POSTGRES; each test on a schema of its own). Where PostgreSQL is
+//! not reachable, its half says so and passes without running.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use granflow::job::Progress;
+use granflow::store::events::{JobEvent, StatusChange};
+use granflow::store::jobs::{Heartbeat, JobStatus, Store, StoreError};
+use serde_json::json;
+
+const LONG: Duration = Duration::from_secs(60);
+
+fn progress(events_per_second: f64) -> Progress {
+    Progress { t: 0.0, t_star: None, events: 0, events_per_second, fraction: 0.5, wall_seconds: 1.0, eta_seconds: None }
+}
+
+/// Ids count up and are never given again, also after the newest is deleted.
+fn ids_are_never_reused(store: &dyn Store) {
+    let a = store.insert(&json!({}), None).unwrap().0.id;
+    store.delete(&a).unwrap();
+    let b = store.insert(&json!({}), None).unwrap().0.id;
+    assert!(b > a, "{a} then {b}");
+    assert!(store.get(&a).unwrap().is_none());
+    assert_eq!(store.get(&b).unwrap().unwrap().status, JobStatus::Queued);
+}
+
+/// Concurrent inserts with one idempotency key make one job.
+fn one_idempotency_key_makes_one_job(store: Arc<dyn Store>) {
+    let threads: Vec<_> = (0..16)
+        .map(|_| {
+            let store = store.clone();
+            std::thread::spawn(move || store.insert(&json!({"a": 1}), Some("k")).unwrap())
+        })
+        .collect();
+    let results: Vec<_> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+    assert_eq!(results.iter().filter(|(_, new)| *new).count(), 1);
+    assert!(results.iter().all(|(r, _)| r.id == results[0].0.id));
+    assert_eq!(store.list(&[], 100, None).unwrap().len(), 1);
+}
+
+/// The database counts jobs by status and sums the running jobs' rates; lists filter
+/// by status and page by id.
+fn counts_and_lists(store: &dyn Store) {
+    let ids: Vec<String> = (0..4).map(|_| store.insert(&json!({}), None).unwrap().0.id).collect();
+    for (k, rate) in [1.5e5, 2.5e5, 7.0e5].into_iter().enumerate() {
+        let job = store.claim(&format!("w{k}"), LONG).unwrap().unwrap();
+        assert_eq!(job.id, ids[k], "oldest first");
+        store.set_progress(&job.id, &format!("w{k}"), &progress(rate)).unwrap();
+    }
+    store.finish(&ids[2], "w2", JobStatus::Succeeded, None, &[]).unwrap();
+    let (counts, rate) = store.counts().unwrap();
+    let count = |status| counts.iter().find(|(s, _)| *s == status).map_or(0, |(_, n)| *n);
+    assert_eq!([count(JobStatus::Queued), count(JobStatus::Running), count(JobStatus::Succeeded)], [1, 2, 1]);
+    assert_eq!(rate, 4.0e5);
+    let running = store.list(&[JobStatus::Running], 10, None).unwrap();
+    assert_eq!(running.iter().map(|r| r.id.as_str()).collect::<Vec<_>>(), [&ids[0], &ids[1]]);
+    assert_eq!(store.list(&[], 2, Some(&ids[1])).unwrap()[0].id, ids[2]);
+    assert_eq!(store.queued().unwrap(), [ids[3].clone()]);
+    assert_eq!(running[0].progress.unwrap().events_per_second, 1.5e5);
+}
+
+/// A claim starts an attempt; a cancel stops a queued job at once and reaches a
+/// running one at its heartbeat; nothing waits once all is claimed.
+fn claims_heartbeats_and_cancels(store: &dyn Store) {
+    let a = store.insert(&json!({"n": 1}), None).unwrap().0.id;
+    let b = store.insert(&json!({"n": 2}), None).unwrap().0.id;
+    let job = store.claim("w", LONG).unwrap().unwrap();
+    assert_eq!((job.id.as_str(), job.status, job.spec.clone()), (a.as_str(), JobStatus::Running, json!({"n": 1})));
+    assert_eq!(store.heartbeat(&a, "w", LONG).unwrap(), Heartbeat::Held { cancel: false });
+    assert_eq!(store.heartbeat(&a, "other", LONG).unwrap(), Heartbeat::Lost);
+    assert!(!store.cancel(&a).unwrap(), "a running job is told, not ended");
+    assert_eq!(store.heartbeat(&a, "w", LONG).unwrap(), Heartbeat::Held { cancel: true });
+    assert!(store.cancel(&b).unwrap(), "a queued job is canceled at once");
+    assert_eq!(store.get(&b).unwrap().unwrap().status, JobStatus::Canceled);
+    assert!(store.has_ended(&b).unwrap());
+    assert!(store.claim("w2", LONG).unwrap().is_none(), "nothing waits");
+    store.finish(&a, "w", JobStatus::Canceled, None, &[]).unwrap();
+    let kinds: Vec<String> = store.events_after(&a, 0, 10).unwrap().into_iter().map(|e| e.kind).collect();
+    assert_eq!(kinds, ["status", "status", "done"]);
+    assert_eq!(store.heartbeat(&a, "w", LONG).unwrap(), Heartbeat::Lost, "a finished job has no lease");
+}
+
+/// A lease that runs out lets another worker claim the job (a crash counted); the
+/// first worker's writes are refused from then on, and the log shows one
+/// consistent attempt: the last event of the one before as a marker, then the new.
+fn a_lost_lease_is_reclaimed_and_fences_the_old_worker(store: &dyn Store) {
+    let id = store.insert(&json!({}), None).unwrap().0.id;
+    store.claim("first", Duration::from_millis(200)).unwrap().unwrap();
+    let stress = JobEvent::Stress(granflow::store::events::StressBatch::new(&[]));
+    store.append_events(&id, "first", &[stress.clone(), stress.clone()]).unwrap();
+    assert!(store.claim("second", LONG).unwrap().is_none(), "the lease still holds");
+    std::thread::sleep(Duration::from_millis(400));
+    let again = store.claim("second", LONG).unwrap().expect("the lapsed lease is claimed again");
+    assert_eq!(again.id, id);
+    assert!(matches!(store.append_events(&id, "first", std::slice::from_ref(&stress)), Err(StoreError::LeaseLost(_))));
+    assert!(matches!(store.finish(&id, "first", JobStatus::Succeeded, None, &[]), Err(StoreError::LeaseLost(_))));
+    assert_eq!(store.heartbeat(&id, "first", LONG).unwrap(), Heartbeat::Lost);
+    let log = store.events_after(&id, 0, 10).unwrap();
+    assert_eq!(log.iter().map(|e| (e.seq, e.kind.as_str())).collect::<Vec<_>>(), [(3, "status"), (4, "status")]);
+    assert!(log[0].data.contains("crash"), "{}", log[0].data);
+    assert_eq!(JobEvent::decode(&log[1].kind, &log[1].data), Some(StatusChange::to(JobStatus::Running)));
+    store.finish(&id, "second", JobStatus::Succeeded, None, &[]).unwrap();
+    assert_eq!(store.get(&id).unwrap().unwrap().status, JobStatus::Succeeded);
+}
+
+/// A job whose lease ran out at each of MAX_CRASHES attempts fails as `internal`.
+fn a_job_whose_workers_keep_dying_fails(store: &dyn Store) {
+    let id = store.insert(&json!({}), None).unwrap().0.id;
+    for attempt in 0..granflow::store::jobs::MAX_CRASHES {
+        assert!(store.claim(&format!("w{attempt}"), Duration::from_millis(50)).unwrap().is_some(), "attempt {attempt}");
+        std::thread::sleep(Duration::from_millis(120));
+    }
+    assert!(store.claim("last", LONG).unwrap().is_none());
+    let record = store.get(&id).unwrap().unwrap();
+    assert_eq!((record.status, record.error.unwrap().code.as_str()), (JobStatus::Failed, "internal"));
+    assert!(store.has_ended(&id).unwrap());
+}
+
+/// A job put back by its worker (a shutdown) is claimed again, its log going on
+/// from the `queued` marker.
+fn a_requeued_job_runs_again_with_a_consistent_log(store: &dyn Store) {
+    let id = store.insert(&json!({}), None).unwrap().0.id;
+    store.claim("w", LONG).unwrap().unwrap();
+    store.requeue(&id, "w", "server stopped").unwrap();
+    assert_eq!(store.get(&id).unwrap().unwrap().status, JobStatus::Queued);
+    store.claim("v", LONG).unwrap().unwrap();
+    let log = store.events_after(&id, 0, 10).unwrap();
+    assert_eq!(log.iter().map(|e| e.seq).collect::<Vec<_>>(), [2, 3]);
+    assert_eq!(JobEvent::decode(&log[0].kind, &log[0].data), Some(StatusChange::queued_because("server stopped")));
+}
+
+/// Result files written to a job's scratch folder are kept and served by name;
+/// others are not; a delete takes them.
+fn results_are_kept_and_served(store: &dyn Store) {
+    let id = store.insert(&json!({}), None).unwrap().0.id;
+    store.claim("w", LONG).unwrap().unwrap();
+    let dir = store.scratch(&id);
+    std::fs::create_dir_all(&dir).unwrap();
+    let big: Vec<u8> = (0..3_000_000u32).map(|k| (k % 251) as u8).collect();
+    std::fs::write(dir.join("summary.json"), b"{\"ok\": true}").unwrap();
+    std::fs::write(dir.join("big.bin"), &big).unwrap();
+    store.keep_results(&id, "w").unwrap();
+    store.finish(&id, "w", JobStatus::Succeeded, None, &[]).unwrap();
+    assert_eq!(store.result(&id, "summary.json").unwrap().unwrap(), b"{\"ok\": true}");
+    assert_eq!(store.result(&id, "big.bin").unwrap().unwrap(), big);
+    assert!(store.result(&id, "missing.csv").unwrap().is_none());
+    store.delete(&id).unwrap();
+    assert!(store.result(&id, "summary.json").unwrap().is_none());
+}
+
+/// A sweep's jobs are made together, listed in the points' order, and deleted with it.
+fn sweeps_are_stored_whole(store: &dyn Store) {
+    let points: Vec<_> = (0..5).map(|k| json!({"k": k})).collect();
+    let (id, jobs) = store.insert_sweep(&json!({"axes": {}}), &points).unwrap();
+    assert_eq!(jobs.len(), 5);
+    assert_eq!(store.sweep(&id).unwrap(), Some(json!({"axes": {}})));
+    let listed = store.sweep_jobs(&id).unwrap();
+    assert_eq!(listed.iter().map(|(k, _)| *k).collect::<Vec<_>>(), [0, 1, 2, 3, 4]);
+    assert_eq!(listed[3].1.spec, json!({"k": 3}));
+    assert_eq!(listed.iter().map(|(_, j)| j.id.clone()).collect::<Vec<_>>(), jobs);
+    let (other, _) = store.insert_sweep(&json!({}), &points[..1]).unwrap();
+    assert!(other > id);
+    store.delete_sweep(&id).unwrap();
+    assert!(store.sweep(&id).unwrap().is_none());
+    assert!(store.get(&jobs[0]).unwrap().is_none());
+    assert_eq!(store.sweep_jobs(&other).unwrap().len(), 1);
+}
+
+/// Workers racing to claim (eight threads, 200 jobs): every job is claimed exactly
+/// once, and every claim is a job.
+fn racing_claims_never_take_a_job_twice(store: Arc<dyn Store>) {
+    let ids: Vec<String> = (0..200).map(|_| store.insert(&json!({}), None).unwrap().0.id).collect();
+    let threads: Vec<_> = (0..8)
+        .map(|k| {
+            let store = store.clone();
+            std::thread::spawn(move || {
+                let mut mine = Vec::new();
+                while let Some(job) = store.claim(&format!("racer{k}"), LONG).unwrap() {
+                    mine.push(job.id);
+                }
+                mine
+            })
+        })
+        .collect();
+    let mut claimed: Vec<String> = threads.into_iter().flat_map(|t| t.join().unwrap()).collect();
+    claimed.sort();
+    assert_eq!(claimed, ids);
+}
+
+/// An append wakes a subscriber.
+fn an_append_wakes_subscribers(store: &dyn Store) {
+    let id = store.insert(&json!({}), None).unwrap().0.id;
+    store.claim("w", LONG).unwrap().unwrap();
+    let mut woken = store.subscribe();
+    woken.borrow_and_update();
+    store.append_events(&id, "w", &[StatusChange::queued_because("x")]).unwrap();
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    while !woken.has_changed().unwrap() {
+        assert!(std::time::Instant::now() < deadline, "no wake in 5 s");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn sqlite(name: &str) -> Arc<dyn Store> {
+    let dir = std::env::temp_dir().join(format!("granflow-store-suite-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    Arc::new(granflow::store::sqlite::SqliteStore::open(&dir).unwrap())
+}
+
+/// A store on a fresh schema of the test database, or None (said on stderr) when
+/// PostgreSQL is not reachable.
+fn postgres(name: &str) -> Option<Arc<dyn Store>> {
+    let base = std::env::var("GRANFLOW_TEST_POSTGRES")
+        .unwrap_or_else(|_| "host=127.0.0.1 port=5432 user=postgres dbname=test connect_timeout=3".into());
+    let mut admin = match ::postgres::Client::connect(&base, ::postgres::NoTls) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("PostgreSQL not reachable ({base}: {e}): the PostgreSQL half of `{name}` is skipped");
+            return None;
+        }
+    };
+    let schema = format!("granflow_test_{name}");
+    admin.batch_execute(&format!("DROP SCHEMA IF EXISTS {schema} CASCADE; CREATE SCHEMA {schema};")).unwrap();
+    let dsn = format!("{base} options='-c search_path={schema}'");
+    Some(Arc::new(granflow::store::postgres::PostgresStore::open(&dsn).unwrap()))
+}
+
+macro_rules! on_both {
+    ($($name:ident: $arg:ident),* $(,)?) => {
+        mod on_sqlite {
+            $(#[test] fn $name() { super::$name(on_both!(@$arg super::sqlite(stringify!($name)))) })*
+        }
+        mod on_postgres {
+            $(#[test] fn $name() {
+                if let Some(store) = super::postgres(stringify!($name)) { super::$name(on_both!(@$arg store)) }
+            })*
+        }
+    };
+    (@shared $store:expr) => { $store };
+    (@plain $store:expr) => { &*$store };
+}
+
+on_both! {
+    ids_are_never_reused: plain,
+    one_idempotency_key_makes_one_job: shared,
+    counts_and_lists: plain,
+    claims_heartbeats_and_cancels: plain,
+    a_lost_lease_is_reclaimed_and_fences_the_old_worker: plain,
+    a_job_whose_workers_keep_dying_fails: plain,
+    a_requeued_job_runs_again_with_a_consistent_log: plain,
+    results_are_kept_and_served: plain,
+    sweeps_are_stored_whole: plain,
+    racing_claims_never_take_a_job_twice: shared,
+    an_append_wakes_subscribers: plain,
+}
