@@ -53,18 +53,31 @@ enum Command {
         /// File holding the bearer token (else the GRANFLOW_TOKEN environment variable).
         #[arg(long)]
         token_file: Option<PathBuf>,
-        /// Data directory of the job store.
+        /// Data directory of the embedded job store (when no --store is given).
         #[arg(long, default_value = "./granflow-data")]
         data: PathBuf,
+        #[command(flatten)]
+        store: StoreOptions,
+        /// Worker threads running jobs (default: available cores; 0: accept and serve
+        /// jobs only, for workers elsewhere on a shared store).
+        #[arg(long)]
+        workers: Option<usize>,
+        #[command(flatten)]
+        limits: Limits,
+    },
+    /// Claim and run jobs of a shared store, with no API (ctrl-c or SIGTERM stops it;
+    /// its running jobs go back on the queue).
+    Worker {
+        #[command(flatten)]
+        store: StoreOptions,
         /// Worker threads running jobs (default: available cores).
         #[arg(long)]
         workers: Option<usize>,
-        /// The most particles a job may have.
-        #[arg(long, value_name = "N", default_value_t = 2_000_000)]
-        max_particles: u64,
-        /// Longest wall time of a job in s; a job that names none gets it.
-        #[arg(long, value_name = "S")]
-        max_job_seconds: Option<f64>,
+        /// Exit once no job of the store is queued or running (a batch of sweeps).
+        #[arg(long)]
+        exit_when_empty: bool,
+        #[command(flatten)]
+        limits: Limits,
     },
     /// Run a study: many jobs on a pool of threads, then a report of them all.
     Study {
@@ -121,6 +134,30 @@ enum StudyKind {
     },
 }
 
+/// Where the jobs live, and how long a claim holds.
+#[derive(Args, Clone)]
+struct StoreOptions {
+    /// The job store: a data directory (embedded SQLite) or postgres://… (shared by
+    /// servers and workers); else GRANFLOW_STORE.
+    #[arg(long, value_name = "LOCATION")]
+    store: Option<String>,
+    /// Seconds a claimed job stays this process's without a heartbeat; a job whose
+    /// process died is claimed again after it.
+    #[arg(long, value_name = "S", default_value_t = 15.0)]
+    lease_seconds: f64,
+}
+
+/// Limits of the installation on every job it runs.
+#[derive(Args, Clone, Copy)]
+struct Limits {
+    /// The most particles a job may have.
+    #[arg(long, value_name = "N", default_value_t = 2_000_000)]
+    max_particles: u64,
+    /// Longest wall time of a job in s; a job that names none gets it.
+    #[arg(long, value_name = "S")]
+    max_job_seconds: Option<f64>,
+}
+
 /// What every study takes.
 #[derive(Args, Clone, Copy)]
 struct StudyOptions {
@@ -149,9 +186,23 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Validate { spec } => validate(&spec),
         Command::Run { spec, out, quiet } => run(&spec, &out, quiet),
-        Command::Serve { http, grpc, data, workers, token_file, max_particles, max_job_seconds } => {
-            let capacity = Capacity { max_particles, max_job_seconds };
-            serve([http, grpc], &data, workers, capacity, token_file.as_deref())
+        Command::Serve { http, grpc, data, store, workers, token_file, limits } => {
+            let location = store.store.clone().or_else(|| std::env::var("GRANFLOW_STORE").ok());
+            let location = location.unwrap_or_else(|| data.to_string_lossy().into_owned());
+            match service_config(&store, workers, limits) {
+                Ok(config) => serve([http, grpc], &location, config, token_file.as_deref()),
+                Err(code) => code,
+            }
+        }
+        Command::Worker { store, workers, exit_when_empty, limits } => {
+            let Some(location) = store.store.clone().or_else(|| std::env::var("GRANFLOW_STORE").ok()) else {
+                eprintln!("a worker needs --store (or GRANFLOW_STORE): a data directory or postgres://…");
+                return ExitCode::from(2);
+            };
+            match service_config(&store, workers, limits) {
+                Ok(config) => worker(&location, config, exit_when_empty),
+                Err(code) => code,
+            }
         }
         Command::Health { http } => health(http),
         Command::Sweep { spec, axes, out, jobs, columns } => sweep(&spec, &axes, &out, jobs, columns.as_deref()),
@@ -305,13 +356,81 @@ fn sweep(spec: &Path, axes: &Path, out: &Path, jobs: Option<usize>, columns: Opt
     }
 }
 
-fn serve(
-    addrs: [SocketAddr; 2],
-    data: &Path,
-    workers: Option<usize>,
-    capacity: Capacity,
-    token_file: Option<&Path>,
-) -> ExitCode {
+/// The service's sizes from the flags, or exit code 2 for a bad one.
+fn service_config(store: &StoreOptions, workers: Option<usize>, limits: Limits) -> Result<service::Config, ExitCode> {
+    if let Some(limit) = limits.max_job_seconds.filter(|s| !(s.is_finite() && *s > 0.0)) {
+        eprintln!("--max-job-seconds {limit}: a number of seconds above 0");
+        return Err(ExitCode::from(2));
+    }
+    if !(store.lease_seconds.is_finite() && (0.5..=3600.0).contains(&store.lease_seconds)) {
+        eprintln!("--lease-seconds {}: seconds in [0.5, 3600]", store.lease_seconds);
+        return Err(ExitCode::from(2));
+    }
+    let capacity = Capacity { max_particles: limits.max_particles, max_job_seconds: limits.max_job_seconds };
+    let mut config = service::Config {
+        capacity,
+        lease: std::time::Duration::from_secs_f64(store.lease_seconds),
+        ..service::Config::default()
+    };
+    if let Some(w) = workers {
+        config.workers = w;
+    }
+    Ok(config)
+}
+
+/// Opens a store (before any async runtime: PostgreSQL's client blocks).
+fn open_store(location: &str) -> Result<Arc<dyn granflow::store::jobs::Store>, ExitCode> {
+    granflow::store::jobs::open(location).map_err(|e| {
+        eprintln!("cannot open the store {location}: {e}");
+        ExitCode::from(1)
+    })
+}
+
+fn worker(location: &str, config: service::Config, exit_when_empty: bool) -> ExitCode {
+    init_logs();
+    let store = match open_store(location) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        if let Err(e) = signal_hook::flag::register(signal, Arc::clone(&stop)) {
+            eprintln!("cannot catch signal {signal}: {e}");
+        }
+    }
+    let workers = config.workers.max(1);
+    let service = service::Service::with_store(store, service::Config { workers, ..config });
+    eprintln!("granflow worker: {workers} threads on {}", redacted(location));
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        if exit_when_empty && service.drained().unwrap_or(false) {
+            eprintln!("no job queued or running: exiting");
+            break;
+        }
+    }
+    service.shutdown();
+    ExitCode::SUCCESS
+}
+
+/// A DSN without its password, for logs.
+fn redacted(location: &str) -> String {
+    match (location.find("://"), location.rfind('@')) {
+        (Some(scheme), Some(at)) if at > scheme => {
+            let credentials = &location[scheme + 3..at];
+            let user = credentials.split(':').next().unwrap_or("");
+            format!("{}{user}@{}", &location[..scheme + 3], &location[at + 1..])
+        }
+        _ => location.to_string(),
+    }
+}
+
+/// Job transitions and refused requests, on stderr.
+fn init_logs() {
+    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    tracing_subscriber::fmt().with_writer(std::io::stderr).with_target(false).with_ansi(terminal).init();
+}
+
+fn serve(addrs: [SocketAddr; 2], location: &str, config: service::Config, token_file: Option<&Path>) -> ExitCode {
     let token = match token_file {
         Some(f) => match std::fs::read_to_string(f) {
             Ok(t) => Some(t.trim().to_string()),
@@ -331,17 +450,11 @@ fn serve(
         eprintln!("{addr}: a non-loopback address needs a token (GRANFLOW_TOKEN or --token-file)");
         return ExitCode::from(2);
     }
-    if let Some(limit) = capacity.max_job_seconds.filter(|s| !(s.is_finite() && *s > 0.0)) {
-        eprintln!("--max-job-seconds {limit}: a number of seconds above 0");
-        return ExitCode::from(2);
-    }
-    // job transitions and refused requests, on stderr
-    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    tracing_subscriber::fmt().with_writer(std::io::stderr).with_target(false).with_ansi(terminal).init();
-    let mut config = service::Config { capacity, ..service::Config::default() };
-    if let Some(w) = workers {
-        config.workers = w.max(1);
-    }
+    init_logs();
+    let store = match open_store(location) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
     let runtime = match tokio::runtime::Runtime::new() {
         Ok(r) => r,
         Err(e) => {
@@ -359,17 +472,11 @@ fn serve(
                     return ExitCode::from(1);
                 }
             };
-        let service = match service::Service::start(data, config) {
-            Ok(s) => s,
-            Err(e) => {
-                eprintln!("cannot open the store in {}: {e}", data.display());
-                return ExitCode::from(1);
-            }
-        };
+        let service = service::Service::with_store(store, config);
         // the bound addresses (a port of 0 is chosen by the system)
         let bound = |l: &tokio::net::TcpListener, asked: SocketAddr| l.local_addr().unwrap_or(asked);
         let (http, grpc) = (bound(&http_listener, http), bound(&grpc_listener, grpc));
-        eprintln!("granflow serving HTTP on http://{http}, gRPC on {grpc} (data in {})", data.display());
+        eprintln!("granflow serving HTTP on http://{http}, gRPC on {grpc} (store {})", redacted(location));
         let listeners =
             service::server::Listeners { http: http_listener, grpc: grpc_listener, limits: Default::default() };
         let on_signal = async {

@@ -175,8 +175,19 @@ fn version_and_help_document_every_flag() {
         ("sweep", &["--out", "--jobs", "--columns"][..]),
         (
             "serve",
-            &["--http", "--grpc", "--token-file", "--data", "--workers", "--max-particles", "--max-job-seconds"][..],
+            &[
+                "--http",
+                "--grpc",
+                "--token-file",
+                "--data",
+                "--store",
+                "--lease-seconds",
+                "--workers",
+                "--max-particles",
+                "--max-job-seconds",
+            ][..],
         ),
+        ("worker", &["--store", "--lease-seconds", "--workers", "--exit-when-empty", "--max-particles"][..]),
     ] {
         let out = granflow().args([command, "--help"]).output().unwrap();
         assert!(out.status.success());

@@ -348,6 +348,14 @@ impl Service {
         Ok(out)
     }
 
+    /// No job of the store is queued or running, and none runs here: a batch worker
+    /// may exit.
+    pub fn drained(&self) -> Result<bool, ServiceError> {
+        let (counts, _) = self.store.counts()?;
+        let busy = counts.iter().any(|(s, n)| matches!(s, JobStatus::Queued | JobStatus::Running) && *n > 0);
+        Ok(!busy && self.cancels.lock().unwrap_or_else(|e| e.into_inner()).is_empty())
+    }
+
     /// Open event streams.
     pub fn subscribers(&self) -> usize {
         self.subscribers.load(Ordering::Relaxed)

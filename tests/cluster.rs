@@ -1,0 +1,248 @@
+//! Many processes on one PostgreSQL store (127.0.0.1:5432, database `test`, or
+//! GRANFLOW_TEST_POSTGRES_URL; each test on a schema of its own): worker processes
+//! drain a sweep, each point run once; a worker killed with SIGKILL loses its job to
+//! another, which finishes it; a stream on one server follows a job run by another
+//! process. Where PostgreSQL is not reachable, each test says so and passes.
+
+use std::io::BufRead;
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::{json, Value};
+
+/// A store URL on a fresh schema, or None (said on stderr) without PostgreSQL; on a
+/// thread of its own, since the synchronous client may not block an async test's.
+fn store_url(name: &'static str) -> Option<String> {
+    std::thread::spawn(move || fresh_schema(name)).join().unwrap()
+}
+
+fn fresh_schema(name: &str) -> Option<String> {
+    let base = std::env::var("GRANFLOW_TEST_POSTGRES_URL")
+        .unwrap_or_else(|_| "postgres://postgres@127.0.0.1:5432/test?connect_timeout=3".into());
+    let mut admin = match postgres::Client::connect(&base, postgres::NoTls) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("PostgreSQL not reachable ({base}: {e}): `{name}` is skipped");
+            return None;
+        }
+    };
+    let schema = format!("granflow_cluster_{name}");
+    admin.batch_execute(&format!("DROP SCHEMA IF EXISTS {schema} CASCADE; CREATE SCHEMA {schema};")).unwrap();
+    Some(format!("{base}&options=-c%20search_path%3D{schema}"))
+}
+
+/// A process of ours, its stderr lines collected; killed when dropped.
+struct Process {
+    child: Child,
+    lines: Arc<Mutex<Vec<String>>>,
+}
+
+impl Process {
+    fn spawn(args: &[&str]) -> Process {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_granflow"))
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("granflow starts");
+        let stderr = child.stderr.take().unwrap();
+        let lines = Arc::new(Mutex::new(Vec::new()));
+        let sink = lines.clone();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+                sink.lock().unwrap().push(line);
+            }
+        });
+        Process { child, lines }
+    }
+
+    fn lines(&self) -> Vec<String> {
+        self.lines.lock().unwrap().clone()
+    }
+
+    /// The ids of the jobs this process started running.
+    fn ran(&self) -> Vec<String> {
+        let ran = self.lines().into_iter().filter(|l| l.contains(" running ") || l.ends_with(" running"));
+        ran.filter_map(|l| l.split_whitespace().find_map(|w| w.strip_prefix("job=").map(str::to_string))).collect()
+    }
+
+    fn wait_exit(&mut self, within: Duration) -> std::process::ExitStatus {
+        let start = Instant::now();
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status;
+            }
+            assert!(start.elapsed() < within, "still running after {within:?}: {:?}", self.lines());
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Process {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A server with no workers on the store, and its HTTP base URL once it answers.
+async fn server(client: &reqwest::Client, store: &str) -> (Process, String) {
+    let server = Process::spawn(&[
+        "serve",
+        "--workers",
+        "0",
+        "--http",
+        "127.0.0.1:0",
+        "--grpc",
+        "127.0.0.1:0",
+        "--store",
+        store,
+    ]);
+    let start = Instant::now();
+    let base = loop {
+        let found = server.lines().iter().find_map(|l| {
+            l.contains("serving HTTP")
+                .then(|| l.split_whitespace().find(|w| w.starts_with("http://")).map(str::to_string))
+        });
+        if let Some(Some(base)) = found {
+            break base.trim_end_matches(',').to_string();
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "server did not start: {:?}", server.lines());
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    while client.get(format!("{base}/healthz")).send().await.is_err() {
+        assert!(start.elapsed() < Duration::from_secs(20), "server did not answer");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    (server, base)
+}
+
+fn worker(store: &str, more: &[&str]) -> Process {
+    let mut args = vec!["worker", "--store", store, "--workers", "1", "--lease-seconds", "2"];
+    args.extend_from_slice(more);
+    Process::spawn(&args)
+}
+
+fn small_box(collisions_per_particle: f64) -> Value {
+    json!({"scene": {"kind": "box", "particles": 500, "diameter": 1.0, "density": 1.909859317102744,
+                     "solid_fraction": 0.3, "temperature": 1.0},
+           "material": {"restitution": {"model": "constant", "e0": 1.0}},
+           "run": {"until": {"collisions_per_particle": collisions_per_particle}}})
+}
+
+async fn get(client: &reqwest::Client, url: &str) -> Value {
+    client.get(url).send().await.unwrap().json().await.unwrap()
+}
+
+/// The (kind, data) of every event of a job's whole stream, read to its end.
+async fn stream(client: &reqwest::Client, url: &str) -> Vec<(u64, String, Value)> {
+    let text = client.get(format!("{url}/events")).send().await.unwrap().text().await.unwrap();
+    let mut events = Vec::new();
+    for block in text.split("\n\n").filter(|b| !b.trim().is_empty()) {
+        let field = |name: &str| block.lines().find_map(|l| l.strip_prefix(name)).unwrap_or("").trim().to_string();
+        let data = serde_json::from_str(&field("data:")).unwrap_or(Value::Null);
+        events.push((field("id:").parse().unwrap_or(0), field("event:"), data));
+    }
+    events
+}
+
+/// Three worker processes drain a sweep of 30 jobs submitted to a server with no
+/// workers of its own: every point runs exactly once, the table is complete, and
+/// the workers exit once the queue is empty.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn three_workers_drain_a_sweep_each_point_once() {
+    let Some(store) = store_url("drain") else { return };
+    let client = reqwest::Client::new();
+    let (_server, base) = server(&client, &store).await;
+    let body = json!({"base": small_box(20.0), "axes": {"run.seed": {"count": 30}}});
+    let sweep: Value = client.post(format!("{base}/v1/sweeps")).json(&body).send().await.unwrap().json().await.unwrap();
+    let url = format!("{base}/v1/sweeps/{}", sweep["id"].as_str().unwrap());
+    let mut workers: Vec<Process> = (0..3).map(|_| worker(&store, &["--exit-when-empty"])).collect();
+    for w in &mut workers {
+        assert!(w.wait_exit(Duration::from_secs(120)).success(), "{:?}", w.lines());
+    }
+    let done = get(&client, &url).await;
+    assert_eq!((done["finished"].clone(), done["status"]["succeeded"].clone()), (json!(true), json!(30)), "{done}");
+    let table = get(&client, &format!("{url}/table?columns=collisions")).await;
+    let rows = table["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 30);
+    assert!(rows.iter().all(|r| r[2] == "succeeded" && r[4].as_u64() == Some(5_000)), "{table}");
+    let mut ran: Vec<String> = workers.iter().flat_map(Process::ran).collect();
+    let per_worker: Vec<usize> = workers.iter().map(|w| w.ran().len()).collect();
+    ran.sort();
+    let mut jobs: Vec<String> = rows.iter().map(|r| r[1].as_str().unwrap().to_string()).collect();
+    jobs.sort();
+    assert_eq!(ran, jobs, "each point started exactly once (per worker: {per_worker:?})");
+    eprintln!("points per worker: {per_worker:?}");
+}
+
+/// A worker killed (SIGKILL) while it holds a job's lease: once the lease runs out
+/// another worker claims the job and finishes it, and the job's stream shows one
+/// consistent attempt (a marker of the lost one, then the new one to `done`).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
+    let Some(store) = store_url("kill") else { return };
+    let client = reqwest::Client::new();
+    let (_server, base) = server(&client, &store).await;
+    let job: Value =
+        client.post(format!("{base}/v1/jobs")).json(&small_box(8000.0)).send().await.unwrap().json().await.unwrap();
+    let url = format!("{base}/v1/jobs/{}", job["id"].as_str().unwrap());
+    let mut first = worker(&store, &[]);
+    let start = Instant::now();
+    while get(&client, &url).await["progress"]["events"].as_u64().unwrap_or(0) == 0 {
+        assert!(start.elapsed() < Duration::from_secs(30), "the first worker never ran it");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    first.child.kill().unwrap(); // SIGKILL: no chance to put it back
+    first.wait_exit(Duration::from_secs(5));
+    let killed_at = Instant::now();
+    let second = worker(&store, &[]);
+    loop {
+        let status = get(&client, &url).await["status"].as_str().unwrap().to_string();
+        if status == "succeeded" {
+            break;
+        }
+        assert!(!matches!(status.as_str(), "failed" | "canceled"), "{status}");
+        assert!(killed_at.elapsed() < Duration::from_secs(60), "not finished 60 s after the kill");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert_eq!(second.ran(), [job["id"].as_str().unwrap()]);
+    let events = stream(&client, &url).await;
+    let kinds: Vec<&str> = events.iter().map(|(_, k, _)| k.as_str()).collect();
+    assert_eq!(kinds.first(), Some(&"status"), "{kinds:?}");
+    assert!(events[0].2["reason"].as_str().unwrap_or("").contains("crash"), "{:?}", events[0]);
+    assert_eq!(events[1].2["status"], "running");
+    let statuses: Vec<&Value> = events.iter().filter(|(_, k, _)| k == "status").map(|(_, _, d)| &d["status"]).collect();
+    assert_eq!(statuses, [&json!("queued"), &json!("running"), &json!("succeeded")], "one attempt after the marker");
+    assert_eq!(kinds.last(), Some(&"done"));
+    assert!(events.windows(2).all(|w| w[1].0 == w[0].0 + 1), "sequence numbers go on without a gap");
+    let summary = get(&client, &format!("{url}/results")).await;
+    assert_eq!(summary["collisions"], 8000 * 250);
+}
+
+/// A subscriber on a server with no workers follows, live, a job that a worker
+/// process runs: progress arrives while it runs, then its end.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stream_on_one_server_follows_a_job_run_by_another_process() {
+    let Some(store) = store_url("live") else { return };
+    let client = reqwest::Client::new();
+    let (_server, base) = server(&client, &store).await;
+    let _worker = worker(&store, &[]);
+    let job: Value =
+        client.post(format!("{base}/v1/jobs")).json(&small_box(4000.0)).send().await.unwrap().json().await.unwrap();
+    let url = format!("{base}/v1/jobs/{}", job["id"].as_str().unwrap());
+    let mut response = client.get(format!("{url}/events")).send().await.unwrap();
+    let (mut text, mut progress_while_running) = (String::new(), 0);
+    while let Some(chunk) =
+        tokio::time::timeout(Duration::from_secs(60), response.chunk()).await.expect("live").unwrap()
+    {
+        text.push_str(&String::from_utf8_lossy(&chunk));
+        if text.contains("event: progress") && progress_while_running == 0 {
+            // the job is still running on the worker when its progress reaches us here
+            progress_while_running += usize::from(get(&client, &url).await["status"] == "running");
+        }
+    }
+    assert!(progress_while_running > 0, "no progress arrived while the job ran: {text}");
+    assert!(text.contains("\"status\":\"succeeded\"") && text.trim_end().ends_with("data: {}"), "{text}");
+}
