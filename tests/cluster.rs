@@ -13,23 +13,44 @@ use serde_json::{json, Value};
 
 /// A store URL on a fresh schema, or None (said on stderr) without PostgreSQL; on a
 /// thread of its own, since the synchronous client may not block an async test's.
-fn store_url(name: &'static str) -> Option<String> {
+fn store_url(name: &'static str) -> Option<(String, Schema)> {
     std::thread::spawn(move || fresh_schema(name)).join().unwrap()
 }
 
-fn fresh_schema(name: &str) -> Option<String> {
+fn fresh_schema(name: &str) -> Option<(String, Schema)> {
     let base = std::env::var("GRANFLOW_TEST_POSTGRES_URL")
         .unwrap_or_else(|_| "postgres://postgres@127.0.0.1:5432/test?connect_timeout=3".into());
     let mut admin = match postgres::Client::connect(&base, postgres::NoTls) {
         Ok(c) => c,
         Err(e) => {
+            // CI has PostgreSQL: there its absence is a failure, not a skip
+            assert!(std::env::var_os("GRANFLOW_REQUIRE_POSTGRES").is_none(), "PostgreSQL not reachable ({base}): {e}");
             eprintln!("PostgreSQL not reachable ({base}: {e}): `{name}` is skipped");
             return None;
         }
     };
-    let schema = format!("granflow_cluster_{name}");
+    let schema = format!("granflow_cluster_{}_{name}", std::process::id());
     admin.batch_execute(&format!("DROP SCHEMA IF EXISTS {schema} CASCADE; CREATE SCHEMA {schema};")).unwrap();
-    Some(format!("{base}&options=-c%20search_path%3D{schema}"))
+    Some((format!("{base}&options=-c%20search_path%3D{schema}"), Schema { admin: base, name: schema }))
+}
+
+/// A schema of the test database for one test, dropped when the test ends (on a
+/// thread of its own: the synchronous client may not block an async test's).
+struct Schema {
+    admin: String,
+    name: String,
+}
+
+impl Drop for Schema {
+    fn drop(&mut self) {
+        let (admin, name) = (self.admin.clone(), self.name.clone());
+        let _ = std::thread::spawn(move || {
+            if let Ok(mut c) = ::postgres::Client::connect(&admin, ::postgres::NoTls) {
+                let _ = c.batch_execute(&format!("DROP SCHEMA IF EXISTS {name} CASCADE"));
+            }
+        })
+        .join();
+    }
 }
 
 /// A process of ours, its stderr lines collected; killed when dropped.
@@ -152,7 +173,7 @@ async fn stream(client: &reqwest::Client, url: &str) -> Vec<(u64, String, Value)
 /// the workers exit once the queue is empty.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn three_workers_drain_a_sweep_each_point_once() {
-    let Some(store) = store_url("drain") else { return };
+    let Some((store, _schema)) = store_url("drain") else { return };
     let client = reqwest::Client::new();
     let (_server, base) = server(&client, &store).await;
     let body = json!({"base": small_box(20.0), "axes": {"run.seed": {"count": 30}}});
@@ -182,7 +203,7 @@ async fn three_workers_drain_a_sweep_each_point_once() {
 /// consistent attempt (a marker of the lost one, then the new one to `done`).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
-    let Some(store) = store_url("kill") else { return };
+    let Some((store, _schema)) = store_url("kill") else { return };
     let client = reqwest::Client::new();
     let (_server, base) = server(&client, &store).await;
     let job: Value =
@@ -225,7 +246,7 @@ async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
 /// process runs: progress arrives while it runs, then its end.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_stream_on_one_server_follows_a_job_run_by_another_process() {
-    let Some(store) = store_url("live") else { return };
+    let Some((store, _schema)) = store_url("live") else { return };
     let client = reqwest::Client::new();
     let (_server, base) = server(&client, &store).await;
     let _worker = worker(&store, &[]);

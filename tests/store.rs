@@ -210,22 +210,45 @@ fn sqlite(name: &str) -> Arc<dyn Store> {
     Arc::new(granflow::store::sqlite::SqliteStore::open(&dir).unwrap())
 }
 
+/// A schema of the test database for one test, dropped when the test ends (on a
+/// thread of its own: the synchronous client may not block an async test's).
+struct Schema {
+    admin: String,
+    name: String,
+}
+
+impl Drop for Schema {
+    fn drop(&mut self) {
+        let (admin, name) = (self.admin.clone(), self.name.clone());
+        let _ = std::thread::spawn(move || {
+            if let Ok(mut c) = ::postgres::Client::connect(&admin, ::postgres::NoTls) {
+                let _ = c.batch_execute(&format!("DROP SCHEMA IF EXISTS {name} CASCADE"));
+            }
+        })
+        .join();
+    }
+}
+
 /// A store on a fresh schema of the test database, or None (said on stderr) when
 /// PostgreSQL is not reachable.
-fn postgres(name: &str) -> Option<Arc<dyn Store>> {
+fn postgres(name: &str) -> Option<(Arc<dyn Store>, Schema)> {
     let base = std::env::var("GRANFLOW_TEST_POSTGRES")
         .unwrap_or_else(|_| "host=127.0.0.1 port=5432 user=postgres dbname=test connect_timeout=3".into());
     let mut admin = match ::postgres::Client::connect(&base, ::postgres::NoTls) {
         Ok(c) => c,
         Err(e) => {
+            // CI has PostgreSQL: there its absence is a failure, not a skip
+            assert!(std::env::var_os("GRANFLOW_REQUIRE_POSTGRES").is_none(), "PostgreSQL not reachable ({base}): {e}");
             eprintln!("PostgreSQL not reachable ({base}: {e}): the PostgreSQL half of `{name}` is skipped");
             return None;
         }
     };
-    let schema = format!("granflow_test_{name}");
+    // the process in the name: two suites at once never share a schema
+    let schema = format!("granflow_test_{}_{name}", std::process::id());
     admin.batch_execute(&format!("DROP SCHEMA IF EXISTS {schema} CASCADE; CREATE SCHEMA {schema};")).unwrap();
     let dsn = format!("{base} options='-c search_path={schema}'");
-    Some(Arc::new(granflow::store::postgres::PostgresStore::open(&dsn).unwrap()))
+    let store = Arc::new(granflow::store::postgres::PostgresStore::open(&dsn).unwrap());
+    Some((store, Schema { admin: base, name: schema }))
 }
 
 macro_rules! on_both {
@@ -235,7 +258,9 @@ macro_rules! on_both {
         }
         mod on_postgres {
             $(#[test] fn $name() {
-                if let Some(store) = super::postgres(stringify!($name)) { super::$name(on_both!(@$arg store)) }
+                if let Some((store, _schema)) = super::postgres(stringify!($name)) {
+                    super::$name(on_both!(@$arg store))
+                }
             })*
         }
     };
