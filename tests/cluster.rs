@@ -243,13 +243,14 @@ async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
 }
 
 /// A subscriber on a server with no workers follows, live, a job that a worker
-/// process runs: progress arrives while it runs, then its end.
+/// process runs: progress arrives while it runs, then its end; then both processes
+/// stop on SIGTERM with exit code 0.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_stream_on_one_server_follows_a_job_run_by_another_process() {
     let Some((store, _schema)) = store_url("live") else { return };
     let client = reqwest::Client::new();
-    let (_server, base) = server(&client, &store).await;
-    let _worker = worker(&store, &[]);
+    let (mut server, base) = server(&client, &store).await;
+    let mut worker = worker(&store, &[]);
     let job: Value =
         client.post(format!("{base}/v1/jobs")).json(&small_box(4000.0)).send().await.unwrap().json().await.unwrap();
     let url = format!("{base}/v1/jobs/{}", job["id"].as_str().unwrap());
@@ -266,4 +267,10 @@ async fn a_stream_on_one_server_follows_a_job_run_by_another_process() {
     }
     assert!(progress_while_running > 0, "no progress arrived while the job ran: {text}");
     assert!(text.contains("\"status\":\"succeeded\"") && text.trim_end().ends_with("data: {}"), "{text}");
+    // both stop cleanly on SIGTERM, closing their connections to the store
+    for p in [&mut worker, &mut server] {
+        let term = Command::new("kill").args(["-TERM", &p.child.id().to_string()]).status().unwrap();
+        assert!(term.success());
+        assert!(p.wait_exit(Duration::from_secs(20)).success(), "{:?}", p.lines());
+    }
 }

@@ -1,6 +1,7 @@
 //! The dashboard in a real headless browser (Chromium driven by playwright-core, see
 //! tests/e2e): the page loads from the binary's embedded assets, shows the server's
-//! validation error next to its field, and plots a job's live stream to the end.
+//! validation error next to its field, plots a job's live stream to the end, and
+//! runs a sweep into its table and heat map.
 //! `.ci/run` installs Chromium and playwright-core and sets GRANFLOW_E2E=1, which
 //! makes a missing browser a failure; elsewhere the test says it skipped.
 
@@ -67,4 +68,13 @@ async fn dashboard_submits_a_job_and_plots_its_stream() {
     assert!((seen["pdf_integral"].as_f64().unwrap() - 1.0).abs() < 1e-9, "{seen}");
     assert!(seen["profile_points"].as_u64().unwrap() > 0 && seen["scalogram_width"].as_u64().unwrap() > 0);
     assert_eq!(seen["jobs_listed"], 1, "the invalid spec was never queued");
+    // the sweep: its bad point named, then a 2 x 2 heat map of Q6 over friction and
+    // shear rate, every cell a mean of one finished point
+    let sweep_error = seen["sweep_error"].as_str().unwrap();
+    assert!(sweep_error.contains("points[1].scene.solid_fraction"), "{sweep_error}");
+    assert_eq!(seen["heatmap"]["xs"], serde_json::json!(["0", "0.5"]), "{seen}");
+    assert_eq!(seen["heatmap"]["ys"], serde_json::json!(["5", "10"]), "{seen}");
+    assert_eq!((seen["heatmap"]["cells"].as_u64(), seen["heatmap"]["finite"].as_bool()), (Some(4), Some(true)));
+    assert_eq!(seen["heatmap"]["value"], "q6.final");
+    assert_eq!(seen["sweep_rows"], 4);
 }

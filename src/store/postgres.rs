@@ -74,7 +74,8 @@ struct Wakers {
 }
 
 pub struct PostgresStore {
-    pool: Pool,
+    /// taken only by `drop`
+    pool: Option<Pool>,
     wakers: Arc<Wakers>,
     /// where runs write their files before they are kept in the database
     scratch: PathBuf,
@@ -96,11 +97,12 @@ impl PostgresStore {
         static OPENED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
         let n = OPENED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let scratch = std::env::temp_dir().join(format!("granflow-scratch-{}-{n}", std::process::id()));
-        Ok(PostgresStore { pool, wakers, scratch })
+        Ok(PostgresStore { pool: Some(pool), wakers, scratch })
     }
 
     fn client(&self) -> Result<r2d2::PooledConnection<PostgresConnectionManager<NoTls>>, StoreError> {
-        Ok(self.pool.get()?)
+        let pool = self.pool.as_ref().ok_or_else(|| StoreError::Location("a store being dropped".into()))?;
+        Ok(pool.get()?)
     }
 
     /// Runs `write` in a transaction if `worker` holds the running job `id` (its row
@@ -120,6 +122,17 @@ impl PostgresStore {
         let out = write(&mut tx)?;
         tx.commit()?;
         Ok(out)
+    }
+}
+
+impl Drop for PostgresStore {
+    /// The synchronous client closes its connections by blocking, which it may not
+    /// do on an async runtime's thread (where the last owner may drop the store):
+    /// the pool goes on a thread of its own.
+    fn drop(&mut self) {
+        if let Some(pool) = self.pool.take() {
+            let _ = std::thread::spawn(move || drop(pool)).join();
+        }
     }
 }
 

@@ -1,6 +1,8 @@
 // Drives the dashboard in headless Chromium: a bad value gets its error next to its
 // field; a job submitted from a preset edited as JSON streams 10^5 stress samples into
-// the plots and reaches `succeeded`, then shows its profiles and scalogram.
+// the plots and reaches `succeeded`, then shows its profiles and scalogram; a sweep
+// with a bad point is refused with the point named, a 2 x 2 sweep fills its table
+// and heat map.
 // usage: node dashboard.mjs URL SCREENSHOT.png   (prints what it saw as JSON)
 import { chromium } from "playwright-core";
 
@@ -59,6 +61,27 @@ try {
       streamed: state.stress[0].length,
     };
   }));
+
+  // a sweep of a short version of the preset: a bad point is named, then a 2 x 2
+  // sweep runs and fills its table and heat map
+  const short = JSON.parse(await page.inputValue("#spec"));
+  short.run.until.t_star = 2;
+  short.observe = { q6: { every_t_star: 0.5 } };
+  await page.fill("#spec", JSON.stringify(short));
+  await page.locator("#spec").dispatchEvent("change");
+  await page.fill("#axes", JSON.stringify({ "scene.solid_fraction": [0.4, 0.95] }));
+  await page.click("#submit-sweep");
+  await page.locator("#sweep-errors .error").first().waitFor({ timeout: 10000 });
+  seen.sweep_error = await page.locator("#sweep-errors").textContent();
+  await page.fill("#axes", JSON.stringify({ "scene.shear_rate": [5, 10], "material.friction": [0, 0.5] }));
+  await page.click("#submit-sweep");
+  await page.waitForFunction(() => document.getElementById("sweep-status").textContent === "finished", null, { timeout: 120000 });
+  await page.waitForFunction(() => window.granflow.heatmap && window.granflow.heatmap.cells.length === 4, null, { timeout: 10000 });
+  seen.heatmap = await page.evaluate(() => {
+    const { xs, ys, cells } = window.granflow.heatmap;
+    return { xs, ys, cells: cells.length, finite: cells.every((c) => Number.isFinite(c.value)), value: document.getElementById("heat-value").value };
+  });
+  seen.sweep_rows = await page.locator("#sweep-table tbody tr").count();
   await page.screenshot({ path: screenshot, fullPage: true });
 } catch (e) {
   seen.failure = String(e);

@@ -12,6 +12,8 @@ const state = {
   q6: [[], []],
   dirty: false,
   done: false,
+  sweep: null,
+  sweepTable: null,
 };
 const plots = {};
 window.granflow = { state, plots };
@@ -298,6 +300,131 @@ function draw() {
   $("q6-count").textContent = state.q6[0].length;
 }
 
+// ---- sweeps: the spec above as the base, a table of the points, and a heat map of
+// one scalar over two axes (the mean over the other axes, e.g. seeds)
+const SWEEP_COLUMNS = "q6.final,stress.top.mean,stress.top.std,stress.bottom.mean,collisions,wall_seconds";
+
+async function submitSweep() {
+  $("sweep-errors").replaceChildren();
+  let axes;
+  try { axes = JSON.parse($("axes").value); } catch (e) {
+    return showSweepErrors([{ path: "axes", allowed: "valid JSON: " + e.message }]);
+  }
+  const r = await api("v1/sweeps", {
+    method: "POST", headers: { "Content-Type": "application/json" },
+    body: JSON.stringify({ base: state.spec, axes }),
+  });
+  if (!r.ok) return showSweepErrors(errorsOf(r));
+  watchSweep(r.body.id);
+}
+
+function showSweepErrors(errors) {
+  for (const e of errors) {
+    const note = document.createElement("div");
+    note.className = "error";
+    note.textContent = e.path + ": " + (e.value !== undefined ? JSON.stringify(e.value) + ": " : "") + "allowed " + e.allowed;
+    $("sweep-errors").append(note);
+  }
+}
+
+async function watchSweep(id) {
+  state.sweep = id;
+  $("sweep-panel").hidden = false;
+  $("sweep-id").textContent = id;
+  let seen = "";
+  while (state.sweep === id) {
+    const r = await api(`v1/sweeps/${id}`);
+    if (!r.ok) { $("sweep-progress").textContent = r.body ? r.body.message : r.text; return; }
+    const s = r.body;
+    const counts = Object.entries(s.status).filter(([, n]) => n > 0).map(([k, n]) => `${n} ${k}`).join(", ");
+    $("sweep-progress").textContent = `${s.points} points: ${counts} · ${(100 * s.fraction).toFixed(1)} %`;
+    $("sweep-status").textContent = s.finished ? "finished" : "running";
+    $("sweep-status").className = "status " + (s.finished ? "succeeded" : "running");
+    const now = JSON.stringify(s.status);
+    if (now !== seen) { seen = now; await loadSweepTable(id); }
+    if (s.finished) return;
+    await new Promise((done) => setTimeout(done, 1000));
+  }
+}
+
+async function loadSweepTable(id) {
+  const r = await api(`v1/sweeps/${id}/table?columns=${SWEEP_COLUMNS}`);
+  if (!r.ok) return;
+  state.sweepTable = r.body;
+  const { columns, rows } = r.body;
+  const head = document.createElement("tr");
+  for (const c of columns) { const th = document.createElement("th"); th.textContent = c; head.append(th); }
+  $("sweep-table").tHead.replaceChildren(head);
+  $("sweep-table").tBodies[0].replaceChildren(...rows.map((row) => {
+    const tr = document.createElement("tr");
+    for (const v of row) {
+      const td = document.createElement("td");
+      td.textContent = typeof v === "number" && !Number.isInteger(v) ? v.toPrecision(4) : (v ?? "");
+      tr.append(td);
+    }
+    tr.addEventListener("click", () => watch(row[1]));
+    return tr;
+  }));
+  // the axes are the columns between `status` and the summary fields
+  const axes = columns.slice(3, columns.length - SWEEP_COLUMNS.split(",").length);
+  fillSelect("heat-x", axes, 0);
+  fillSelect("heat-y", ["(none)", ...axes], axes.length > 1 ? 2 : 0);
+  fillSelect("heat-value", SWEEP_COLUMNS.split(","), 0);
+  drawHeatmap();
+}
+
+function fillSelect(id, options, preferred) {
+  const select = $(id);
+  const keep = select.value;
+  select.replaceChildren(...options.map((o) => { const e = document.createElement("option"); e.value = e.textContent = o; return e; }));
+  select.value = options.includes(keep) ? keep : options[Math.min(preferred, options.length - 1)];
+}
+
+// Cells of the mean value over the points sharing an (x, y); blue (low) to yellow (high).
+function drawHeatmap() {
+  const table = state.sweepTable;
+  if (!table) return;
+  const col = (name) => table.columns.indexOf(name);
+  const [vx, vy, vz] = [col($("heat-x").value), col($("heat-y").value), col($("heat-value").value)];
+  const key = (v) => JSON.stringify(v);
+  const xs = [...new Set(table.rows.map((r) => key(r[vx])))];
+  const ys = vy < 0 ? ["–"] : [...new Set(table.rows.map((r) => key(r[vy])))];
+  const sums = new Map();
+  for (const r of table.rows) {
+    if (typeof r[vz] !== "number") continue;
+    const k = xs.indexOf(key(r[vx])) + "," + (vy < 0 ? 0 : ys.indexOf(key(r[vy])));
+    const [s, n] = sums.get(k) || [0, 0];
+    sums.set(k, [s + r[vz], n + 1]);
+  }
+  const values = [...sums.values()].map(([s, n]) => s / n);
+  const [lo, hi] = [Math.min(...values), Math.max(...values)];
+  const canvas = $("heatmap");
+  const g = canvas.getContext("2d");
+  g.clearRect(0, 0, canvas.width, canvas.height);
+  const [left, bottom] = [90, 30];
+  const [w, h] = [(canvas.width - left) / xs.length, (canvas.height - bottom) / ys.length];
+  g.font = "12px system-ui";
+  g.textAlign = "center";
+  g.textBaseline = "middle";
+  const cells = [];
+  for (const [k, [s, n]] of sums) {
+    const [i, j] = k.split(",").map(Number);
+    const v = s / n;
+    const f = hi > lo ? (v - lo) / (hi - lo) : 0.5;
+    g.fillStyle = `rgb(${Math.round(40 + 213 * f)}, ${Math.round(60 + 171 * f)}, ${Math.round(140 - 110 * f)})`;
+    const [x, y] = [left + i * w, (ys.length - 1 - j) * h];
+    g.fillRect(x, y, w - 1, h - 1);
+    g.fillStyle = f > 0.6 ? "#000" : "#fff";
+    g.fillText(v.toPrecision(3), x + w / 2, y + h / 2);
+    cells.push({ i, j, value: v, points: n });
+  }
+  g.fillStyle = "#333";
+  xs.forEach((x, i) => g.fillText(x, left + (i + 0.5) * w, canvas.height - bottom / 2));
+  g.textAlign = "right";
+  ys.forEach((y, j) => g.fillText(y, left - 6, (ys.length - 0.5 - j) * h));
+  window.granflow.heatmap = { xs, ys, cells };
+}
+
 // ---- wiring
 $("token").value = state.token;
 $("token").addEventListener("change", () => {
@@ -312,6 +439,8 @@ $("spec").addEventListener("change", () => {
 });
 $("submit").addEventListener("click", submit);
 $("validate").addEventListener("click", validate);
+$("submit-sweep").addEventListener("click", submitSweep);
+for (const id of ["heat-value", "heat-x", "heat-y"]) $(id).addEventListener("change", drawHeatmap);
 $("cancel").addEventListener("click", () => state.job && api(`v1/jobs/${state.job}/cancel`, { method: "POST" }));
 setInterval(draw, 250);
 setInterval(refreshJobs, 2000);
