@@ -123,6 +123,17 @@ enum StudyKind {
         #[command(flatten)]
         options: StudyOptions,
     },
+    /// The order/melt map: the paper's ordered start swept over shear rate ×
+    /// friction × e0 × seed, each point classified from its Q6 series, and
+    /// OUT/order-melt.md with the map, the table and the cost.
+    OrderMelt {
+        /// Folder of the report (order-melt.md, order-melt/map.png); runs go to
+        /// OUT/order-melt-runs.
+        #[arg(long, default_value = "docs/studies")]
+        out: PathBuf,
+        #[command(flatten)]
+        options: StudyOptions,
+    },
     /// A matrix of stiff and extreme cases, and OUT/stability.md: how each ended and
     /// at what cost.
     Stability {
@@ -212,6 +223,15 @@ fn main() -> ExitCode {
                 runs: out.join("runs"),
                 report: study::paper::report,
                 written: out.join("README.md"),
+            };
+            run_study(plan, &out, &options)
+        }
+        Command::Study { study: StudyKind::OrderMelt { out, options } } => {
+            let plan = StudyPlan {
+                cases: study::order_melt::cases(options.quick),
+                runs: out.join("order-melt-runs"),
+                report: study::order_melt::report,
+                written: out.join("order-melt.md"),
             };
             run_study(plan, &out, &options)
         }

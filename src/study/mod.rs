@@ -5,6 +5,7 @@
 
 mod analysis;
 mod figures;
+pub mod order_melt;
 pub mod paper;
 mod probes;
 pub mod readback;

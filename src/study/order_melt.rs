@@ -1,0 +1,380 @@
+//! The order/melt map, `granflow study order-melt` (beyond the paper, whose section
+//! 3.1 leaves where the ordered phase melts "beyond the scope"): the paper's cell
+//! from its ordered state, swept over shear rate × friction × e0 with seeds, each
+//! point classified from its Q6 series as ordered, melted or intermittent, beside
+//! its wall-stress PDF; `docs/studies/order-melt.md` with the map as a figure and a
+//! table, and what the sweep cost.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde_json::{json, Value};
+
+use super::figures::{figure, Mark, Panel, Series, PALETTE};
+use super::{Case, Ended, StudyError};
+use crate::spec::JobSpec;
+use crate::store::results::write_atomic;
+use crate::sweep::{Axis, Point, SweepSpec};
+
+/// The paper's ordered state, made by `granflow study paper` and committed.
+const ORDERED_START: &str = "docs/paper/runs/order/final_state.xyz";
+
+/// Length of each run in t*.
+const T_STAR: f64 = 30.0;
+
+/// A point is ordered while its Q6 stays above this share of Q6 at the start.
+const HOLD: f64 = 0.5;
+
+/// Of the samples of the second half: at least this share above the line is
+/// ordered, at most `1 − ORDERED_SHARE` melted, between the two intermittent.
+const ORDERED_SHARE: f64 = 0.9;
+
+/// The sweep: the paper's cell (4296 spheres, φ = 0.568, smooth walls of
+/// hemispheres) from the ordered start, with V0 fixed at the paper's 0.082 m/s.
+fn sweep(quick: bool) -> SweepSpec {
+    let t_star = if quick { 0.5 } else { T_STAR };
+    let base = json!({
+        "scene": {"kind": "couette", "particles": 4296, "diameter": 0.004, "density": 2500.0,
+                  "solid_fraction": 0.568, "gap": 0.041, "wall_spheres_per_side": 20, "wall_jitter": 0.25,
+                  "shear_rate": 4.0, "initial": {"kind": "restart", "path": ORDERED_START}},
+        "material": {"restitution": {"model": "velocity_dependent", "e0": 0.93, "v0": 0.082}, "friction": 0.0},
+        "run": {"until": {"t_star": t_star}, "seed": 1},
+        "observe": {"q6": {"every_t_star": if quick { 0.1 } else { 0.5 }, "z_star": [0.01, 0.2]},
+                    "profiles": {"every_t_star": if quick { 0.5 } else { 5.0 }}}
+    });
+    let axes = if quick {
+        json!({"scene.shear_rate": [1.0, 13.0], "material.friction": [0.0, 0.41]})
+    } else {
+        json!({
+            "scene.shear_rate": {"log": [0.25, 13.0], "points": 6},
+            "material.friction": [0.0, 0.123, 0.41],
+            "material.restitution.e0": [0.84, 0.93],
+            "run.seed": {"count": 2}
+        })
+    };
+    let Value::Object(axes) = axes else { unreachable!("a literal object") };
+    SweepSpec { base, axes }
+}
+
+fn points(quick: bool) -> Result<(Vec<Axis>, Vec<Point>), StudyError> {
+    sweep(quick).points().map_err(|errors| StudyError::Case {
+        case: "order-melt".into(),
+        message: errors.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "),
+    })
+}
+
+fn name(point: &Point) -> String {
+    format!("point-{:04}", point.index)
+}
+
+pub fn cases(quick: bool) -> Result<Vec<Case>, StudyError> {
+    let (_, points) = points(quick)?;
+    points
+        .iter()
+        .map(|p| {
+            let spec = JobSpec::from_json(&p.spec.to_string())
+                .map_err(|e| StudyError::Case { case: name(p), message: e.to_string() })?;
+            Ok(Case { name: name(p), spec })
+        })
+        .collect()
+}
+
+/// What a point's Q6 series says.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Ordered,
+    Melted,
+    Intermittent,
+}
+
+impl Phase {
+    fn as_str(self) -> &'static str {
+        match self {
+            Phase::Ordered => "ordered",
+            Phase::Melted => "melted",
+            Phase::Intermittent => "intermittent",
+        }
+    }
+}
+
+/// The share of the second half's Q6 samples at or above `HOLD` × Q6 at the start,
+/// and the phase it gives; None without samples.
+pub fn classify(q6: &[(f64, f64)]) -> Option<(f64, Phase)> {
+    let (&(_, start), &(end, _)) = (q6.first()?, q6.last()?);
+    let line = HOLD * start;
+    let late: Vec<f64> = q6.iter().filter(|(t, _)| *t >= 0.5 * end).map(|(_, q)| *q).collect();
+    if late.is_empty() {
+        return None;
+    }
+    let share = late.iter().filter(|q| **q >= line).count() as f64 / late.len() as f64;
+    let phase = if share >= ORDERED_SHARE {
+        Phase::Ordered
+    } else if share <= 1.0 - ORDERED_SHARE {
+        Phase::Melted
+    } else {
+        Phase::Intermittent
+    };
+    Some((share, phase))
+}
+
+/// The fields of a point the map is drawn over, as its spec has them.
+const FIELDS: [&str; 4] = ["scene.shear_rate", "material.friction", "material.restitution.e0", "run.seed"];
+
+/// One point as the report shows it.
+struct Row {
+    /// the point's `FIELDS`
+    values: Vec<f64>,
+    q6_start: f64,
+    q6_late: f64,
+    share: f64,
+    phase: Phase,
+    fit: String,
+    p_mean: f64,
+    wall_seconds: f64,
+    collisions: f64,
+}
+
+/// A run's summary and its Q6 series (t*, Q6), from the files a clone keeps.
+fn read_point(dir: &Path) -> Result<(Value, Vec<(f64, f64)>), StudyError> {
+    let read = |file: &str| {
+        let path = dir.join(file);
+        std::fs::read_to_string(&path).map_err(super::io(&path))
+    };
+    let files = |message: String| StudyError::Files { path: dir.to_path_buf(), message };
+    let summary = serde_json::from_str(&read("summary.json")?).map_err(|e| files(e.to_string()))?;
+    let mut q6 = Vec::new();
+    for line in read("q6.csv")?.lines().skip(1) {
+        let mut cells = line.split(',');
+        let (t, q) = (cells.next().and_then(|c| c.parse().ok()), cells.next().and_then(|c| c.parse().ok()));
+        // a sample without bonds has no Q6
+        if let (Some(t), Some(q)) = (t, q) {
+            q6.push((t, q));
+        }
+    }
+    Ok((summary, q6))
+}
+
+fn mean(xs: &[f64]) -> f64 {
+    xs.iter().sum::<f64>() / xs.len().max(1) as f64
+}
+
+pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(), StudyError> {
+    let (axes, points) = points(quick)?;
+    let mut rows = Vec::new();
+    let mut missing = Vec::new();
+    for (point, result) in points.iter().zip(ended) {
+        if let Err(e) = result {
+            missing.push(format!("{}: {e}", point.label(&axes)));
+            continue;
+        }
+        let (summary, q6) = read_point(&runs.join(name(point)))?;
+        let number = |path: &str| crate::sweep::get_path(&summary, path).and_then(Value::as_f64);
+        let Some((share, phase)) = classify(&q6) else {
+            missing.push(format!("{}: no Q6 samples", point.label(&axes)));
+            continue;
+        };
+        let end = q6.last().map_or(0.0, |q| q.0);
+        let late: Vec<f64> = q6.iter().filter(|(t, _)| *t >= 0.5 * end).map(|(_, q)| *q).collect();
+        let fit = crate::sweep::get_path(&summary, "stress.top.best_fit").and_then(Value::as_str);
+        rows.push(Row {
+            values: FIELDS
+                .iter()
+                .map(|f| crate::sweep::get_path(&point.spec, f).and_then(Value::as_f64).unwrap_or(f64::NAN))
+                .collect(),
+            q6_start: q6[0].1,
+            q6_late: mean(&late),
+            share,
+            phase,
+            fit: fit.unwrap_or("–").to_string(),
+            p_mean: number("stress.top.mean").unwrap_or(f64::NAN),
+            wall_seconds: number("wall_seconds").unwrap_or(0.0),
+            collisions: number("collisions").unwrap_or(0.0),
+        });
+    }
+    let (gamma, mu, e0, seed) = (0, 1, 2, 3);
+    let value = |row: &Row, k: usize| row.values[k];
+
+    // the map: one line per (friction, e0), the shear rates along it, one mark per seed
+    let mut lines: Vec<(f64, f64)> = Vec::new();
+    for row in &rows {
+        let key = (value(row, mu), value(row, e0));
+        if !lines.iter().any(|l| l.0.to_bits() == key.0.to_bits() && l.1.to_bits() == key.1.to_bits()) {
+            lines.push(key);
+        }
+    }
+    let seeds: Vec<f64> = {
+        let mut s: Vec<f64> = rows.iter().map(|r| value(r, seed)).filter(|s| s.is_finite()).collect();
+        s.sort_by(f64::total_cmp);
+        s.dedup();
+        s
+    };
+    let line_of = |row: &Row| {
+        let key = (value(row, mu), value(row, e0));
+        lines.iter().position(|l| l.0.to_bits() == key.0.to_bits() && l.1.to_bits() == key.1.to_bits()).unwrap_or(0)
+    };
+    let offset = |row: &Row| {
+        let k = seeds.iter().position(|s| s.to_bits() == value(row, seed).to_bits()).unwrap_or(0) as f64;
+        if seeds.len() > 1 {
+            0.3 * (k / (seeds.len() - 1) as f64 - 0.5)
+        } else {
+            0.0
+        }
+    };
+    let series: Vec<Series> = [Phase::Ordered, Phase::Intermittent, Phase::Melted]
+        .iter()
+        .zip([PALETTE[1], PALETTE[4], PALETTE[0]])
+        .map(|(phase, colour)| {
+            let at = rows
+                .iter()
+                .filter(|r| r.phase == *phase)
+                .map(|r| (value(r, gamma).log10(), line_of(r) as f64 + 1.0 + offset(r)))
+                .collect();
+            Series::new(phase.as_str(), colour, Mark::Dots, at)
+        })
+        .collect();
+    let caption = "order/melt map: line k = (mu, e0) of the table, seeds side by side";
+    let png = figure("order-melt map", 1, &[Panel::plot(caption, "log10 shear rate (1/s)", "line k", series)])?;
+    let figure_path = out.join("order-melt");
+    std::fs::create_dir_all(&figure_path).map_err(super::io(&figure_path))?;
+    write_atomic(&figure_path, "map.png", &png).map_err(super::io(&figure_path))?;
+
+    let mut md = String::new();
+    let _ = writeln!(md, "# The order/melt map (beyond the paper)\n");
+    let _ = writeln!(
+        md,
+        "Made by `granflow study order-melt --out {}`{}. The paper's cell (4296 spheres, φ = 0.568, \
+         walls of hemispheres) from its ordered state (`{ORDERED_START}`), velocity-dependent e \
+         with V0 = 0.082 m/s, run for t* = {} at each point of shear rate × friction μ × e0 \
+         × seed. A point is **ordered** when at least {:.0} % of the Q6 samples of its second \
+         half (Q6 in the slab 0.01 ≤ Z* ≤ 0.2, every {} t*) stay at or above {HOLD} × its Q6 \
+         at the start, **melted** when at most {:.0} % do, **intermittent** between. The wall \
+         stress PDF's better fit (top plate, second half: Gaussian or exponential, by \
+         likelihood) is shown beside it.\n",
+        out.display(),
+        if quick {
+            " --quick (two rates and frictions for t* = 0.5: it checks the pipeline, not the physics)"
+        } else {
+            ""
+        },
+        if quick { 0.5 } else { T_STAR },
+        100.0 * ORDERED_SHARE,
+        if quick { 0.1 } else { 0.5 },
+        100.0 * (1.0 - ORDERED_SHARE),
+    );
+    let _ = writeln!(md, "![the map](order-melt/map.png)\n");
+    let _ = writeln!(md, "## The map\n");
+    let mut rates: Vec<f64> = rows.iter().map(|r| value(r, gamma)).collect();
+    rates.sort_by(f64::total_cmp);
+    rates.dedup_by(|a, b| a.to_bits() == b.to_bits());
+    let _ = writeln!(
+        md,
+        "| line | μ | e0 | {} |",
+        rates.iter().map(|g| format!("γ = {g:.3} s⁻¹")).collect::<Vec<_>>().join(" | ")
+    );
+    let _ = writeln!(md, "|---|---|---|{}", "---|".repeat(rates.len()));
+    for (k, (m, e)) in lines.iter().enumerate() {
+        let cells: Vec<String> = rates
+            .iter()
+            .map(|g| {
+                let here: Vec<&str> = rows
+                    .iter()
+                    .filter(|r| line_of(r) == k && value(r, gamma).to_bits() == g.to_bits())
+                    .map(|r| r.phase.as_str())
+                    .collect();
+                if here.is_empty() {
+                    "–".into()
+                } else {
+                    here.join(", ")
+                }
+            })
+            .collect();
+        let _ = writeln!(md, "| {} | {m} | {e} | {} |", k + 1, cells.join(" | "));
+    }
+    let _ = writeln!(md, "\n## Every point\n");
+    let _ = writeln!(
+        md,
+        "| μ | e0 | γ s⁻¹ | seed | Q6 start | Q6 second half | share held | phase | P*top mean | PDF fit | wall s |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.3} | {} | {:.3} | {:.3} | {:.2} | {} | {:.3} | {} | {:.0} |",
+            value(r, mu),
+            value(r, e0),
+            value(r, gamma),
+            value(r, seed),
+            r.q6_start,
+            r.q6_late,
+            r.share,
+            r.phase.as_str(),
+            r.p_mean,
+            r.fit,
+            r.wall_seconds
+        );
+    }
+    if !missing.is_empty() {
+        let _ = writeln!(md, "\n## Points without a result\n");
+        for m in &missing {
+            let _ = writeln!(md, "- {m}");
+        }
+    }
+    let cpu: f64 = rows.iter().map(|r| r.wall_seconds).sum();
+    let collisions: f64 = rows.iter().map(|r| r.collisions).sum();
+    let _ = writeln!(md, "\n## Cost\n");
+    let _ = writeln!(
+        md,
+        "{} points, {:.3e} collisions, {:.0} s of one core ({:.2} core-hours; {:.0} s per point on \
+         average, {:.2e} collisions/s). On machines of two cores like this one, the sweep takes \
+         {:.1} machine-hours: {} machines finish it within an hour (one worker per core, \
+         `granflow worker --store postgres://… --exit-when-empty` as the Indexed Job of \
+         `deploy/k8s/shared/sweep-workers.yaml`).",
+        rows.len(),
+        collisions,
+        cpu,
+        cpu / 3600.0,
+        cpu / rows.len().max(1) as f64,
+        collisions / cpu.max(1e-9),
+        cpu / 7200.0,
+        (cpu / 7200.0).ceil().max(1.0)
+    );
+    write_atomic(out, "order-melt.md", md.as_bytes()).map_err(super::io(out))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The phase follows the share of the second half's samples above half the
+    /// start: all above is ordered, all below melted, a mix intermittent.
+    #[test]
+    fn the_phase_is_read_from_the_second_half() {
+        let series = |late: &[f64]| -> Vec<(f64, f64)> {
+            let mut s = vec![(0.0, 0.6), (1.0, 0.1)];
+            s.extend(late.iter().enumerate().map(|(k, q)| (2.0 + k as f64, *q)));
+            s
+        };
+        let ordered = classify(&series(&[0.5; 20])).unwrap();
+        assert_eq!(ordered, (1.0, Phase::Ordered), "a dip in the first half does not count");
+        assert_eq!(classify(&series(&[0.05; 20])).unwrap().1, Phase::Melted);
+        let mixed: Vec<f64> = (0..20).map(|k| if k % 2 == 0 { 0.5 } else { 0.1 }).collect();
+        let (share, phase) = classify(&series(&mixed)).unwrap();
+        assert_eq!(phase, Phase::Intermittent);
+        assert!((share - 0.5).abs() < 0.06, "{share}");
+        assert!(classify(&[]).is_none());
+    }
+
+    /// The sweep has the issue's axes: 6 rates from 0.25 to 13, 3 frictions, 2 e0,
+    /// 2 seeds; every point builds.
+    #[test]
+    fn the_map_sweeps_the_issue_axes() {
+        let (axes, points) = points(false).unwrap();
+        assert_eq!(points.len(), 72);
+        let rates = &axes.iter().find(|a| a.path == "scene.shear_rate").unwrap().values;
+        assert_eq!(
+            (rates.len(), rates[0].as_f64(), rates[5].as_f64().map(|g| (g - 13.0).abs() < 1e-12)),
+            (6, Some(0.25), Some(true))
+        );
+        assert_eq!(cases(true).unwrap().len(), 4);
+    }
+}
