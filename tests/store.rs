@@ -190,6 +190,34 @@ fn racing_claims_never_take_a_job_twice(store: Arc<dyn Store>) {
     assert_eq!(claimed, ids);
 }
 
+/// Two servers (two stores, each with its own pool of connections) racing to claim
+/// 300 jobs on four threads each: every job is claimed exactly once.
+#[test]
+fn two_servers_racing_never_claim_a_job_twice() {
+    let Some((first, schema)) = postgres("two_servers_racing") else { return };
+    let dsn = format!("{} options='-c search_path={}'", schema.admin, schema.name);
+    let second: Arc<dyn Store> = Arc::new(granflow::store::postgres::PostgresStore::open(&dsn).unwrap());
+    let ids: Vec<String> = (0..300).map(|_| first.insert(&json!({}), None).unwrap().0.id).collect();
+    let threads: Vec<_> = (0..8)
+        .map(|k| {
+            let store = if k % 2 == 0 { first.clone() } else { second.clone() };
+            std::thread::spawn(move || {
+                let mut mine = Vec::new();
+                while let Some(job) = store.claim(&format!("server{}:{k}", k % 2), LONG).unwrap() {
+                    mine.push(job.id);
+                }
+                mine
+            })
+        })
+        .collect();
+    let per_thread: Vec<Vec<String>> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+    let by_server = [0, 1].map(|s| per_thread.iter().skip(s).step_by(2).map(Vec::len).sum::<usize>());
+    let mut claimed: Vec<String> = per_thread.into_iter().flatten().collect();
+    claimed.sort();
+    assert_eq!(claimed, ids, "claims per server: {by_server:?}");
+    assert!(by_server.iter().all(|n| *n > 0), "both servers claimed: {by_server:?}");
+}
+
 /// An append wakes a subscriber.
 fn an_append_wakes_subscribers(store: &dyn Store) {
     let id = store.insert(&json!({}), None).unwrap().0.id;
