@@ -1,8 +1,10 @@
-//! Many processes on one PostgreSQL store (127.0.0.1:5432, database `test`, or
-//! GRANFLOW_TEST_POSTGRES_URL; each test on a schema of its own): worker processes
+//! Many processes on one PostgreSQL store (each test on a schema of its own, see
+//! `pg`): worker processes
 //! drain a sweep, each point run once; a worker killed with SIGKILL loses its job to
 //! another, which finishes it; a stream on one server follows a job run by another
 //! process. Where PostgreSQL is not reachable, each test says so and passes.
+
+mod pg;
 
 use std::io::BufRead;
 use std::process::{Child, Command, Stdio};
@@ -10,48 +12,6 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
-
-/// A store URL on a fresh schema, or None (said on stderr) without PostgreSQL; on a
-/// thread of its own, since the synchronous client may not block an async test's.
-fn store_url(name: &'static str) -> Option<(String, Schema)> {
-    std::thread::spawn(move || fresh_schema(name)).join().unwrap()
-}
-
-fn fresh_schema(name: &str) -> Option<(String, Schema)> {
-    let base = std::env::var("GRANFLOW_TEST_POSTGRES_URL")
-        .unwrap_or_else(|_| "postgres://postgres@127.0.0.1:5432/test?connect_timeout=3".into());
-    let mut admin = match postgres::Client::connect(&base, postgres::NoTls) {
-        Ok(c) => c,
-        Err(e) => {
-            // CI has PostgreSQL: there its absence is a failure, not a skip
-            assert!(std::env::var_os("GRANFLOW_REQUIRE_POSTGRES").is_none(), "PostgreSQL not reachable ({base}): {e}");
-            eprintln!("PostgreSQL not reachable ({base}: {e}): `{name}` is skipped");
-            return None;
-        }
-    };
-    let schema = format!("granflow_cluster_{}_{name}", std::process::id());
-    admin.batch_execute(&format!("DROP SCHEMA IF EXISTS {schema} CASCADE; CREATE SCHEMA {schema};")).unwrap();
-    Some((format!("{base}&options=-c%20search_path%3D{schema}"), Schema { admin: base, name: schema }))
-}
-
-/// A schema of the test database for one test, dropped when the test ends (on a
-/// thread of its own: the synchronous client may not block an async test's).
-struct Schema {
-    admin: String,
-    name: String,
-}
-
-impl Drop for Schema {
-    fn drop(&mut self) {
-        let (admin, name) = (self.admin.clone(), self.name.clone());
-        let _ = std::thread::spawn(move || {
-            if let Ok(mut c) = ::postgres::Client::connect(&admin, ::postgres::NoTls) {
-                let _ = c.batch_execute(&format!("DROP SCHEMA IF EXISTS {name} CASCADE"));
-            }
-        })
-        .join();
-    }
-}
 
 /// A process of ours, its stderr lines collected; killed when dropped.
 struct Process {
@@ -173,7 +133,8 @@ async fn stream(client: &reqwest::Client, url: &str) -> Vec<(u64, String, Value)
 /// the workers exit once the queue is empty.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn three_workers_drain_a_sweep_each_point_once() {
-    let Some((store, _schema)) = store_url("drain") else { return };
+    let Some(schema) = pg::Schema::fresh("drain") else { return };
+    let store = schema.url();
     let client = reqwest::Client::new();
     let (_server, base) = server(&client, &store).await;
     let body = json!({"base": small_box(20.0), "axes": {"run.seed": {"count": 30}}});
@@ -203,11 +164,12 @@ async fn three_workers_drain_a_sweep_each_point_once() {
 /// consistent attempt (a marker of the lost one, then the new one to `done`).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
-    let Some((store, _schema)) = store_url("kill") else { return };
+    let Some(schema) = pg::Schema::fresh("kill") else { return };
+    let store = schema.url();
     let client = reqwest::Client::new();
     let (_server, base) = server(&client, &store).await;
     let job: Value =
-        client.post(format!("{base}/v1/jobs")).json(&small_box(8000.0)).send().await.unwrap().json().await.unwrap();
+        client.post(format!("{base}/v1/jobs")).json(&small_box(30000.0)).send().await.unwrap().json().await.unwrap();
     let url = format!("{base}/v1/jobs/{}", job["id"].as_str().unwrap());
     let mut first = worker(&store, &[]);
     let start = Instant::now();
@@ -215,6 +177,8 @@ async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
         assert!(start.elapsed() < Duration::from_secs(30), "the first worker never ran it");
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
+    let before = get(&client, &url).await;
+    assert_eq!(before["status"], "running", "the job must still run when its worker is killed: {before}");
     first.child.kill().unwrap(); // SIGKILL: no chance to put it back
     first.wait_exit(Duration::from_secs(5));
     let killed_at = Instant::now();
@@ -239,7 +203,7 @@ async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
     assert_eq!(kinds.last(), Some(&"done"));
     assert!(events.windows(2).all(|w| w[1].0 == w[0].0 + 1), "sequence numbers go on without a gap");
     let summary = get(&client, &format!("{url}/results")).await;
-    assert_eq!(summary["collisions"], 8000 * 250);
+    assert_eq!(summary["collisions"], 30000 * 250);
 }
 
 /// A subscriber on a server with no workers follows, live, a job that a worker
@@ -247,7 +211,8 @@ async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
 /// stop on SIGTERM with exit code 0.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_stream_on_one_server_follows_a_job_run_by_another_process() {
-    let Some((store, _schema)) = store_url("live") else { return };
+    let Some(schema) = pg::Schema::fresh("live") else { return };
+    let store = schema.url();
     let client = reqwest::Client::new();
     let (mut server, base) = server(&client, &store).await;
     let mut worker = worker(&store, &[]);

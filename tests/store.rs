@@ -1,7 +1,8 @@
 //! One behavioural suite of the job store, run against both implementations: the
-//! embedded SQLite store and PostgreSQL (at 127.0.0.1:5432, database `test`, or
-//! GRANFLOW_TEST_POSTGRES; each test on a schema of its own). Where PostgreSQL is
-//! not reachable, its half says so and passes without running.
+//! embedded SQLite store and PostgreSQL (each test on a schema of its own, see
+//! `pg`). Where PostgreSQL is not reachable, its half says so and passes.
+
+mod pg;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -106,11 +107,20 @@ fn a_lost_lease_is_reclaimed_and_fences_the_old_worker(store: &dyn Store) {
     assert_eq!(store.get(&id).unwrap().unwrap().status, JobStatus::Succeeded);
 }
 
-/// A job whose lease ran out at each of MAX_CRASHES attempts fails as `internal`.
+/// A job whose lease ran out at each of MAX_CRASHES attempts fails as `internal`;
+/// each new attempt's log starts from a crash marker, also where the one before
+/// died before writing anything but its start.
 fn a_job_whose_workers_keep_dying_fails(store: &dyn Store) {
     let id = store.insert(&json!({}), None).unwrap().0.id;
     for attempt in 0..granflow::store::jobs::MAX_CRASHES {
         assert!(store.claim(&format!("w{attempt}"), Duration::from_millis(50)).unwrap().is_some(), "attempt {attempt}");
+        if attempt > 0 {
+            // the attempt before died right after its start: its `running` became the marker
+            let log = store.events_after(&id, 0, 10).unwrap();
+            let marker = JobEvent::decode(&log[0].kind, &log[0].data);
+            assert!(matches!(&marker, Some(JobEvent::Status(c)) if c.status == JobStatus::Queued), "{log:?}");
+            assert!(log[0].data.contains("crash") && log.len() == 2, "{log:?}");
+        }
         std::thread::sleep(Duration::from_millis(120));
     }
     assert!(store.claim("last", LONG).unwrap().is_none());
@@ -195,8 +205,7 @@ fn racing_claims_never_take_a_job_twice(store: Arc<dyn Store>) {
 #[test]
 fn two_servers_racing_never_claim_a_job_twice() {
     let Some((first, schema)) = postgres("two_servers_racing") else { return };
-    let dsn = format!("{} options='-c search_path={}'", schema.admin, schema.name);
-    let second: Arc<dyn Store> = Arc::new(granflow::store::postgres::PostgresStore::open(&dsn).unwrap());
+    let second: Arc<dyn Store> = Arc::new(granflow::store::postgres::PostgresStore::open(&schema.url()).unwrap());
     let ids: Vec<String> = (0..300).map(|_| first.insert(&json!({}), None).unwrap().0.id).collect();
     let threads: Vec<_> = (0..8)
         .map(|k| {
@@ -238,45 +247,12 @@ fn sqlite(name: &str) -> Arc<dyn Store> {
     Arc::new(granflow::store::sqlite::SqliteStore::open(&dir).unwrap())
 }
 
-/// A schema of the test database for one test, dropped when the test ends (on a
-/// thread of its own: the synchronous client may not block an async test's).
-struct Schema {
-    admin: String,
-    name: String,
-}
-
-impl Drop for Schema {
-    fn drop(&mut self) {
-        let (admin, name) = (self.admin.clone(), self.name.clone());
-        let _ = std::thread::spawn(move || {
-            if let Ok(mut c) = ::postgres::Client::connect(&admin, ::postgres::NoTls) {
-                let _ = c.batch_execute(&format!("DROP SCHEMA IF EXISTS {name} CASCADE"));
-            }
-        })
-        .join();
-    }
-}
-
-/// A store on a fresh schema of the test database, or None (said on stderr) when
-/// PostgreSQL is not reachable.
-fn postgres(name: &str) -> Option<(Arc<dyn Store>, Schema)> {
-    let base = std::env::var("GRANFLOW_TEST_POSTGRES")
-        .unwrap_or_else(|_| "host=127.0.0.1 port=5432 user=postgres dbname=test connect_timeout=3".into());
-    let mut admin = match ::postgres::Client::connect(&base, ::postgres::NoTls) {
-        Ok(c) => c,
-        Err(e) => {
-            // CI has PostgreSQL: there its absence is a failure, not a skip
-            assert!(std::env::var_os("GRANFLOW_REQUIRE_POSTGRES").is_none(), "PostgreSQL not reachable ({base}): {e}");
-            eprintln!("PostgreSQL not reachable ({base}: {e}): the PostgreSQL half of `{name}` is skipped");
-            return None;
-        }
-    };
-    // the process in the name: two suites at once never share a schema
-    let schema = format!("granflow_test_{}_{name}", std::process::id());
-    admin.batch_execute(&format!("DROP SCHEMA IF EXISTS {schema} CASCADE; CREATE SCHEMA {schema};")).unwrap();
-    let dsn = format!("{base} options='-c search_path={schema}'");
-    let store = Arc::new(granflow::store::postgres::PostgresStore::open(&dsn).unwrap());
-    Some((store, Schema { admin: base, name: schema }))
+/// A store on a fresh schema of the test database, or None when PostgreSQL is not
+/// reachable.
+fn postgres(name: &str) -> Option<(Arc<dyn Store>, pg::Schema)> {
+    let schema = pg::Schema::fresh(name)?;
+    let store = Arc::new(granflow::store::postgres::PostgresStore::open(&schema.url()).unwrap());
+    Some((store, schema))
 }
 
 macro_rules! on_both {

@@ -200,6 +200,14 @@ pub trait Store: Send + Sync {
     fn result(&self, id: &str, name: &str) -> Result<Option<Vec<u8>>, StoreError>;
 }
 
+/// Whether the last event of an attempt says the job was put back on the queue (a
+/// shutdown's `queued`), which a new attempt keeps as it is; any other last event
+/// (a batch, a progress, or the `running` of an attempt that died at once) ended in
+/// a crash, and becomes a `queued` marker that says so.
+pub fn put_back(kind: &str, data: &str) -> bool {
+    matches!(JobEvent::decode(kind, data), Some(JobEvent::Status(change)) if change.status == JobStatus::Queued)
+}
+
 /// Where a store lives: a data directory (SQLite) or a PostgreSQL DSN.
 pub fn open(location: &str) -> Result<std::sync::Arc<dyn Store>, StoreError> {
     if location.starts_with("postgres://") || location.starts_with("postgresql://") {

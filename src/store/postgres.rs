@@ -248,11 +248,11 @@ fn insert_events(tx: &mut Transaction, id: &str, events: &[JobEvent]) -> Result<
 }
 
 fn start_attempt(tx: &mut Transaction, id: &str) -> Result<(), postgres::Error> {
-    let last = tx.query_opt("SELECT seq, kind FROM events WHERE job = $1 ORDER BY seq DESC LIMIT 1", &[&id])?;
+    let last = tx.query_opt("SELECT seq, kind, data FROM events WHERE job = $1 ORDER BY seq DESC LIMIT 1", &[&id])?;
     if let Some(row) = last {
-        let (seq, kind): (i64, String) = (row.get(0), row.get(1));
+        let (seq, kind, data): (i64, String, String) = (row.get(0), row.get(1), row.get(2));
         tx.execute("DELETE FROM events WHERE job = $1 AND seq < $2", &[&id, &seq])?;
-        if kind != "status" {
+        if !super::jobs::put_back(&kind, &data) {
             let marker = StatusChange::queued_because("an earlier attempt was interrupted by a crash").data();
             tx.execute(
                 "UPDATE events SET kind = 'status', data = $3 WHERE job = $1 AND seq = $2",

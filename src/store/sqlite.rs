@@ -10,7 +10,7 @@ use std::time::{Duration, SystemTime};
 use rusqlite::{params, Connection, OptionalExtension, Transaction};
 
 use super::events::{Done, JobEvent, StatusChange};
-use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, MAX_CRASHES};
+use super::jobs::{put_back, Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, MAX_CRASHES};
 use crate::job::{ErrorReport, Progress};
 
 pub struct SqliteStore {
@@ -449,17 +449,17 @@ fn insert_job(
 }
 
 /// Starts a job's log again: the events of the attempts before are dropped but for
-/// their last, which stays as a `status` marker (after a crash, a `queued` that says
-/// so), then `running`.
+/// their last, which stays as a `status` marker (the `queued` of a job put back as
+/// it was; after a crash, a `queued` that says so), then `running`.
 fn start_attempt(tx: &Transaction, id: &str) -> rusqlite::Result<()> {
-    let last: Option<(i64, String)> = tx
-        .query_row("SELECT seq, kind FROM events WHERE job = ?1 ORDER BY seq DESC LIMIT 1", [id], |r| {
-            Ok((r.get(0)?, r.get(1)?))
+    let last: Option<(i64, String, String)> = tx
+        .query_row("SELECT seq, kind, data FROM events WHERE job = ?1 ORDER BY seq DESC LIMIT 1", [id], |r| {
+            Ok((r.get(0)?, r.get(1)?, r.get(2)?))
         })
         .optional()?;
-    if let Some((seq, kind)) = last {
+    if let Some((seq, kind, data)) = last {
         tx.execute("DELETE FROM events WHERE job = ?1 AND seq < ?2", params![id, seq])?;
-        if kind != "status" {
+        if !put_back(&kind, &data) {
             let marker = StatusChange::queued_because("an earlier attempt was interrupted by a crash").data();
             tx.execute(
                 "UPDATE events SET kind = 'status', data = ?3 WHERE job = ?1 AND seq = ?2",
