@@ -261,6 +261,24 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         if quick { 0.1 } else { 0.5 },
         100.0 * (1.0 - ORDERED_SHARE),
     );
+    let count = |phase: Phase| rows.iter().filter(|r| r.phase == phase).count();
+    let late: Vec<f64> = rows.iter().map(|r| r.q6_late).collect();
+    let (lo, hi) = late.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| (a.min(*q), b.max(*q)));
+    let fits = |fit: &str| rows.iter().filter(|r| r.fit == fit).count();
+    let _ = writeln!(
+        md,
+        "Of {} points, {} are ordered, {} intermittent and {} melted. The mean Q6 of the second \
+         halves lies between {lo:.3} and {hi:.3} (the cell sheared from a random packing at \
+         φ = 0.5 ends at 0.068, `docs/paper/runs/contrast-phi0.5-smooth`; uncorrelated \
+         bonds give the reference of about 0.01 in `q6.csv`). The top plate's stress PDF is fitted better by a \
+         Gaussian at {} points and by an exponential at {}.\n",
+        rows.len(),
+        count(Phase::Ordered),
+        count(Phase::Intermittent),
+        count(Phase::Melted),
+        fits("gaussian"),
+        fits("exponential"),
+    );
     let _ = writeln!(md, "![the map](order-melt/map.png)\n");
     let _ = writeln!(md, "## The map\n");
     let mut rates: Vec<f64> = rows.iter().map(|r| value(r, gamma)).collect();
