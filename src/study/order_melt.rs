@@ -279,6 +279,30 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         fits("gaussian"),
         fits("exponential"),
     );
+    // a restart takes its whole state from the file: do the seeds differ at all?
+    let same_but_seed =
+        |a: &Row, b: &Row| a.values[..3].iter().zip(&b.values[..3]).all(|(x, y)| x.to_bits() == y.to_bits());
+    let replicas: Vec<(&Row, &Row)> = rows
+        .iter()
+        .enumerate()
+        .flat_map(|(k, a)| rows[k + 1..].iter().filter(move |b| same_but_seed(a, b)).map(move |b| (a, b)))
+        .collect();
+    let identical = replicas
+        .iter()
+        .filter(|(a, b)| a.collisions == b.collisions && a.p_mean.to_bits() == b.p_mean.to_bits())
+        .count();
+    if !replicas.is_empty() {
+        let _ = writeln!(
+            md,
+            "**The seeds are no replicas here.** Of {} pairs of points that differ only in \
+             `run.seed`, {identical} ran identically (the same collisions and the same mean P*top \
+             to the bit): a restart takes positions and velocities from the file, and the seed \
+             draws only a random start. The map therefore holds one trajectory per (γ, μ, e0); \
+             independent replicas from the ordered start would need a restart whose velocities \
+             are drawn again, which the spec does not offer yet.\n",
+            replicas.len()
+        );
+    }
     let _ = writeln!(md, "![the map](order-melt/map.png)\n");
     let _ = writeln!(md, "## The map\n");
     let mut rates: Vec<f64> = rows.iter().map(|r| value(r, gamma)).collect();
@@ -338,15 +362,17 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         }
     }
     let cpu: f64 = rows.iter().map(|r| r.wall_seconds).sum();
+    let t_star = if quick { 0.5 } else { T_STAR };
     let collisions: f64 = rows.iter().map(|r| r.collisions).sum();
     let _ = writeln!(md, "\n## Cost\n");
     let _ = writeln!(
         md,
         "{} points, {:.3e} collisions, {:.0} s of one core ({:.2} core-hours; {:.0} s per point on \
          average, {:.2e} collisions/s). On machines of two cores like this one, the sweep takes \
-         {:.1} machine-hours: {} machines finish it within an hour (one worker per core, \
+         {:.1} machine-hours: {} machine(s) finish it within an hour (one worker per core, \
          `granflow worker --store postgres://… --exit-when-empty` as the Indexed Job of \
-         `deploy/k8s/shared/sweep-workers.yaml`).",
+         `deploy/k8s/shared/sweep-workers.yaml`). At the paper's t* = 150 a point costs about \
+         150 / t* times as much: {:.1} machine-hours, {} machines for an hour.",
         rows.len(),
         collisions,
         cpu,
@@ -354,7 +380,9 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         cpu / rows.len().max(1) as f64,
         collisions / cpu.max(1e-9),
         cpu / 7200.0,
-        (cpu / 7200.0).ceil().max(1.0)
+        (cpu / 7200.0).ceil().max(1.0),
+        cpu / 7200.0 * 150.0 / t_star,
+        (cpu / 7200.0 * 150.0 / t_star).ceil().max(1.0)
     );
     write_atomic(out, "order-melt.md", md.as_bytes()).map_err(super::io(out))
 }
