@@ -210,6 +210,12 @@ fn main() -> ExitCode {
                 eprintln!("a worker needs --store (or GRANFLOW_STORE): a data directory or postgres://…");
                 return ExitCode::from(2);
             };
+            // the embedded store belongs to one server: a second process on it would
+            // queue again the jobs that server is running
+            if !location.contains("://") {
+                eprintln!("{location}: a worker needs a shared store (postgres://…); the embedded store belongs to one server");
+                return ExitCode::from(2);
+            }
             match service_config(&store, workers, limits) {
                 Ok(config) => worker(&location, config, exit_when_empty),
                 Err(code) => code,

@@ -315,3 +315,21 @@ fn sweep_runs_every_point_and_writes_the_table() {
         "{err}"
     );
 }
+
+/// A worker refuses the embedded store (it belongs to one server) and any store it
+/// cannot open, with exit code 2 and the reason.
+#[test]
+fn a_worker_needs_a_shared_store() {
+    let dir = temp_dir("worker");
+    let out = granflow().args(["worker", "--store"]).arg(&dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("a worker needs a shared store"));
+    let out = granflow().args(["worker"]).env_remove("GRANFLOW_STORE").output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = granflow()
+        .args(["worker", "--store", "postgres://x@127.0.0.1:5432/x", "--lease-seconds", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--lease-seconds 0"));
+}
