@@ -5,7 +5,7 @@ mod derive;
 pub mod init;
 mod lattice;
 
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::engine::boundary::{Boundary, LeesEdwards};
@@ -202,7 +202,21 @@ pub fn build_stoppable(
     let law =
         ContactLaw { restitution, friction: spec.material.friction, beta0: spec.material.beta0, k: K_SOLID_SPHERE };
     let (velocities, spins) = match restart {
-        Some(snap) => (snap.velocities.clone(), if law.is_smooth() { Vec::new() } else { snap.spins.clone() }),
+        Some(snap) => {
+            let (mut velocities, mut spins) =
+                (snap.velocities.clone(), if law.is_smooth() { Vec::new() } else { snap.spins.clone() });
+            if let InitialSpec::Restart { perturb: Some(size), .. } = s.initial {
+                // its own stream, so that the perturbation does not depend on what
+                // the start drew before
+                let mut draw = ChaCha8Rng::seed_from_u64(spec.run.seed ^ 0x7065_7274_7572_62);
+                for v in velocities.iter_mut().chain(spins.iter_mut()) {
+                    for c in v.iter_mut() {
+                        *c *= 1.0 + size * draw.gen_range(-1.0..=1.0);
+                    }
+                }
+            }
+            (velocities, spins)
+        }
         None => initial_motion(spec, &derived, &geometry, &positions, !law.is_smooth(), &mut rng),
     };
     let spheres = Spheres { diameter: s.diameter, mass: derived.particle_mass, tc: spec.material.tc };
@@ -317,5 +331,56 @@ fn sampling(spec: &JobSpec, derived: &Derived) -> Sampling {
         Until::CollisionsPerParticle(c) => per_collisions(c),
         // a count of events is no interval (validation refuses it): every event
         Until::Events(_) => Sampling::Collisions(1),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(initial: serde_json::Value, seed: u64) -> JobSpec {
+        let json = serde_json::json!({
+            "scene": {"kind": "box", "particles": 200, "diameter": 1.0, "density": 1.909859317102744,
+                      "solid_fraction": 0.3, "temperature": 1.0, "initial": initial},
+            "material": {"restitution": {"model": "constant", "e0": 1.0}},
+            "run": {"seed": seed}
+        });
+        JobSpec::from_json(&json.to_string()).unwrap()
+    }
+
+    /// A restart is the stored state exactly; with `perturb`, every velocity
+    /// component moves by at most that share, the same for one seed and otherwise
+    /// for another, and the positions stay.
+    #[test]
+    fn a_perturbed_restart_parts_by_seed_and_by_no_more_than_asked() {
+        let start = build(&spec(serde_json::json!({"kind": "random"}), 7), Capacity::default(), None).unwrap();
+        let snap = Snapshot {
+            lengths: [start.derived.lx, start.derived.ly, start.derived.lz],
+            positions: start.positions.clone(),
+            velocities: start.velocities.clone(),
+            ..Snapshot::default()
+        };
+        let restart = |perturb: Option<f64>, seed| {
+            let mut initial = serde_json::json!({"kind": "restart", "path": "x.xyz"});
+            if let Some(p) = perturb {
+                initial["perturb"] = p.into();
+            }
+            build(&spec(initial, seed), Capacity::default(), Some(&snap)).unwrap()
+        };
+        assert_eq!(restart(None, 3).velocities, snap.velocities, "exact without perturb, whatever the seed");
+        let (a, b, c) = (restart(Some(1e-6), 1), restart(Some(1e-6), 1), restart(Some(1e-6), 2));
+        assert_eq!(a.velocities, b.velocities);
+        assert_ne!(a.velocities, c.velocities);
+        assert_eq!(a.positions, snap.positions);
+        let mut largest: f64 = 0.0;
+        for (v, w) in a.velocities.iter().zip(&snap.velocities) {
+            for k in 0..3 {
+                largest = largest.max(((v[k] - w[k]) / w[k]).abs());
+            }
+        }
+        assert!(largest <= 1e-6 * (1.0 + 1e-12) && largest > 5e-7, "{largest}");
+        let refused = spec(serde_json::json!({"kind": "restart", "path": "x.xyz", "perturb": 0.1}), 1);
+        let errors = derive(&refused, Capacity::default()).unwrap_err();
+        assert_eq!(errors[0].path, "scene.initial.perturb");
     }
 }

@@ -191,7 +191,7 @@ impl Service {
 
     /// A restart names a finished job of this store, never a file.
     fn check_restart(&self, spec: &JobSpec) -> Result<(), ServiceError> {
-        let InitialSpec::Restart { job, path } = &spec.scene.initial else { return Ok(()) };
+        let InitialSpec::Restart { job, path, .. } = &spec.scene.initial else { return Ok(()) };
         let invalid = |value: serde_json::Value, allowed: &str| {
             ServiceError::Invalid(vec![FieldError { path: "scene.initial".into(), value, allowed: allowed.into() }])
         };

@@ -146,6 +146,11 @@ pub enum InitialSpec {
         /// CLI: a `final_state.xyz`, relative to the spec's folder
         #[serde(default)]
         path: Option<String>,
+        /// replicas of one state: every velocity and spin component is multiplied
+        /// by 1 + perturb·ξ, ξ uniform in [−1, 1] drawn from `run.seed`, so that runs
+        /// with other seeds part (none: the state exactly as stored)
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        perturb: Option<f64>,
     },
 }
 
@@ -752,9 +757,12 @@ impl JobSpec {
                     c.fail("scene.initial.solid_z_star", solid_z_star, "[low, high] with low < high");
                 }
             }
-            InitialSpec::Restart { job, path } => {
+            InitialSpec::Restart { job, path, perturb } => {
                 if job.is_some() == path.is_some() {
                     c.fail("scene.initial", &s.initial, "a restart names exactly one of job (service) or path (CLI)");
+                }
+                if let Some(perturb) = *perturb {
+                    c.range("scene.initial.perturb", perturb, 0.0, 1e-3, true);
                 }
             }
         }

@@ -19,6 +19,10 @@ use crate::sweep::{Axis, Point, SweepSpec};
 /// The paper's ordered state, made by `granflow study paper` and committed.
 const ORDERED_START: &str = "docs/paper/runs/order/final_state.xyz";
 
+/// The seeded relative change of the ordered state's velocities that makes each
+/// seed its own replica (a restart is otherwise the stored state exactly).
+const PERTURB: f64 = 1e-9;
+
 /// Length of each run in t*.
 const T_STAR: f64 = 30.0;
 
@@ -36,7 +40,7 @@ fn sweep(quick: bool) -> SweepSpec {
     let base = json!({
         "scene": {"kind": "couette", "particles": 4296, "diameter": 0.004, "density": 2500.0,
                   "solid_fraction": 0.568, "gap": 0.041, "wall_spheres_per_side": 20, "wall_jitter": 0.25,
-                  "shear_rate": 4.0, "initial": {"kind": "restart", "path": ORDERED_START}},
+                  "shear_rate": 4.0, "initial": {"kind": "restart", "path": ORDERED_START, "perturb": PERTURB}},
         "material": {"restitution": {"model": "velocity_dependent", "e0": 0.93, "v0": 0.082}, "friction": 0.0},
         "run": {"until": {"t_star": t_star}, "seed": 1},
         "observe": {"q6": {"every_t_star": if quick { 0.1 } else { 0.5 }, "z_star": [0.01, 0.2]},
@@ -244,7 +248,7 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         md,
         "Made by `granflow study order-melt --out {}`{}. The paper's cell (4296 spheres, φ = 0.568, \
          walls of hemispheres) from its ordered state (`{ORDERED_START}`), velocity-dependent e \
-         with V0 = 0.082 m/s, run for t* = {} at each point of shear rate × friction μ × e0 \
+         with V0 = 0.082 m/s and velocities changed by a seeded relative {PERTURB:e}, run for t* = {} at each point of shear rate × friction μ × e0 \
          × seed. A point is **ordered** when at least {:.0} % of the Q6 samples of its second \
          half (Q6 in the slab 0.01 ≤ Z* ≤ 0.2, every {} t*) stay at or above {HOLD} × its Q6 \
          at the start, **melted** when at most {:.0} % do, **intermittent** between. The wall \
@@ -291,7 +295,15 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         .iter()
         .filter(|(a, b)| a.collisions == b.collisions && a.p_mean.to_bits() == b.p_mean.to_bits())
         .count();
-    if !replicas.is_empty() {
+    if !replicas.is_empty() && identical == 0 {
+        let _ = writeln!(
+            md,
+            "Each seed is a replica of its own: the ordered state's velocities are changed by a \
+             seeded relative {PERTURB:e} (`scene.initial.perturb`), and none of the {} pairs of \
+             points that differ only in `run.seed` ran identically.\n",
+            replicas.len()
+        );
+    } else if !replicas.is_empty() {
         let _ = writeln!(
             md,
             "**The seeds are no replicas here.** Of {} pairs of points that differ only in \
