@@ -208,7 +208,7 @@ pub fn build_stoppable(
             if let InitialSpec::Restart { perturb: Some(size), .. } = s.initial {
                 // its own stream, so that the perturbation does not depend on what
                 // the start drew before
-                let mut draw = ChaCha8Rng::seed_from_u64(spec.run.seed ^ 0x7065_7274_7572_62);
+                let mut draw = ChaCha8Rng::seed_from_u64(spec.run.seed ^ 0x0070_6572_7475_7262);
                 for v in velocities.iter_mut().chain(spins.iter_mut()) {
                     for c in v.iter_mut() {
                         *c *= 1.0 + size * draw.gen_range(-1.0..=1.0);
