@@ -6,7 +6,6 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use granflow::service::{http, Config, Service};
-use granflow::store::jobs::Store;
 use serde_json::{json, Value};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
@@ -161,7 +160,7 @@ async fn bad_input_is_named_and_never_queued() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn cancel_reaches_a_running_solver_and_queued_work_survives_a_restart() {
+async fn cancel_reaches_a_running_solver_and_a_second_server_is_refused() {
     let data = data_dir("cancel");
     let client = reqwest::Client::new();
     {
@@ -193,10 +192,10 @@ async fn cancel_reaches_a_running_solver_and_queued_work_survives_a_restart() {
         wait_for(&client, &next_url, |s| s == "running").await;
         assert_eq!(client.delete(&next_url).send().await.unwrap().status(), 409);
     }
-    // a new server on the same store: the interrupted job is queued and runs again
-    let store = granflow::store::sqlite::SqliteStore::open(&data).unwrap();
-    let queued = store.queued().unwrap();
-    assert_eq!(queued.len(), 1, "the running job is queued again");
+    // the store belongs to this server: a second one on it is refused (the restart
+    // of a killed server, which runs its interrupted job again, is in service_process.rs)
+    let second = granflow::store::sqlite::SqliteStore::open(&data);
+    assert!(matches!(second, Err(granflow::store::jobs::StoreError::Busy(_))), "a second server on one store");
 }
 
 /// One server-sent event.

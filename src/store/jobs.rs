@@ -27,6 +27,9 @@ pub enum StoreError {
     LeaseLost(String),
     #[error("store location {0:?}: a directory, or postgres://…")]
     Location(String),
+    /// the embedded store belongs to one process, and another holds it
+    #[error("another process holds the store in {0}: the embedded store belongs to one server")]
+    Busy(PathBuf),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]

@@ -15,6 +15,8 @@ use crate::job::{ErrorReport, Progress};
 
 pub struct SqliteStore {
     conn: Mutex<Connection>,
+    /// held open, and locked, for as long as the store is: one process per store
+    _owner: std::fs::File,
     dir: PathBuf,
     /// bumped after every append: streams wait on it instead of polling
     appended: tokio::sync::watch::Sender<u64>,
@@ -33,6 +35,7 @@ impl SqliteStore {
     /// fail, at their `MAX_CRASHES`th crash).
     pub fn open(dir: &Path) -> Result<Self, StoreError> {
         std::fs::create_dir_all(dir.join("jobs"))?;
+        let owner = lock_owner(dir)?;
         let conn = Connection::open(dir.join("granflow.sqlite"))?;
         conn.pragma_update(None, "journal_mode", "WAL")?;
         conn.pragma_update(None, "synchronous", "FULL")?;
@@ -95,6 +98,7 @@ impl SqliteStore {
         tx.commit()?;
         Ok(SqliteStore {
             conn: Mutex::new(conn),
+            _owner: owner,
             dir: dir.to_path_buf(),
             appended: tokio::sync::watch::Sender::new(0),
             work: Bell::default(),
@@ -129,6 +133,22 @@ impl SqliteStore {
     pub(crate) fn read_only(&self, on: bool) {
         let _ = self.conn().execute_batch(if on { "PRAGMA query_only = 1;" } else { "PRAGMA query_only = 0;" });
     }
+}
+
+/// Takes the store's lock file: a second process on the same store would queue
+/// again, at its open, the jobs the first is running, and run them twice. The lock
+/// goes with the process, however it ends.
+fn lock_owner(dir: &Path) -> Result<std::fs::File, StoreError> {
+    let file = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(dir.join("granflow.lock"))?;
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        // SAFETY: flock on a descriptor this function owns; no memory is shared
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+            return Err(StoreError::Busy(dir.to_path_buf()));
+        }
+    }
+    Ok(file)
 }
 
 /// The error of a job failed for the crashes it was running at.
@@ -543,6 +563,19 @@ mod tests {
         assert_eq!(store.queued().unwrap(), vec![a.id.clone()]);
         // the old worker's writes are refused: it no longer holds the job
         assert!(matches!(store.set_progress(&a.id, "w", &progress()), Err(StoreError::LeaseLost(_))));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A second open of a store held by another owner is refused, naming it; once
+    /// the first is gone, the store opens.
+    #[test]
+    fn one_process_holds_the_store() {
+        let dir = fresh("busy");
+        let first = SqliteStore::open(&dir).unwrap();
+        let second = SqliteStore::open(&dir);
+        assert!(matches!(&second, Err(StoreError::Busy(d)) if d == &dir), "{:?}", second.err());
+        drop(first);
+        SqliteStore::open(&dir).unwrap();
         let _ = std::fs::remove_dir_all(&dir);
     }
 
