@@ -173,6 +173,9 @@ fn sweeps_are_stored_whole(store: &dyn Store) {
     assert_eq!(listed.iter().map(|(_, j)| j.id.clone()).collect::<Vec<_>>(), jobs);
     let (other, _) = store.insert_sweep(&json!({}), &points[..1]).unwrap();
     assert!(other > id);
+    assert_eq!(store.sweeps(10, None).unwrap(), vec![id.clone(), other.clone()]);
+    assert_eq!(store.sweeps(10, Some(&id)).unwrap(), vec![other.clone()]);
+    assert_eq!(store.sweeps(1, None).unwrap(), vec![id.clone()]);
     store.delete_sweep(&id).unwrap();
     assert!(store.sweep(&id).unwrap().is_none());
     assert!(store.get(&jobs[0]).unwrap().is_none());

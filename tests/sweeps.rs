@@ -115,6 +115,10 @@ async fn a_sweep_runs_every_point_and_tabulates_them() {
     let events = client.get(format!("{base}{location}/events")).send().await.unwrap().text().await.unwrap();
     assert!(events.contains("event: sweep") && events.contains("\"finished\":true"), "{events}");
 
+    let listed: Value = client.get(format!("{base}/v1/sweeps")).send().await.unwrap().json().await.unwrap();
+    assert_eq!(listed["results"][0]["id"], sweep["id"], "{listed}");
+    assert_eq!(listed["results"][0]["points"], 6);
+
     let r = client.delete(format!("{base}{location}")).send().await.unwrap();
     assert_eq!(r.status(), 204);
     assert_eq!(client.get(format!("{base}{location}")).send().await.unwrap().status(), 404);

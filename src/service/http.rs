@@ -55,7 +55,7 @@ pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
         .route("/v1/jobs/{id}/events", get(events))
         .route("/v1/jobs/{id}/results", get(summary))
         .route("/v1/jobs/{id}/results/{file}", get(result_file))
-        .route("/v1/sweeps", post(submit_sweep))
+        .route("/v1/sweeps", post(submit_sweep).get(list_sweeps))
         .route("/v1/sweeps/{id}", get(sweep_status).delete(remove_sweep))
         .route("/v1/sweeps/{id}/cancel", post(cancel_sweep))
         .route("/v1/sweeps/{id}/table", get(sweep_table))
@@ -176,6 +176,15 @@ async fn submit_sweep(State(s): Shared, body: Bytes) -> Result<Response, Service
         r.headers_mut().insert(header::LOCATION, v);
     }
     Ok(r)
+}
+
+/// A page of sweeps: `{results, limit, next}`, as the jobs' list.
+async fn list_sweeps(State(s): Shared, Query(q): Query<ListQuery>) -> Result<Response, ServiceError> {
+    let limit = q.limit.unwrap_or(50).clamp(1, 1000);
+    let from = q.from.clone();
+    let results = blocking(move || s.list_sweeps(limit, from.as_deref())).await?;
+    let next = (results.len() == limit).then(|| results.last().map(|r| r.id.clone())).flatten();
+    Ok(Json(json!({"results": results, "limit": limit, "next": next})).into_response())
 }
 
 async fn sweep_status(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {

@@ -84,6 +84,11 @@ impl Service {
         })
     }
 
+    /// The sweeps after `from` (exclusive), oldest first, at most `limit`.
+    pub fn list_sweeps(&self, limit: usize, from: Option<&str>) -> Result<Vec<SweepRecord>, ServiceError> {
+        self.store.sweeps(limit, from)?.iter().map(|id| self.get_sweep(id)).collect()
+    }
+
     /// One row per point: its axes' values and the summary fields asked for.
     pub fn sweep_table(&self, id: &str, columns: &[String]) -> Result<Table, ServiceError> {
         let spec = self.sweep_spec(id)?;

@@ -140,6 +140,8 @@ pub trait Store: Send + Sync {
     ) -> Result<(String, Vec<String>), StoreError>;
     /// A sweep's spec as submitted.
     fn sweep(&self, id: &str) -> Result<Option<serde_json::Value>, StoreError>;
+    /// Ids of the sweeps after `from` (exclusive), oldest first, at most `limit`.
+    fn sweeps(&self, limit: usize, from: Option<&str>) -> Result<Vec<String>, StoreError>;
     /// A sweep's jobs with their points' numbers, in the points' order.
     fn sweep_jobs(&self, id: &str) -> Result<Vec<(usize, JobRecord)>, StoreError>;
     /// Removes a sweep and its jobs.

@@ -373,6 +373,14 @@ impl Store for PostgresStore {
         Ok(row.and_then(|r| serde_json::from_str(r.get(0)).ok()))
     }
 
+    fn sweeps(&self, limit: usize, from: Option<&str>) -> Result<Vec<String>, StoreError> {
+        let rows = self.client()?.query(
+            "SELECT id FROM sweeps WHERE id > $1 ORDER BY id LIMIT $2",
+            &[&from.unwrap_or(""), &(limit as i64)],
+        )?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
+
     fn sweep_jobs(&self, id: &str) -> Result<Vec<(usize, JobRecord)>, StoreError> {
         let rows = self.client()?.query(
             "SELECT id, status, spec, progress, error, point FROM jobs WHERE sweep = $1 ORDER BY point",

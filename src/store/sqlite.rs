@@ -271,6 +271,13 @@ impl Store for SqliteStore {
         Ok(spec.and_then(|s| serde_json::from_str(&s).ok()))
     }
 
+    fn sweeps(&self, limit: usize, from: Option<&str>) -> Result<Vec<String>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare("SELECT id FROM sweeps WHERE id > ?1 ORDER BY id LIMIT ?2")?;
+        let ids = stmt.query_map(params![from.unwrap_or(""), limit as i64], |r| r.get(0))?;
+        Ok(ids.collect::<Result<Vec<String>, _>>()?)
+    }
+
     fn sweep_jobs(&self, id: &str) -> Result<Vec<(usize, JobRecord)>, StoreError> {
         let conn = self.conn();
         let mut stmt =
