@@ -1,6 +1,7 @@
-//! The simulation service: jobs on a bounded queue, run by a pool of blocking worker
-//! threads, recorded in the store; HTTP in `http` (with the page of `dashboard`),
-//! gRPC in `grpc`, both served together by `server`.
+//! The simulation service: jobs queued in the store (a bounded number waiting), each
+//! claimed and run by one of a pool of blocking worker threads under a lease;
+//! sweeps in `sweeps`; HTTP in `http` (with the page of `dashboard`), gRPC in `grpc`,
+//! both served together by `server`.
 
 mod codec;
 pub mod dashboard;
@@ -88,6 +89,7 @@ pub struct Service {
     store: Arc<dyn Store>,
     queue_size: usize,
     capacity: Capacity,
+    /// the cancel flags of the jobs running here, by id
     cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
     /// set by `shutdown`: workers put their jobs back on the queue
     stopping: Arc<AtomicBool>,
