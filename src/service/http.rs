@@ -83,12 +83,23 @@ async fn submit(State(s): Shared, headers: HeaderMap, body: Bytes) -> Result<Res
     let text = String::from_utf8_lossy(&body).into_owned();
     let key = headers.get("idempotency-key").and_then(|v| v.to_str().ok()).map(str::to_owned);
     let record = blocking(move || s.submit(&text, key.as_deref())).await?;
-    let location = format!("/v1/jobs/{}", record.id);
-    let mut r = (StatusCode::ACCEPTED, Json(record)).into_response();
+    Ok(accepted(format!("/v1/jobs/{}", record.id), record))
+}
+
+/// 202 with the new resource and its `Location`.
+fn accepted(location: String, body: impl serde::Serialize) -> Response {
+    let mut r = (StatusCode::ACCEPTED, Json(body)).into_response();
     if let Ok(v) = HeaderValue::from_str(&location) {
         r.headers_mut().insert(header::LOCATION, v);
     }
-    Ok(r)
+    r
+}
+
+/// A page of a list: `{results, limit, next}`, `next` the `from` of the page after
+/// (null on the last).
+fn page<T: serde::Serialize>(results: Vec<T>, limit: usize, id: impl Fn(&T) -> &str) -> Response {
+    let next = (results.len() == limit).then(|| results.last().map(|r| id(r).to_owned())).flatten();
+    Json(json!({"results": results, "limit": limit, "next": next})).into_response()
 }
 
 async fn validate(State(s): Shared, body: Bytes) -> Result<Response, ServiceError> {
@@ -113,8 +124,7 @@ async fn list(State(s): Shared, Query(q): Query<ListQuery>) -> Result<Response, 
     let limit = q.limit.unwrap_or(50).clamp(1, 1000);
     let from = q.from.clone();
     let results = blocking(move || s.list(&statuses, limit, from.as_deref())).await?;
-    let next = (results.len() == limit).then(|| results.last().map(|r| r.id.clone())).flatten();
-    Ok(Json(json!({"results": results, "limit": limit, "next": next})).into_response())
+    Ok(page(results, limit, |r| &r.id))
 }
 
 async fn status(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
@@ -170,21 +180,15 @@ async fn result_file(State(s): Shared, Path((id, file)): Path<(String, String)>)
 async fn submit_sweep(State(s): Shared, body: Bytes) -> Result<Response, ServiceError> {
     let text = String::from_utf8_lossy(&body).into_owned();
     let record = blocking(move || s.submit_sweep(&text)).await?;
-    let location = format!("/v1/sweeps/{}", record.id);
-    let mut r = (StatusCode::ACCEPTED, Json(record)).into_response();
-    if let Ok(v) = HeaderValue::from_str(&location) {
-        r.headers_mut().insert(header::LOCATION, v);
-    }
-    Ok(r)
+    Ok(accepted(format!("/v1/sweeps/{}", record.id), record))
 }
 
-/// A page of sweeps: `{results, limit, next}`, as the jobs' list.
+/// A page of sweeps, as the jobs' list.
 async fn list_sweeps(State(s): Shared, Query(q): Query<ListQuery>) -> Result<Response, ServiceError> {
     let limit = q.limit.unwrap_or(50).clamp(1, 1000);
     let from = q.from.clone();
     let results = blocking(move || s.list_sweeps(limit, from.as_deref())).await?;
-    let next = (results.len() == limit).then(|| results.last().map(|r| r.id.clone())).flatten();
-    Ok(Json(json!({"results": results, "limit": limit, "next": next})).into_response())
+    Ok(page(results, limit, |r| &r.id))
 }
 
 async fn sweep_status(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
