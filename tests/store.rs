@@ -59,7 +59,8 @@ fn counts_and_lists(store: &dyn Store) {
     let running = store.list(&[JobStatus::Running], 10, None).unwrap();
     assert_eq!(running.iter().map(|r| r.id.as_str()).collect::<Vec<_>>(), [&ids[0], &ids[1]]);
     assert_eq!(store.list(&[], 2, Some(&ids[1])).unwrap()[0].id, ids[2]);
-    assert_eq!(store.queued().unwrap(), [ids[3].clone()]);
+    let queued = store.list(&[JobStatus::Queued], 10, None).unwrap();
+    assert_eq!(queued.iter().map(|r| r.id.as_str()).collect::<Vec<_>>(), [&ids[3]]);
     assert_eq!(running[0].progress.unwrap().events_per_second, 1.5e5);
 }
 

@@ -125,8 +125,6 @@ pub trait Store: Send + Sync {
     fn counts(&self) -> Result<(Vec<(JobStatus, u64)>, f64), StoreError>;
     /// Jobs in id order after `from` (exclusive), with one of `statuses` (all if empty).
     fn list(&self, statuses: &[JobStatus], limit: usize, from: Option<&str>) -> Result<Vec<JobRecord>, StoreError>;
-    /// Ids of the queued jobs, oldest first.
-    fn queued(&self) -> Result<Vec<String>, StoreError>;
     /// Removes a job, its log and its result files (the files first: that frees
     /// space even where the database cannot record the delete).
     fn delete(&self, id: &str) -> Result<(), StoreError>;

@@ -334,11 +334,6 @@ impl Store for PostgresStore {
         Ok(rows.iter().map(record).collect())
     }
 
-    fn queued(&self) -> Result<Vec<String>, StoreError> {
-        let rows = self.client()?.query("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq", &[])?;
-        Ok(rows.iter().map(|r| r.get(0)).collect())
-    }
-
     fn delete(&self, id: &str) -> Result<(), StoreError> {
         let mut client = self.client()?;
         let mut tx = client.transaction()?;

@@ -220,13 +220,6 @@ impl Store for SqliteStore {
         Ok(out)
     }
 
-    fn queued(&self) -> Result<Vec<String>, StoreError> {
-        let conn = self.conn();
-        let mut stmt = conn.prepare("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq")?;
-        let ids = stmt.query_map([], |r| r.get(0))?.collect::<Result<Vec<String>, _>>()?;
-        Ok(ids)
-    }
-
     fn delete(&self, id: &str) -> Result<(), StoreError> {
         let dir = self.scratch(id);
         if dir.exists() {
@@ -567,7 +560,7 @@ mod tests {
         let store = SqliteStore::open(&dir).unwrap();
         assert_eq!(store.get(&a.id).unwrap().unwrap().status, JobStatus::Queued);
         assert_eq!(store.get(&b.id).unwrap().unwrap().status, JobStatus::Succeeded);
-        assert_eq!(store.queued().unwrap(), vec![a.id.clone()]);
+        assert_eq!(store.list(&[JobStatus::Queued], 10, None).unwrap(), vec![store.get(&a.id).unwrap().unwrap()]);
         // the old worker's writes are refused: it no longer holds the job
         assert!(matches!(store.set_progress(&a.id, "w", &progress()), Err(StoreError::LeaseLost(_))));
         let _ = std::fs::remove_dir_all(&dir);
@@ -615,7 +608,7 @@ mod tests {
         assert_eq!(record.status, JobStatus::Failed);
         assert_eq!(record.error.unwrap().code, "internal");
         assert_eq!(store.events_after(&id, 0, 10).unwrap().last().unwrap().kind, "done");
-        assert!(store.queued().unwrap().is_empty());
+        assert!(store.list(&[JobStatus::Queued], 10, None).unwrap().is_empty());
         let _ = std::fs::remove_dir_all(&dir);
     }
 
