@@ -3,7 +3,7 @@
 //! the last bit of one coordinate: how fast their trajectories part, and whether
 //! their observables differ by more than their statistical error. `cargo bench
 //! --bench precision` prints Markdown (kept in docs/studies/precision.md); it needs
-//! the ordered start, docs/paper/runs/order/final_state.xyz (committed).
+//! the ordered start, docs/paper/runs/order-r1/final_state.xyz (committed).
 
 use granflow::job::{self, Control, Outcome};
 use granflow::scene::Snapshot;
@@ -11,7 +11,7 @@ use granflow::spec::{Capacity, JobSpec};
 use granflow::store::results::read_extended_xyz;
 
 fn spec(t_star: f64) -> JobSpec {
-    let text = include_str!("../examples/paper/fig6-gamma4-e0.93.json");
+    let text = include_str!("../examples/paper/central.json");
     let mut spec = JobSpec::from_json(text).expect("the fig. 5 spec");
     spec.run.until = Some(granflow::spec::Until::TStar(t_star));
     spec
@@ -49,8 +49,8 @@ fn blocks(xs: &[f64]) -> MeanSe {
 }
 
 fn main() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/paper/runs/order/final_state.xyz");
-    let text = std::fs::read_to_string(path).expect("the ordered start (docs/paper/runs/order/final_state.xyz)");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/paper/runs/order-r1/final_state.xyz");
+    let text = std::fs::read_to_string(path).expect("the ordered start (docs/paper/runs/order-r1/final_state.xyz)");
     let start = read_extended_xyz(&text).expect("a state file");
     let mut nudged = start.clone();
     // the next double after particle 0's x: a change of one unit in the last place

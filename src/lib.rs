@@ -4,6 +4,7 @@
 //! `study` runs many jobs and reports them as one; `sweep` expands one spec over axes of
 //! values into many.
 
+pub mod bounds;
 pub mod engine;
 pub mod job;
 pub mod observe;

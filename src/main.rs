@@ -170,7 +170,7 @@ struct Limits {
 }
 
 /// What every study takes.
-#[derive(Args, Clone, Copy)]
+#[derive(Args, Clone)]
 struct StudyOptions {
     /// Runs at once (default: available cores).
     #[arg(long)]
@@ -181,6 +181,10 @@ struct StudyOptions {
     /// Run nothing: write the report of the runs already made.
     #[arg(long)]
     report_only: bool,
+    /// Run only the cases whose names start with this (and the cases they start
+    /// from); the report covers every case that has run.
+    #[arg(long, value_name = "PREFIX")]
+    only: Option<String>,
 }
 
 /// What one study is made of: its cases, where its runs go, and its report.
@@ -254,7 +258,7 @@ fn main() -> ExitCode {
 }
 
 fn run_study(plan: StudyPlan, out: &Path, options: &StudyOptions) -> ExitCode {
-    let StudyOptions { jobs, quick, report_only } = *options;
+    let StudyOptions { jobs, quick, report_only, ref only } = *options;
     let cases = match plan.cases {
         Ok(c) => c,
         Err(e) => {
@@ -268,7 +272,7 @@ fn run_study(plan: StudyPlan, out: &Path, options: &StudyOptions) -> ExitCode {
     let ended = if report_only {
         study::ended_before(&cases, &runs)
     } else {
-        match study::run(&cases, &runs, jobs, &log) {
+        match study::run_only(&cases, only.as_deref(), &runs, jobs, &log) {
             Ok(e) => e,
             Err(e) => {
                 eprintln!("{e}");
@@ -290,6 +294,13 @@ fn run_study(plan: StudyPlan, out: &Path, options: &StudyOptions) -> ExitCode {
 }
 
 fn sweep(spec: &Path, axes: &Path, out: &Path, jobs: Option<usize>, columns: Option<&str>) -> ExitCode {
+    let columns = match granflow::sweep::columns(columns) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("--columns: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let read = |path: &Path| -> Result<serde_json::Value, ExitCode> {
         let text = std::fs::read_to_string(path).map_err(|e| {
             eprintln!("cannot read {}: {e}", path.display());
@@ -326,7 +337,7 @@ fn sweep(spec: &Path, axes: &Path, out: &Path, jobs: Option<usize>, columns: Opt
             })
             .and_then(|spec| scene::derive(&spec, Capacity::default()).map(|_| spec));
         match checked {
-            Ok(spec) => cases.push(study::Case { name: format!("point-{:04}", point.index), spec }),
+            Ok(spec) => cases.push(study::Case::new(format!("point-{:04}", point.index), spec)),
             Err(errors) => failed.push((point.clone(), errors)),
         }
     }
@@ -365,7 +376,7 @@ fn sweep(spec: &Path, axes: &Path, out: &Path, jobs: Option<usize>, columns: Opt
             }
         })
         .collect();
-    let table = granflow::sweep::Table::new(&axes, &points, &results, &granflow::sweep::columns(columns));
+    let table = granflow::sweep::Table::new(&axes, &points, &results, &columns);
     let json = serde_json::to_vec_pretty(&table).unwrap_or_default();
     let written = results::write_atomic(out, "table.csv", table.csv().as_bytes())
         .and_then(|_| results::write_atomic(out, "table.json", &json));

@@ -117,7 +117,7 @@ fn version_and_help() {
 fn restart_continues_from_the_final_state() {
     let dir = temp_dir("restart");
     let scene = r#""kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
-        "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3"#;
+        "wall_spheres_per_side": 8, "shear_rate": 10.0, "temperature": 1e-3"#;
     let first = dir.join("first.json");
     std::fs::write(
         &first,
@@ -157,7 +157,7 @@ fn restart_continues_from_the_final_state() {
     std::fs::write(
         &bad,
         r#"{"scene": {"kind": "couette", "particles": 301, "solid_fraction": 0.4, "gap": 0.024,
-            "wall_spheres_per_side": 10, "initial": {"kind": "restart", "path": "out1/final_state.xyz"}}}"#,
+            "wall_spheres_per_side": 8, "initial": {"kind": "restart", "path": "out1/final_state.xyz"}}}"#,
     )
     .unwrap();
     let out = granflow().args(["run", "--quiet"]).arg(&bad).arg("--out").arg(dir.join("out3")).output().unwrap();

@@ -161,7 +161,9 @@ async fn three_workers_drain_a_sweep_each_point_once() {
 
 /// A worker killed (SIGKILL) while it holds a job's lease: once the lease runs out
 /// another worker claims the job and finishes it, and the job's stream shows one
-/// consistent attempt (a marker of the lost one, then the new one to `done`).
+/// consistent attempt (a marker of the lost one, then the new one to `done`); a
+/// stream that followed it live through the kill shows the same marker, and every
+/// id it saw is the same event in the replay.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
     let Some(schema) = pg::Schema::fresh("kill") else { return };
@@ -179,6 +181,12 @@ async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
     }
     let before = get(&client, &url).await;
     assert_eq!(before["status"], "running", "the job must still run when its worker is killed: {before}");
+    // a stream that follows the job live through the kill
+    let live = tokio::spawn({
+        let (client, url) = (client.clone(), url.clone());
+        async move { stream(&client, &url).await }
+    });
+    tokio::time::sleep(Duration::from_millis(200)).await;
     first.child.kill().unwrap(); // SIGKILL: no chance to put it back
     first.wait_exit(Duration::from_secs(5));
     let killed_at = Instant::now();
@@ -202,6 +210,19 @@ async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
     assert_eq!(statuses, [&json!("queued"), &json!("running"), &json!("succeeded")], "one attempt after the marker");
     assert_eq!(kinds.last(), Some(&"done"));
     assert!(events.windows(2).all(|w| w[1].0 == w[0].0 + 1), "sequence numbers go on without a gap");
+    // live, the crash shows as the marker after the lost attempt's last event, and
+    // one id is one event, live or replayed
+    let live = live.await.unwrap();
+    assert!(
+        live.iter().any(|(_, k, d)| k == "status" && d["reason"].as_str().unwrap_or("").contains("crash")),
+        "{live:?}"
+    );
+    for (seq, kind, data) in &live {
+        if let Some(replayed) = events.iter().find(|e| e.0 == *seq) {
+            assert_eq!((&replayed.1, &replayed.2), (kind, data), "event {seq} differs live and replayed");
+        }
+    }
+    assert_eq!(live.last().map(|e| e.1.as_str()), Some("done"));
     let summary = get(&client, &format!("{url}/results")).await;
     assert_eq!(summary["collisions"], 30000 * 250);
 }

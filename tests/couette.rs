@@ -15,7 +15,7 @@ const SIGMA: f64 = 0.004;
 fn cell(n: u64, phi: f64, extra: Value) -> Value {
     let mut spec = json!({
         "scene": {"kind": "couette", "particles": n, "diameter": SIGMA, "density": 2500.0,
-                  "solid_fraction": phi, "gap": 6.0 * SIGMA, "wall_spheres_per_side": 10,
+                  "solid_fraction": phi, "gap": 6.0 * SIGMA, "wall_spheres_per_side": 8,
                   "shear_rate": 10.0, "temperature": 1e-3},
         "material": {"restitution": {"model": "velocity_dependent", "e0": 0.9}},
         "run": {"until": {"t_star": 20.0}, "seed": 2, "max_wall_seconds": 120}
@@ -39,11 +39,14 @@ fn merge(a: &mut Value, b: &Value) {
 
 fn assert_contained(out: &Outcome) {
     let s = &out.summary;
-    let half_gap = 0.5 * s.scene.lz;
+    let bottom = -0.5 * s.scene.lz;
+    // the top plate where the run left it (a load moves it)
+    let top = out.final_state.walls.iter().map(|(c, _)| c.z).fold(bottom, f64::max);
     assert_eq!(s.overlap.wall_escapes, 0, "a particle got past a plate");
     assert_eq!(s.overlap.corrections, 0, "max overlap {}", s.overlap.max_relative);
+    let reach = 0.5 * SIGMA * (1.0 - 1e-9);
     for r in &out.final_state.positions {
-        assert!(r.z.abs() <= half_gap - 0.5 * SIGMA * (1.0 - 1e-9), "centre at z = {} beyond the plate planes", r.z);
+        assert!(r.z >= bottom + reach && r.z <= top - reach, "centre at z = {} beyond the plate planes", r.z);
     }
     assert!(s.energy.residual.abs() < 1e-9, "energy residual {}", s.energy.residual);
 }
@@ -115,7 +118,7 @@ fn plate_stresses_differ_by_the_weight_with_gravity() {
 fn stiff_and_extreme_cases_end_with_a_result() {
     let cases = [
         // 0.465 × (1 + 100/300): the gap 0.62 full with the hemispheres
-        json!({"scene": {"solid_fraction": 0.465}}),
+        json!({"scene": {"solid_fraction": 0.465, "wall_spheres_per_side": 7}}),
         json!({"material": {"restitution": {"model": "constant", "e0": 0.1}}}),
         json!({"material": {"friction": 1.0, "restitution": {"model": "constant", "e0": 0.5}}}),
         json!({"scene": {"shear_rate": 0.25}}),
@@ -230,6 +233,38 @@ fn constant_load_sets_the_normal_stress() {
     assert!((order - 1.0).abs() < 0.5, "error ratio {ratio}: order {order}");
 }
 
+/// A load of P* ≈ 3·10³ (the paper's 400 N on its plate is 1.0·10⁵) through a plate
+/// updated every Δt* = 0.002, the old default: in one interval the plate falls
+/// further than the gaps between the particles, their impulses, held to the
+/// interval's end, throw it about (the displacement they would have made is 40 mm
+/// per update when written) and the run fails (`stalled`; the paper's 400 N from
+/// its ordered start failed with `plate_out_of_range`). The default interval follows
+/// from W/M and keeps the plate's fall per interval to 10⁻³ σ: the same load runs
+/// to the end with the plate in range. (Measured in this cell: at 60 N, P* ≈ 10⁴,
+/// the plate is thrown off its grid at either interval, at t* = 0.11 and 0.26: the
+/// held plate velocity is the limit there.)
+#[test]
+fn a_large_load_runs_at_the_default_update_interval() {
+    let loaded = |update: Option<f64>, seconds: f64| {
+        let mut load = json!({"force": 20.0});
+        if let Some(u) = update {
+            load["update_t_star"] = json!(u);
+        }
+        let run_spec = json!({"until": {"t_star": 0.5}, "max_wall_seconds": seconds});
+        run(cell(500, 0.45, json!({"scene": {"drive": "top", "load": load}, "run": run_spec})))
+    };
+    let coarse = loaded(Some(0.002), 10.0);
+    let out = loaded(None, 120.0);
+    assert_eq!(coarse.summary.status, Status::Failed);
+    assert_eq!(out.summary.status, Status::Succeeded, "{:?}", out.summary.error);
+    assert_contained(&out);
+    let (fine, coarse) = (out.summary.load.unwrap(), coarse.summary.load.unwrap());
+    assert!(fine.imposed_p_star > 3e3, "{}", fine.imposed_p_star);
+    assert!(fine.gap_min > 0.5 * fine.gap_max, "the plate fell through: {fine:?}");
+    let per_update = |l: &granflow::job::LoadSummary| l.delayed_displacement / l.updates as f64;
+    assert!(per_update(&coarse) > 20.0 * per_update(&fine), "{coarse:?} against {fine:?}");
+}
+
 /// The final state of a loaded run holds the top plate where the load left it (not
 /// where the spec put it), and a restart from it goes on with that plate: it starts
 /// at the gap the first run ended at, and nothing leaks or overlaps. A fixed-gap
@@ -273,17 +308,18 @@ fn a_loaded_plate_is_written_where_it_went_and_a_restart_goes_on_from_there() {
 }
 
 /// A stress transducer (paper section 3.1: the experiments measured on a small
-/// transducer). One covering the whole plate, on plates whose hemispheres are closer
-/// than σ (no particle reaches the plane between them), is the plate itself: the
-/// same series bin by bin. One of 2.5 σ measures the same mean stress as the plate
+/// transducer). One covering the whole plate, on plates whose regular array of
+/// hemispheres is under √(3/2) σ apart (no particle reaches the plane between them),
+/// is the plate itself: the same series bin by bin. One of 2.5 σ measures the same mean stress as the plate
 /// (within 4 standard errors of block means) with larger fluctuations, from fewer
 /// impacts per bin.
 #[test]
 fn a_transducer_measures_the_plate_stress_on_its_hemispheres() {
-    let whole = run(cell(500, 0.45, json!({"scene": {"wall_jitter": 0.0}, "observe": {"transducer_diameter": 1.0}})));
+    let plates = json!({"wall_jitter": 0.0, "wall_spheres_per_side": 9});
+    let whole = run(cell(500, 0.45, json!({"scene": plates, "observe": {"transducer_diameter": 1.0}})));
     assert_eq!(whole.summary.status, Status::Succeeded);
     let t = whole.summary.transducer.as_ref().unwrap();
-    assert_eq!(t.hemispheres, [100, 100]);
+    assert_eq!(t.hemispheres, [81, 81]);
     assert_eq!(whole.transducer.len(), whole.stress.len());
     for (a, b) in whole.transducer.iter().zip(&whole.stress) {
         assert!((a.p_star_top - b.p_star_top).abs() <= 1e-12 * b.p_star_top.abs(), "{a:?} vs {b:?}");

@@ -35,7 +35,11 @@ async fn dashboard_submits_a_job_and_plots_its_stream() {
     let service: Arc<Service> = Service::start(&data, Config { workers: 1, ..Config::default() }).unwrap();
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let url = format!("http://{}/", listener.local_addr().unwrap());
-    tokio::spawn(async move { axum::serve(listener, http::router(service, None)).await.unwrap() });
+    tokio::spawn(async move {
+        axum::serve(listener, http::router(service, http::Access { loopback: true, ..Default::default() }))
+            .await
+            .unwrap()
+    });
 
     // the screenshot stays out of git, under target/
     let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard.png");
@@ -77,4 +81,39 @@ async fn dashboard_submits_a_job_and_plots_its_stream() {
     assert_eq!((seen["heatmap"]["cells"].as_u64(), seen["heatmap"]["finite"].as_bool()), (Some(4), Some(true)));
     assert_eq!(seen["heatmap"]["value"], "q6.final");
     assert_eq!(seen["sweep_rows"], 4);
+}
+
+/// A page of another local origin cannot submit or cancel jobs on a server without a
+/// token: in Chromium its `no-cors` fetch of a text/plain spec and its form POST to
+/// a job's cancel are answered 403, and the server holds no job afterwards.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_page_of_another_origin_cannot_submit_or_cancel() {
+    let e2e = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/e2e");
+    if let Err(why) = browser_ready(&e2e) {
+        assert!(std::env::var("GRANFLOW_E2E").is_err(), "GRANFLOW_E2E is set but {why}");
+        eprintln!("SKIPPED cross-origin browser test: {why}");
+        return;
+    }
+    let data = std::env::temp_dir().join(format!("granflow-e2e-origin-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    let service: Arc<Service> = Service::start(&data, Config { workers: 0, ..Config::default() }).unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let url = format!("http://{}/", listener.local_addr().unwrap());
+    let access = http::Access { loopback: true, ..Default::default() };
+    tokio::spawn(async move { axum::serve(listener, http::router(service, access)).await.unwrap() });
+    let output = tokio::process::Command::new("node")
+        .arg(e2e.join("cross_origin.mjs"))
+        .arg(&url)
+        .output()
+        .await
+        .expect("node runs");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let seen: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|_| {
+        panic!("browser script: {stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+    });
+    eprintln!("browser saw: {seen}");
+    assert!(seen.get("failure").is_none(), "{seen}");
+    assert_eq!(seen["sent"]["fetch"], "sent", "{seen}");
+    assert_eq!(seen["jobs_listed"], 0, "a page of another origin queued a job: {seen}");
+    assert_eq!(seen["answers"], serde_json::json!([403, 403]), "{seen}");
 }

@@ -31,7 +31,7 @@ fn independent_readers_see_exactly_what_the_run_wrote() {
     // rough spheres, so the spins are not all zero
     let outcome = common::run(json!({
         "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
-                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+                  "wall_spheres_per_side": 8, "shear_rate": 10.0, "temperature": 1e-3},
         "material": {"friction": 0.3, "beta0": 0.2},
         "run": {"until": {"t_star": 4.0}}
     }));

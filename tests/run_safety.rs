@@ -214,7 +214,7 @@ fn an_impossible_load_is_refused_with_the_largest_force_the_cell_takes() {
 fn a_series_past_its_bound_ends_the_run_with_output_limit() {
     let out = run(json!({
         "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
-                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+                  "wall_spheres_per_side": 8, "shear_rate": 10.0, "temperature": 1e-3},
         "run": {"until": {"events": 1_000_000_000u64}},
         "observe": {"stress_bin_t_star": 1e-9}
     }));
@@ -236,7 +236,7 @@ fn a_resting_bed_that_cannot_finish_in_its_budget_is_stalled_early_with_evidence
     let limit = 10.0;
     let out = run(json!({
         "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.3, "gap": 0.03,
-                  "wall_spheres_per_side": 10, "shear_rate": 0.5, "drive": "top", "gravity": 9.81,
+                  "wall_spheres_per_side": 8, "shear_rate": 0.5, "drive": "top", "gravity": 9.81,
                   "temperature": 1e-4},
         "material": {"restitution": {"model": "constant", "e0": 0.8}},
         "run": {"max_wall_seconds": limit}

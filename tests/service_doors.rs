@@ -61,7 +61,7 @@ fn value() -> impl Strategy<Value = Value> {
 /// The base: a small Couette cell that validates.
 fn base() -> Value {
     json!({"scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
-                     "wall_spheres_per_side": 10, "shear_rate": 10.0},
+                     "wall_spheres_per_side": 8, "shear_rate": 10.0},
            "run": {"until": {"t_star": 1.0}}})
 }
 

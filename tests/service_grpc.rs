@@ -37,7 +37,7 @@ fn one_worker() -> Config {
 fn couette(t_star: f64) -> Value {
     json!({
         "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
-                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+                  "wall_spheres_per_side": 8, "shear_rate": 10.0, "temperature": 1e-3},
         "run": {"until": {"t_star": t_star}},
         "observe": {"q6": {"every_t_star": 0.5}}
     })
@@ -477,4 +477,18 @@ async fn a_sweep_is_submitted_watched_and_tabulated() {
     assert!(refused.message().contains("points[1].scene.solid_fraction"), "{}", refused.message());
     let missing = c.get_sweep(proto::GetSweepRequest { id: "sweep-nope".into() }).await.unwrap_err();
     assert_eq!(missing.code(), Code::NotFound);
+
+    // what a request names is bounded: a path of 8000 segments overflowed the stack
+    // and aborted the server; 300,000 columns aborted it on allocation
+    let deep = ["a"; 8000].join(".");
+    let body = json!({"base": couette(1.0), "axes": { deep: [1] }});
+    let refused = c.submit_sweep(proto::SubmitSweepRequest { sweep_json: body.to_string() }).await.unwrap_err();
+    assert_eq!(refused.code(), Code::InvalidArgument);
+    assert!(refused.message().contains("at most 128 bytes"), "{}", refused.message());
+    let wide = proto::GetSweepTableRequest { id: sweep.id.clone(), columns: vec!["a".into(); 300_000] };
+    let refused = c.get_sweep_table(wide).await.unwrap_err();
+    assert_eq!(refused.code(), Code::InvalidArgument);
+    assert!(refused.message().contains("at most 64 columns"), "{}", refused.message());
+    // and the server is still there
+    c.get_sweep(proto::GetSweepRequest { id: sweep.id.clone() }).await.unwrap();
 }

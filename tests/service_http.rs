@@ -29,7 +29,9 @@ async fn start_config(data: &std::path::Path, config: Config, token: Option<&str
     let token = token.map(str::to_owned);
     let handle = tokio::spawn(async move {
         let token = token.as_deref();
-        axum::serve(listener, http::router(service, token.map(str::to_owned))).await.unwrap();
+        axum::serve(listener, http::router(service, http::Access { token: token.map(str::to_owned), loopback: true }))
+            .await
+            .unwrap();
     });
     Server { base, _runtime_guard: handle }
 }
@@ -54,7 +56,7 @@ fn small_box(collisions_per_particle: f64) -> Value {
 fn small_couette(t_star: f64, observe: Value) -> Value {
     json!({
         "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
-                  "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+                  "wall_spheres_per_side": 8, "shear_rate": 10.0, "temperature": 1e-3},
         "run": {"until": {"t_star": t_star}},
         "observe": observe
     })
@@ -284,6 +286,63 @@ async fn event_stream_replays_and_resumes_without_gaps() {
     assert_eq!(client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap().status(), 422);
     restart["scene"]["initial"] = json!({"kind": "restart", "job": "job-99999999"});
     assert_eq!(client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap().status(), 422);
+    // a finished job whose state does not fit the spec is refused at submit and at
+    // validation, the reason named (it was accepted, then failed with `scene`)
+    let mut other = restart.clone();
+    other["scene"]["initial"] = json!({"kind": "restart", "job": job["id"]});
+    other["scene"]["particles"] = json!(400);
+    for route in ["/v1/jobs", "/v1/jobs:validate"] {
+        let r = client.post(format!("{}{route}", server.base)).json(&other).send().await.unwrap();
+        assert_eq!(r.status(), 422, "{route}");
+        let body: Value = r.json().await.unwrap();
+        assert_eq!(body["errors"][0]["path"], "scene.initial", "{body}");
+        assert!(body["errors"][0]["allowed"].as_str().unwrap().contains("300 particles"), "{body}");
+    }
+}
+
+/// What a browser would send for a page of another origin is refused as 403
+/// `forbidden`, and nothing is queued: a POST whose `Origin` is another site's (a
+/// text/plain body, as a `no-cors` fetch sends it), a cancel by form, and on this
+/// loopback server any request whose `Host` names another machine (a page that
+/// rebound its name to 127.0.0.1). The server's own origin and curl (no `Origin`)
+/// are served.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn requests_from_another_origin_are_refused() {
+    let server = start(&data_dir("origin"), 0).await;
+    let client = reqwest::Client::new();
+    let jobs = format!("{}/v1/jobs", server.base);
+    let spec = small_box(1.0).to_string();
+    let evil = client
+        .post(&jobs)
+        .header("origin", "http://evil.example")
+        .header("content-type", "text/plain")
+        .body(spec.clone())
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(evil.status(), 403);
+    assert_eq!(evil.json::<Value>().await.unwrap()["error"], "forbidden");
+    let form = client
+        .post(format!("{jobs}/job-00000001/cancel"))
+        .header("origin", "http://evil.example")
+        .header("content-type", "application/x-www-form-urlencoded")
+        .body("x=1")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(form.status(), 403);
+    let null = client.post(&jobs).header("origin", "null").body(spec.clone()).send().await.unwrap();
+    assert_eq!(null.status(), 403);
+    let port = server.base.rsplit(':').next().unwrap();
+    let rebound = client.get(&jobs).header("host", format!("evil.example:{port}")).send().await.unwrap();
+    assert_eq!(rebound.status(), 403);
+    let listed: Value = client.get(&jobs).send().await.unwrap().json().await.unwrap();
+    assert_eq!(listed["results"], json!([]), "nothing was queued");
+    let own = client.post(&jobs).header("origin", &server.base).body(spec.clone()).send().await.unwrap();
+    assert_eq!(own.status(), 202);
+    let local = client.get(&jobs).header("host", format!("localhost:{port}")).send().await.unwrap();
+    assert_eq!(local.status(), 200);
+    assert_eq!(client.post(&jobs).body(spec).send().await.unwrap().status(), 202);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -394,7 +453,7 @@ async fn both_doors_refuse_the_same_specs_with_the_same_errors() {
     let (jobs, validate) = (format!("{}/v1/jobs", server.base), format!("{}/v1/jobs:validate", server.base));
     let couette = |extra: Value| {
         let mut spec = json!({"scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
-                                        "wall_spheres_per_side": 10, "shear_rate": 10.0},
+                                        "wall_spheres_per_side": 8, "shear_rate": 10.0},
                               "run": {"until": {"t_star": 1.0}}});
         for (k, v) in extra.as_object().unwrap() {
             for (field, value) in v.as_object().unwrap() {

@@ -87,12 +87,17 @@ fn claims_heartbeats_and_cancels(store: &dyn Store) {
 
 /// A lease that runs out lets another worker claim the job (a crash counted); the
 /// first worker's writes are refused from then on, and the log shows one
-/// consistent attempt: the last event of the one before as a marker, then the new.
+/// consistent attempt: a crash marker after the last event of the one before, then
+/// the new. One id is one event: nothing read before the crash reads otherwise
+/// after it (the last event of the crashed attempt was rewritten as the marker,
+/// so a live stream, which had read it, never saw the crash and ran on into the
+/// next attempt).
 fn a_lost_lease_is_reclaimed_and_fences_the_old_worker(store: &dyn Store) {
     let id = store.insert(&json!({}), None).unwrap().0.id;
     store.claim("first", Duration::from_millis(200)).unwrap().unwrap();
     let stress = JobEvent::Stress(granflow::store::events::StressBatch::new(&[]));
     store.append_events(&id, "first", &[stress.clone(), stress.clone()]).unwrap();
+    let before = store.events_after(&id, 0, 10).unwrap();
     assert!(store.claim("second", LONG).unwrap().is_none(), "the lease still holds");
     std::thread::sleep(Duration::from_millis(400));
     let again = store.claim("second", LONG).unwrap().expect("the lapsed lease is claimed again");
@@ -101,8 +106,14 @@ fn a_lost_lease_is_reclaimed_and_fences_the_old_worker(store: &dyn Store) {
     assert!(matches!(store.finish(&id, "first", JobStatus::Succeeded, None, &[]), Err(StoreError::LeaseLost(_))));
     assert_eq!(store.heartbeat(&id, "first", LONG).unwrap(), Heartbeat::Lost);
     let log = store.events_after(&id, 0, 10).unwrap();
-    assert_eq!(log.iter().map(|e| (e.seq, e.kind.as_str())).collect::<Vec<_>>(), [(3, "status"), (4, "status")]);
+    assert_eq!(log.iter().map(|e| (e.seq, e.kind.as_str())).collect::<Vec<_>>(), [(4, "status"), (5, "status")]);
     assert!(log[0].data.contains("crash"), "{}", log[0].data);
+    for old in &before {
+        assert!(log.iter().all(|e| e.seq != old.seq || e == old), "event {} changed: {old:?}", old.seq);
+    }
+    // a live reader past the crashed attempt's last event reads the marker next
+    let live = store.events_after(&id, before.last().unwrap().seq, 10).unwrap();
+    assert!(live[0].data.contains("crash"), "{live:?}");
     assert_eq!(JobEvent::decode(&log[1].kind, &log[1].data), Some(StatusChange::to(JobStatus::Running)));
     store.finish(&id, "second", JobStatus::Succeeded, None, &[]).unwrap();
     assert_eq!(store.get(&id).unwrap().unwrap().status, JobStatus::Succeeded);

@@ -4,6 +4,8 @@
 //! checks the pipeline, not the physics (the full study's numbers are in
 //! docs/paper/README.md).
 
+mod common;
+
 use granflow::job::Status;
 use granflow::study::{self, paper};
 
@@ -25,26 +27,33 @@ fn quick_paper_study_runs_reports_and_resumes() {
     }
     paper::report(&runs, &out, &ended, true).unwrap();
     let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
-    for figure in ["fig1", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12"] {
+    for figure in ["fig1", "fig2", "fig3", "fig4", "fig6", "fig8", "fig9", "fig10", "fig11", "fig12"] {
         assert!(readme.contains(&format!("(figures/{figure}.png)")), "{figure} missing from the report");
         let png = std::fs::read(out.join("figures").join(format!("{figure}.png"))).unwrap();
         let info = png::Decoder::new(std::io::Cursor::new(png)).read_info().unwrap().info().clone();
         assert!(info.width >= 600 && info.height >= 400, "{figure}: {}×{}", info.width, info.height);
     }
-    for statement in [
-        "0.5712",
+    // the table as data: every statement with a verdict of the three
+    let statements: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("statements.json")).unwrap()).unwrap();
+    let rows = statements.as_array().unwrap();
+    for figure in [
+        "sec. 3.1",
         "fig. 4a",
         "fig. 5a–b",
         "fig. 6",
         "fig. 7",
-        "fig. 8",
-        "fig. 9",
+        "figs. 8a, 9b",
         "fig. 10",
         "fig. 11",
         "fig. 12",
-        "fig. 1:",
+        "fig. 1",
     ] {
-        assert!(readme.contains(statement), "no row for {statement}");
+        assert!(rows.iter().any(|r| r["figure"] == figure), "no statement of {figure}");
+        assert!(readme.contains(&format!("| {figure} |")), "no row for {figure}");
+    }
+    for row in rows {
+        assert!(["agrees", "differs", "no_result"].contains(&row["verdict"].as_str().unwrap()), "{row}");
     }
     for case in &cases {
         assert!(readme.contains(&format!("| {} |", case.name)), "{} missing from the runs table", case.name);
@@ -88,4 +97,26 @@ fn quick_stability_study_ends_every_case_typed_and_finite() {
     assert!(!report.contains("accepted (the report expects a refusal)"));
     assert!(!report.contains("could not run"));
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The order/melt rule calls a melt melted: an fcc slab in a small cell at φ = 0.45
+/// (smooth e0 0.93, γ = 10 s⁻¹), whose solid-like share falls from 0.99 to 0 within
+/// t* = 1 (1.8 s when written), is `Melted`; its first samples alone, before it
+/// melts, are `Ordered`.
+#[test]
+fn the_order_melt_rule_calls_a_melting_crystal_melted() {
+    use granflow::study::order_melt::{classify, Phase};
+    let out = common::run(serde_json::json!({
+        "scene": {"kind": "couette", "particles": 1000, "solid_fraction": 0.45, "gap": 0.03,
+                  "wall_spheres_per_side": 11, "shear_rate": 10.0, "temperature": 1e-3,
+                  "initial": {"kind": "layered", "solid_z_star": [-0.1, 0.1]}},
+        "material": {"restitution": {"model": "velocity_dependent", "e0": 0.93}},
+        "run": {"until": {"t_star": 6.0}, "seed": 1},
+        "observe": {"q6": {"every_t_star": 0.1, "z_star": [-0.1, 0.1]}}
+    }));
+    assert_eq!(out.summary.status, Status::Succeeded, "{:?}", out.summary.error);
+    let solid: Vec<(f64, f64)> = out.q6.iter().filter_map(|r| Some((r.t_star, r.solid_like?))).collect();
+    assert!(solid[0].1 > 0.95, "the slab starts solid-like: {:?}", solid[0]);
+    assert_eq!(classify(&solid).map(|c| c.1), Some(Phase::Melted), "{solid:?}");
+    assert_eq!(classify(&solid[..2]).map(|c| c.1), Some(Phase::Ordered), "{:?}", &solid[..2]);
 }

@@ -14,7 +14,11 @@ async fn start(name: &str, workers: usize) -> String {
     let service: Arc<Service> = Service::start(&data, Config { workers, ..Config::default() }).expect("store opens");
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let base = format!("http://{}", listener.local_addr().unwrap());
-    tokio::spawn(async move { axum::serve(listener, http::router(service, None)).await.unwrap() });
+    tokio::spawn(async move {
+        axum::serve(listener, http::router(service, http::Access { loopback: true, ..Default::default() }))
+            .await
+            .unwrap()
+    });
     base
 }
 
@@ -37,6 +41,39 @@ async fn wait_finished(client: &reqwest::Client, url: &str) -> Value {
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     panic!("sweep at {url} did not finish in 60 s");
+}
+
+/// What a request names is bounded: an axis path of 8000 segments (it overflowed
+/// the stack and aborted the server), more axes than allowed and a table of 10,000
+/// columns (a 100 MB body) are refused as 422 with the bound named, and the server
+/// goes on answering.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_request_past_the_bounds_is_refused_and_the_server_lives() {
+    let base = start("bounds", 1).await;
+    let client = reqwest::Client::new();
+    let deep = ["a"; 8000].join(".");
+    let r = client
+        .post(format!("{base}/v1/sweeps"))
+        .json(&json!({"base": small_box(1.0), "axes": { deep: [1] }}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 422);
+    let body: Value = r.json().await.unwrap();
+    assert!(body.to_string().contains("at most 128 bytes"), "{body}");
+    let r = client
+        .post(format!("{base}/v1/sweeps"))
+        .json(&json!({"base": small_box(1.0), "axes": {"run.seed": {"count": 2}}}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 202);
+    let location = r.headers()["location"].to_str().unwrap().to_string();
+    let wide = vec!["a"; 10_000].join(",");
+    let r = client.get(format!("{base}{location}/table?columns={wide}")).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    assert!(r.text().await.unwrap().contains("at most 64 columns"));
+    assert_eq!(client.get(format!("{base}{location}")).send().await.unwrap().status(), 200);
 }
 
 /// Each point runs with its own values: the table's summary column of the swept

@@ -6,7 +6,7 @@ use crate::engine::boundary::Boundary;
 use crate::engine::field::Field;
 use crate::engine::lists::Search;
 use crate::engine::{Engine, Particle, Surface};
-use crate::observe::bond_order::{for_each_bond, BondOrder};
+use crate::observe::bond_order::{for_each_bond, solid_like, BondOrder, SolidRule};
 use crate::observe::profiles;
 use crate::physics::Vec3;
 use crate::scene::Derived;
@@ -31,6 +31,7 @@ struct SnapshotGeometry {
     /// bond cutoff, m
     cutoff: f64,
     q6_z_star: [f64; 2],
+    solid: SolidRule,
     bins: usize,
 }
 
@@ -45,6 +46,7 @@ impl Snapshots {
                 area: derived.lx * derived.ly,
                 cutoff: o.q6.cutoff * derived.diameter,
                 q6_z_star: o.q6.z_star,
+                solid: SolidRule { dot: o.q6.solid_dot, connections: o.q6.solid_connections },
                 bins: o.profiles.bins as usize,
             },
             q6_every: o.q6.every_t_star / t_star_scale,
@@ -59,8 +61,9 @@ impl Snapshots {
 
     /// The first snapshot, at the start, which sets the schedule going.
     pub(super) fn start(&mut self, t: f64, particles: &[Particle], boundary: &impl Boundary) {
-        self.take_q6(t, particles, boundary);
-        self.take_profile(t, particles, boundary);
+        let state = State::of(particles, boundary, &self.geometry);
+        self.take_q6(t, &state, boundary);
+        self.take_profile(t, particles, &state, boundary);
         self.next_q6 = self.q6_every;
         self.next_profile = self.profiles_every;
     }
@@ -81,42 +84,61 @@ impl Snapshots {
         }
         engine.sync();
         let (particles, boundary) = (engine.particles(), engine.boundary());
+        let state = State::of(particles, boundary, &self.geometry);
         if q6_due {
-            self.take_q6(t, particles, boundary);
+            self.take_q6(t, &state, boundary);
             self.next_q6 += self.q6_every;
         }
         if profile_due {
-            self.take_profile(t, particles, boundary);
+            self.take_profile(t, particles, &state, boundary);
             self.next_profile += self.profiles_every;
         }
     }
 
-    fn take_q6(&mut self, t: f64, particles: &[Particle], boundary: &impl Boundary) {
+    fn take_q6(&mut self, t: f64, state: &State, boundary: &impl Boundary) {
         let g = &self.geometry;
+        let in_slab = |z: f64| {
+            let zs = g.z_star(z);
+            zs >= g.q6_z_star[0] && zs <= g.q6_z_star[1]
+        };
         let mut q = BondOrder::new(6);
-        let positions: Vec<Vec3> = particles.iter().map(|p| p.r).collect();
-        for_each_bond(&positions, boundary, g.cutoff, |bond, mid| {
-            let zs = g.z_star(mid.z);
-            if zs >= g.q6_z_star[0] && zs <= g.q6_z_star[1] {
+        for_each_bond(&state.positions, boundary, g.cutoff, |bond, mid| {
+            if in_slab(mid.z) {
                 q.add(bond);
             }
         });
+        let (mut centres, mut solid) = (0usize, 0usize);
+        for (r, &s) in state.positions.iter().zip(&state.solid) {
+            if in_slab(r.z) {
+                centres += 1;
+                solid += s as usize;
+            }
+        }
         self.last_bonds = q.bonds();
         self.q6.push(Q6Row {
             t_star: g.derived.t_star(t),
             q6: q.value(),
             bonds: q.bonds(),
             random_reference: q.random_reference(),
+            solid_like: (centres > 0).then(|| solid as f64 / centres as f64),
         });
     }
 
-    fn take_profile(&mut self, t: f64, particles: &[Particle], boundary: &impl Boundary) {
+    fn take_profile(&mut self, t: f64, particles: &[Particle], state: &State, boundary: &impl Boundary) {
         let g = &self.geometry;
         let d = &g.derived;
-        let positions: Vec<Vec3> = particles.iter().map(|p| p.r).collect();
         let velocities: Vec<Vec3> = particles.iter().map(|p| p.v).collect();
         let layers = profiles::Layers { lz: d.lz, bins: g.bins };
-        let rows = profiles::profile(&positions, &velocities, d.diameter, g.area, layers, boundary, g.cutoff);
+        let rows = profiles::profile(
+            &state.positions,
+            &velocities,
+            &state.solid,
+            d.diameter,
+            g.area,
+            layers,
+            boundary,
+            g.cutoff,
+        );
         self.profiles.extend(rows.into_iter().map(|layer| ProfileRow {
             t_star: d.t_star(t),
             z_star: g.z_star(layer.z),
@@ -124,7 +146,24 @@ impl Snapshots {
             vx_star: layer.vx.map(|vx| vx / d.plate_speed),
             temperature_star: layer.temperature.map(|t| t / d.plate_speed.powi(2)),
             q6: layer.q6,
+            solid_like: layer.solid_like,
+            centres: layer.centres as f64,
         }));
+    }
+}
+
+/// The positions of a snapshot, and which particles are solid-like there (found
+/// once for the Q6 row and the profile taken at the same time).
+struct State {
+    positions: Vec<Vec3>,
+    solid: Vec<bool>,
+}
+
+impl State {
+    fn of(particles: &[Particle], boundary: &impl Boundary, g: &SnapshotGeometry) -> Self {
+        let positions: Vec<Vec3> = particles.iter().map(|p| p.r).collect();
+        let solid = solid_like(&positions, boundary, g.cutoff, g.solid);
+        State { positions, solid }
     }
 }
 

@@ -115,7 +115,7 @@ impl Observer for Recorder {
 }
 
 /// The mean over the snapshots from `from_t_star` on of profiles of `bins` layers;
-/// a layer's velocity and Q6 over the snapshots that have them.
+/// a layer's velocity, Q6 and solid-like share over the snapshots that have them.
 pub(super) fn window_mean(profiles: &[ProfileRow], from_t_star: f64, bins: usize) -> Vec<ProfileRow> {
     let snapshots: Vec<&[ProfileRow]> =
         profiles.chunks(bins.max(1)).filter(|s| s.first().is_some_and(|r| r.t_star >= from_t_star)).collect();
@@ -131,6 +131,8 @@ pub(super) fn window_mean(profiles: &[ProfileRow], from_t_star: f64, bins: usize
             vx_star: mean_of(snapshots.iter().filter_map(|s| s[k].vx_star).collect()),
             temperature_star: mean_of(snapshots.iter().filter_map(|s| s[k].temperature_star).collect()),
             q6: mean_of(snapshots.iter().filter_map(|s| s[k].q6).collect()),
+            solid_like: mean_of(snapshots.iter().filter_map(|s| s[k].solid_like).collect()),
+            centres: snapshots.iter().map(|s| s[k].centres).sum::<f64>() / n,
         })
         .collect()
 }

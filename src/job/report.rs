@@ -246,6 +246,10 @@ pub struct Q6Row {
     pub q6: Option<f64>,
     pub bonds: u64,
     pub random_reference: Option<f64>,
+    /// the share of the particles whose centres lie in the slab that are solid-like
+    /// (`observe.q6.solid_*`; none for an empty slab, and in events stored before it)
+    #[serde(default)]
+    pub solid_like: Option<f64>,
 }
 
 /// One row of `profiles.csv`.
@@ -262,6 +266,11 @@ pub struct ProfileRow {
     /// Q6 of the neighbour shells (bonds shorter than `observe.q6.cutoff` σ) of the
     /// layer's centres
     pub q6: Option<f64>,
+    /// the share of the layer's centres that are solid-like
+    pub solid_like: Option<f64>,
+    /// the centres in the layer (a mean over snapshots: their mean count), the
+    /// weight that joins thin layers into thicker ones exactly
+    pub centres: f64,
 }
 
 #[derive(Clone, Debug)]

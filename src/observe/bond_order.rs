@@ -94,6 +94,19 @@ impl BondOrder {
         Some((4.0 * std::f64::consts::PI / (2 * self.l + 1) as f64 * power).sqrt())
     }
 
+    /// The sums as a real vector of unit length whose dot product with another's is
+    /// Σ_m q_lm q*_lm' / (|q_l| |q_l'|) over m = −l..l (m and −m together, as
+    /// Y_{l,−m} = (−1)^m conj(Y_lm)); none without bonds.
+    pub fn unit_vector(&self) -> Option<Vec<f64>> {
+        let mut v: Vec<f64> = Vec::with_capacity(2 * self.sums.len());
+        for (m, (re, im)) in self.sums.iter().enumerate() {
+            let w = if m == 0 { 1.0 } else { 2f64.sqrt() };
+            v.extend([w * re, w * im]);
+        }
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        (self.bonds > 0 && norm > 0.0).then(|| v.iter().map(|x| x / norm).collect())
+    }
+
     /// The random-bond reference 1/sqrt(N_b) (paper eq. 15).
     pub fn random_reference(&self) -> Option<f64> {
         (self.bonds > 0).then(|| (self.bonds as f64).powf(-0.5))
@@ -161,6 +174,41 @@ pub fn local_order(positions: &[Vec3], boundary: &impl Boundary, cutoff: f64) ->
             bonds: q6.bonds() as u32,
         })
         .collect()
+}
+
+/// The ten Wolde–Frenkel rule for a solid-like particle (P. R. ten Wolde, M. J.
+/// Ruiz-Montero and D. Frenkel, J. Chem. Phys. 104, 9932 (1996); with the hard-sphere
+/// threshold of S. Auer and D. Frenkel, Nature 409, 1020 (2001)): two neighbours are
+/// connected when their normalised q6 vectors have a dot product above `dot`, and a
+/// particle with at least `connections` connected neighbours is solid-like. In a
+/// crystal neighbours' shells are alike (fcc and hcp: every particle solid-like); in a
+/// fluid they are not.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolidRule {
+    pub dot: f64,
+    pub connections: u32,
+}
+
+/// Which particles are solid-like under `rule`, their neighbours being the particles
+/// closer than `cutoff`.
+pub fn solid_like(positions: &[Vec3], boundary: &impl Boundary, cutoff: f64, rule: SolidRule) -> Vec<bool> {
+    let mut shells = vec![BondOrder::new(6); positions.len()];
+    // Y_6m(−d) = Y_6m(d): the bond's sign does not matter for l = 6
+    for_each_pair(positions, boundary, cutoff, |i, j, d| {
+        shells[i].add(d);
+        shells[j].add(d);
+    });
+    let units: Vec<Option<Vec<f64>>> = shells.iter().map(BondOrder::unit_vector).collect();
+    let mut connected = vec![0u32; positions.len()];
+    for_each_pair(positions, boundary, cutoff, |i, j, _| {
+        if let (Some(a), Some(b)) = (&units[i], &units[j]) {
+            if a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>() > rule.dot {
+                connected[i] += 1;
+                connected[j] += 1;
+            }
+        }
+    });
+    connected.iter().map(|&c| c >= rule.connections).collect()
 }
 
 #[cfg(test)]
@@ -237,9 +285,8 @@ mod tests {
         assert!((mean - 1.0 / n_b as f64).abs() < 4.0 * se, "{mean} ± {se}");
     }
 
-    #[test]
-    fn bonds_of_a_periodic_fcc_crystal() {
-        // 4×4×4 conventional cells, nearest-neighbour distance 1
+    /// 4×4×4 conventional cells of fcc, nearest-neighbour distance 1, and its box.
+    fn fcc_crystal() -> (Vec<Vec3>, f64) {
         let a = 2f64.sqrt();
         let basis = [Vec3::zeros(), Vec3::new(0.5, 0.5, 0.0), Vec3::new(0.5, 0.0, 0.5), Vec3::new(0.0, 0.5, 0.5)];
         let mut pos = Vec::new();
@@ -252,7 +299,31 @@ mod tests {
                 }
             }
         }
-        let l = 4.0 * a;
+        (pos, 4.0 * a)
+    }
+
+    /// hcp: ABAB stacking of close-packed layers, nearest-neighbour distance 1, and
+    /// its box (three cells of the cutoff 1.2 or more per axis).
+    fn hcp_crystal() -> (Vec<Vec3>, [f64; 3]) {
+        let (nx, ny, nz) = (6, 6, 6);
+        let (a, c) = (1.0, (8.0f64 / 3.0).sqrt());
+        let mut pos = Vec::new();
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let shift = if k % 2 == 1 { Vec3::new(0.5, 0.5 / 3f64.sqrt(), 0.0) } else { Vec3::zeros() };
+                    let row = Vec3::new(0.5 * (j % 2) as f64, 0.0, 0.0);
+                    let base = Vec3::new(i as f64 * a, j as f64 * a * 0.75f64.sqrt(), k as f64 * 0.5 * c);
+                    pos.push(base + row + shift);
+                }
+            }
+        }
+        (pos, [nx as f64 * a, ny as f64 * a * 0.75f64.sqrt(), nz as f64 * 0.5 * c])
+    }
+
+    #[test]
+    fn bonds_of_a_periodic_fcc_crystal() {
+        let (pos, l) = fcc_crystal();
         let mut q = BondOrder::new(6);
         for_each_bond(&pos, &Periodic::new([l; 3]), 1.2, |b, _| q.add(b));
         assert_eq!(q.bonds(), 256 * 6); // 12 neighbours each, every bond once
@@ -268,23 +339,92 @@ mod tests {
     /// Q6 0.48476) to every particle.
     #[test]
     fn local_order_of_an_hcp_crystal() {
-        let (nx, ny, nz) = (6, 6, 6); // three cells of the cutoff or more per axis
-        let (a, c) = (1.0, (8.0f64 / 3.0).sqrt());
-        let mut pos = Vec::new();
-        for k in 0..nz {
-            for j in 0..ny {
-                for i in 0..nx {
-                    let shift = if k % 2 == 1 { Vec3::new(0.5, 0.5 / 3f64.sqrt(), 0.0) } else { Vec3::zeros() };
-                    let row = Vec3::new(0.5 * (j % 2) as f64, 0.0, 0.0);
-                    let base = Vec3::new(i as f64 * a, j as f64 * a * 0.75f64.sqrt(), k as f64 * 0.5 * c);
-                    pos.push(base + row + shift);
-                }
-            }
-        }
-        let lengths = [nx as f64 * a, ny as f64 * a * 0.75f64.sqrt(), nz as f64 * 0.5 * c];
+        let (pos, lengths) = hcp_crystal();
         for local in local_order(&pos, &Periodic::new(lengths), 1.2) {
             assert_eq!(local.bonds, 12);
             assert!((local.q4 - 0.09722).abs() < 5e-4 && (local.q6 - 0.48476).abs() < 5e-4, "{local:?}");
         }
+    }
+
+    const RULE: SolidRule = SolidRule { dot: 0.9, connections: 7 };
+
+    /// The dot product of two particles' unit q6 vectors is, by the addition
+    /// theorem, Σ_ab P6(â·b̂) over their bonds a and b, normalised by the same sum of
+    /// each with itself.
+    #[test]
+    fn the_q6_dot_product_obeys_the_addition_theorem() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let legendre6 = |x: f64| (231.0 * x.powi(6) - 315.0 * x.powi(4) + 105.0 * x * x - 5.0) / 16.0;
+        let mut draw = |n: usize| -> Vec<Vec3> {
+            (0..n)
+                .map(|_| {
+                    Vec3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)).normalize()
+                })
+                .collect()
+        };
+        let cross =
+            |a: &[Vec3], b: &[Vec3]| a.iter().flat_map(|x| b.iter().map(move |y| legendre6(x.dot(y)))).sum::<f64>();
+        for _ in 0..50 {
+            let (a, b) = (draw(9), draw(12));
+            let unit = |bonds: &[Vec3]| {
+                let mut q = BondOrder::new(6);
+                bonds.iter().for_each(|d| q.add(d));
+                q.unit_vector().unwrap()
+            };
+            let dot: f64 = unit(&a).iter().zip(unit(&b)).map(|(x, y)| x * y).sum();
+            let direct = cross(&a, &b) / (cross(&a, &a) * cross(&b, &b)).sqrt();
+            assert!((dot - direct).abs() < 1e-12, "{dot} against {direct}");
+        }
+        assert_eq!(BondOrder::new(6).unit_vector(), None);
+    }
+
+    /// Under the default rule (q6·q6 > 0.9, 7 connections, neighbours closer than
+    /// 1.2) fcc and hcp are solid-like throughout, also shaken by up to ±0.06 of the
+    /// neighbour distance per component (at ±0.08 hcp keeps 94 %, at ±0.1 half: the
+    /// rule is for the cold crystals of a sheared granular bed, T* ~ 10⁻³); a random
+    /// packing at φ = 0.55 (soft spheres relaxed to no overlap: a glass) is not (none
+    /// of 2000 when written). Hexagonal layers stacked 0.85 apart with random
+    /// offsets are solid-like too (92 %, and all under the usual 0.7): the rule sees
+    /// local order, not rigidity, which a profile of V*x shows.
+    #[test]
+    fn solid_like_particles_of_crystals_and_of_a_random_packing() {
+        let share = |flags: &[bool]| flags.iter().filter(|&&f| f).count() as f64 / flags.len() as f64;
+        let (fcc, l) = fcc_crystal();
+        let (hcp, lengths) = hcp_crystal();
+        assert_eq!(share(&solid_like(&fcc, &Periodic::new([l; 3]), 1.2, RULE)), 1.0);
+        assert_eq!(share(&solid_like(&hcp, &Periodic::new(lengths), 1.2, RULE)), 1.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let mut shake = |pos: &[Vec3]| -> Vec<Vec3> {
+            pos.iter()
+                .map(|r| {
+                    r + Vec3::new(rng.gen_range(-0.06..0.06), rng.gen_range(-0.06..0.06), rng.gen_range(-0.06..0.06))
+                })
+                .collect()
+        };
+        let hot_fcc = share(&solid_like(&shake(&fcc), &Periodic::new([l; 3]), 1.2, RULE));
+        let hot_hcp = share(&solid_like(&shake(&hcp), &Periodic::new(lengths), 1.2, RULE));
+        assert!(hot_fcc == 1.0 && hot_hcp == 1.0, "shaken fcc {hot_fcc}, hcp {hot_hcp}");
+        // sliding layers: each hexagonal layer at its own random offset
+        let (nx, ny, nz) = (12, 12, 12);
+        let row = 0.75f64.sqrt();
+        let mut layers = Vec::new();
+        for k in 0..nz {
+            let offset = Vec3::new(rng.gen_range(0.0..1.0), rng.gen_range(0.0..1.0), 0.0);
+            for j in 0..ny {
+                for i in 0..nx {
+                    let p = Vec3::new(i as f64 + 0.5 * (j % 2) as f64, j as f64 * row, k as f64 * 0.85) + offset;
+                    layers.push(Vec3::new(p.x.rem_euclid(nx as f64), p.y.rem_euclid(ny as f64 * row), p.z));
+                }
+            }
+        }
+        let box_ = Periodic::new([nx as f64, ny as f64 * row, nz as f64 * 0.85]);
+        let sliding = share(&solid_like(&layers, &box_, 1.2, RULE));
+        assert!(sliding > 0.5, "sliding layers: {sliding}");
+        let n = 2000;
+        let side = (n as f64 * std::f64::consts::PI / 6.0 / 0.55).cbrt();
+        let container = crate::scene::init::Container::Periodic([side; 3]);
+        let glass = crate::scene::init::random_packing(n, container, 1.0, &mut rng, &mut || false).unwrap();
+        let random = share(&solid_like(&glass, &Periodic::new([side; 3]), 1.2, RULE));
+        assert!(random < 0.01, "random packing: {random} solid-like");
     }
 }

@@ -1,6 +1,7 @@
 //! Profiles across the gap, layer by layer: solid fraction (exact volume of each
 //! sphere inside each layer), mean streamwise velocity of the centres in each layer,
-//! and the bond order Q6 of the neighbour shells of the centres in each layer.
+//! the bond order Q6 of the neighbour shells of the centres in each layer, and the
+//! share of those centres that are solid-like.
 
 use super::bond_order::{for_each_bond, BondOrder};
 use crate::engine::boundary::Boundary;
@@ -20,6 +21,10 @@ pub struct Layer {
     /// Q6 over the bonds of the centres in the layer (their neighbour shells);
     /// none without such bonds
     pub q6: Option<f64>,
+    /// the share of the layer's centres flagged in `solid`; none without centres
+    pub solid_like: Option<f64>,
+    /// the centres in the layer
+    pub centres: usize,
 }
 
 /// Volume of a sphere of radius `a` centred at `zc` between the planes z0 < z1.
@@ -52,10 +57,13 @@ impl Layers {
 }
 
 /// The profile of particles at `positions` with `velocities`, over plates of `area`;
-/// Q6 from bonds shorter than `cutoff` (nearest image through `boundary`).
+/// Q6 from bonds shorter than `cutoff` (nearest image through `boundary`), and the
+/// share of the centres flagged in `solid` (solid-like; none flagged when empty).
+#[allow(clippy::too_many_arguments)]
 pub fn profile(
     positions: &[Vec3],
     velocities: &[Vec3],
+    solid: &[bool],
     sigma: f64,
     area: f64,
     layers: Layers,
@@ -67,7 +75,8 @@ pub fn profile(
     let mut volume = vec![0.0; bins];
     // Σv, Σ|v|² and the count of the centres in each layer
     let mut moments = vec![(Vec3::zeros(), 0.0, 0usize); bins];
-    for (r, v) in positions.iter().zip(velocities) {
+    let mut solid_centres = vec![0usize; bins];
+    for (i, (r, v)) in positions.iter().zip(velocities).enumerate() {
         let (first, last) = (layers.of(r.z - a), layers.of(r.z + a));
         for (k, vol) in volume.iter_mut().enumerate().take(last + 1).skip(first) {
             *vol += slice_volume(a, r.z, k as f64 * h, (k + 1) as f64 * h);
@@ -76,6 +85,9 @@ pub fn profile(
         m.0 += v;
         m.1 += v.norm_squared();
         m.2 += 1;
+        if solid.get(i) == Some(&true) {
+            solid_centres[layers.of(r.z)] += 1;
+        }
     }
     // each centre's whole shell counts for its layer, so a bond within a layer
     // counts twice: a crystal layer then weighs its in-plane and its out-of-plane
@@ -95,6 +107,8 @@ pub fn profile(
                 vx: (count > 0).then(|| sum.x / n),
                 temperature: (count > 1).then(|| ((squares / n - (sum / n).norm_squared()) / 3.0).max(0.0)),
                 q6: order[k].value(),
+                solid_like: (count > 0).then(|| solid_centres[k] as f64 / n),
+                centres: count,
             }
         })
         .collect()
@@ -122,7 +136,7 @@ mod tests {
         // every sphere inside [0, 5]
         let pos: Vec<Vec3> = (0..50).map(|k| Vec3::new(0.0, 0.0, 0.55 + 0.08 * k as f64)).collect();
         let vel: Vec<Vec3> = pos.iter().map(|r| Vec3::new(r.z, 0.0, 0.0)).collect();
-        let p = profile(&pos, &vel, 1.0, 2.0, Layers { lz: 5.0, bins: 25 }, &slab([4.0, 4.0, 5.0]), 1.0);
+        let p = profile(&pos, &vel, &[], 1.0, 2.0, Layers { lz: 5.0, bins: 25 }, &slab([4.0, 4.0, 5.0]), 1.0);
         let h = 5.0 / 25.0;
         let solid: f64 = p.iter().map(|x| x.solid_fraction * 2.0 * h).sum();
         assert!((solid - 50.0 * std::f64::consts::PI / 6.0).abs() < 1e-9);
@@ -141,7 +155,7 @@ mod tests {
         let drift = Vec3::new(5.0, 0.0, 0.0);
         let vel: Vec<Vec3> =
             [Vec3::x(), -Vec3::x(), 2.0 * Vec3::y(), -2.0 * Vec3::y()].iter().map(|v| v + drift).collect();
-        let p = profile(&pos, &vel, 1.0, 144.0, Layers { lz: 4.0, bins: 4 }, &slab([12.0, 12.0, 4.0]), 1.6);
+        let p = profile(&pos, &vel, &[], 1.0, 144.0, Layers { lz: 4.0, bins: 4 }, &slab([12.0, 12.0, 4.0]), 1.6);
         let layer = p[1];
         assert_eq!(layer.vx, Some(5.0));
         // Σ|c|²/n = (1 + 1 + 4 + 4)/4, a third of it per component
@@ -161,7 +175,7 @@ mod tests {
         }
         let vel = vec![Vec3::new(0.5, 0.0, 0.0); pos.len()];
         // bonds of 1.5 within each plane, none across the planes' distance of 2
-        let p = profile(&pos, &vel, 1.0, 144.0, Layers { lz: 4.0, bins: 10 }, &slab([12.0, 12.0, 4.0]), 1.6);
+        let p = profile(&pos, &vel, &[], 1.0, 144.0, Layers { lz: 4.0, bins: 10 }, &slab([12.0, 12.0, 4.0]), 1.6);
         for layer in &p {
             let holds_centres = (layer.z - 1.0).abs() < 0.2 || (layer.z - 3.0).abs() < 0.2;
             assert_eq!(layer.vx.is_some(), holds_centres, "{layer:?}");
@@ -182,7 +196,7 @@ mod tests {
         let sites = crate::scene::fcc_slab(l, sigma, 0.01, 0.04).sites;
         let vel = vec![Vec3::zeros(); sites.len()];
         let (bins, lz) = (50, 0.05);
-        let p = profile(&sites, &vel, sigma, l * l, Layers { lz, bins }, &slab([l, l, lz]), 1.2 * sigma);
+        let p = profile(&sites, &vel, &[], sigma, l * l, Layers { lz, bins }, &slab([l, l, lz]), 1.2 * sigma);
         let inner: Vec<&Layer> = p.iter().filter(|x| x.vx.is_some() && x.z > 0.014 && x.z < 0.036).collect();
         assert!(inner.len() >= 5, "{} inner layers with centres", inner.len());
         for layer in inner {

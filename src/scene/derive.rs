@@ -41,11 +41,17 @@ pub struct Derived {
     pub restitution_v0: Option<f64>,
     /// shear rate used for t* = tγ/2, 1/s (0 for a box)
     pub shear_rate: f64,
-    /// couette: hemispheres per plate and the closest pair of them, m
+    /// couette: hemispheres per plate, the spacing of their square array and the
+    /// closest pair of them on either plate (never under σ), m
     pub wall_spheres: Option<usize>,
-    /// couette: interior particles and hemispheres over the gap volume
-    pub nominal_solid_fraction: Option<f64>,
+    pub wall_spacing: Option<f64>,
     pub wall_min_distance: Option<f64>,
+    /// couette: the paper's two fractions ("a nominal solid volume fraction of 0.6
+    /// with the density of the interior particles … 0.568"), read as the particles'
+    /// volume over the room between the plates less the hemispheres' halves in it
+    /// (interior), and over the room between the hemispheres' tips (nominal)
+    pub interior_solid_fraction: Option<f64>,
+    pub nominal_solid_fraction: Option<f64>,
 }
 
 impl Derived {
@@ -72,6 +78,9 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
     // couette: Lx = Ly from the interior volume over the gap; else a cube
     let (l, lz) = if couette { ((volume / s.gap).sqrt(), s.gap) } else { (volume.cbrt(), volume.cbrt()) };
     let mut errors = box_errors(spec, l, lz);
+    if couette {
+        errors.extend(plate_errors(spec, l));
+    }
     if let (true, Some(load)) = (couette, &s.load) {
         let p_star_force = l * l * s.density * sigma * sigma * s.shear_rate.powi(2);
         if load.force > MAX_LOAD_P_STAR * p_star_force {
@@ -124,9 +133,13 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
         enskog_collision_rate: enskog_rate(number_density, sigma, s.solid_fraction, temperature, mass),
         restitution_v0,
         shear_rate,
-        wall_spheres: couette.then(|| (s.wall_spheres_per_side as usize).pow(2)),
-        nominal_solid_fraction: couette.then(|| s.nominal_solid_fraction()),
+        wall_spheres: couette.then(|| (s.wall_spheres_per_side() as usize).pow(2)),
+        wall_spacing: couette.then(|| l / s.wall_spheres_per_side() as f64),
         wall_min_distance: None,
+        interior_solid_fraction: couette.then(|| {
+            n * sphere_volume(sigma) / (l * l * lz - (s.wall_spheres_per_side() as f64).powi(2) * sphere_volume(sigma))
+        }),
+        nominal_solid_fraction: couette.then(|| n * sphere_volume(sigma) / (l * l * (lz - sigma))),
     })
 }
 
@@ -188,6 +201,50 @@ fn box_errors(spec: &JobSpec, l: f64, lz: f64) -> Vec<FieldError> {
     errors
 }
 
+/// The hemispheres of a plate may not overlap (the paper's rule), so their square
+/// array needs a spacing Lx/n_w of at least σ; and no sphere may pass between
+/// them, so the spacing must stay under √2 σ (the hole at the middle of four is
+/// s/√2 from them). Both fields that set the spacing are named.
+fn plate_errors(spec: &JobSpec, l: f64) -> Vec<FieldError> {
+    let s = &spec.scene;
+    let (sigma, per_side) = (s.diameter, s.wall_spheres_per_side() as f64);
+    if l >= per_side * sigma * 2f64.sqrt() {
+        let least = (l / (sigma * 2f64.sqrt())).floor() + 1.0;
+        return vec![FieldError {
+            path: "scene.wall_spheres_per_side".into(),
+            value: s.wall_spheres_per_side().into(),
+            allowed: format!(
+                "at least {least}: the plates are {:.2} mm wide, and with {per_side} hemispheres along a side of σ = {} mm a sphere would pass between them (their spacing must stay under √2 σ)",
+                1e3 * l,
+                1e3 * sigma
+            ),
+        }];
+    }
+    if l >= per_side * sigma {
+        return Vec::new();
+    }
+    let least = per_side * sigma;
+    let densest = s.particles as f64 * sphere_volume(sigma) / (least * least * s.gap);
+    let why = format!(
+        "the plates are {:.2} mm wide, and {per_side} hemispheres of σ = {} mm along a side need {:.2} mm: no pair of them may overlap",
+        1e3 * l,
+        1e3 * sigma,
+        1e3 * least
+    );
+    vec![
+        FieldError {
+            path: "scene.solid_fraction".into(),
+            value: s.solid_fraction.into(),
+            allowed: format!("at most {:.4} ({why})", densest * (1.0 - 1e-9)),
+        },
+        FieldError {
+            path: "scene.wall_spheres_per_side".into(),
+            value: s.wall_spheres_per_side().into(),
+            allowed: format!("at most {} ({why})", (l / sigma).floor()),
+        },
+    ]
+}
+
 /// A layered start's crystal must sit a diameter clear of the plates, hold no more
 /// sites than there are particles, and leave room for the rest as a random fluid.
 fn slab_errors(spec: &JobSpec, solid_z_star: [f64; 2], l: f64, lz: f64) -> Vec<FieldError> {
@@ -219,7 +276,7 @@ fn slab_errors(spec: &JobSpec, solid_z_star: [f64; 2], l: f64, lz: f64) -> Vec<F
     // at random in the regions beside the crystal that can hold a sphere
     let sphere = sphere_volume(sigma);
     let regions = slab.fluid_regions(lz, sigma);
-    let hemispheres = regions.len() as f64 * 0.5 * (s.wall_spheres_per_side as f64).powi(2) * sphere;
+    let hemispheres = regions.len() as f64 * 0.5 * (s.wall_spheres_per_side() as f64).powi(2) * sphere;
     let room = l * l * regions.iter().map(|r| r.height).sum::<f64>();
     let fluid = ((s.particles - sites) as f64 * sphere + hemispheres) / room;
     if fluid <= MAX_RANDOM_SOLID_FRACTION_WITH_WALLS {
@@ -253,29 +310,63 @@ mod tests {
     use super::*;
     use crate::scene::lattice::fcc_slab;
 
-    /// The paper's cell with an fcc slab in 0.01 ≤ Z* ≤ 0.2: nothing fits between the
-    /// crystal and the top hemispheres, so all fluid must go below it, where at the
-    /// paper's φ = 0.568 it would be denser than a random packing (0.666 of the room
-    /// by volume); at φ = 0.54 it fits.
+    /// An fcc slab in 0.01 ≤ Z* ≤ 0.2: nothing fits between the crystal and the top
+    /// hemispheres, so all fluid must go below it, where in a cell 5 % denser than
+    /// the paper's (φ = 0.568 over the gap, 19 × 19 hemispheres) it would be denser
+    /// than a random packing (0.660 of the room by volume); in the paper's cell it
+    /// fits.
     #[test]
     fn a_layered_start_is_refused_where_its_fluid_cannot_be_random() {
-        let spec = |phi: f64| {
+        let spec = |scene: &str| {
             JobSpec::from_json(&format!(
-                r#"{{"scene": {{"kind": "couette", "solid_fraction": {phi},
+                r#"{{"scene": {{"kind": "couette"{scene},
                     "initial": {{"kind": "layered", "solid_z_star": [0.01, 0.2]}}}}}}"#
             ))
             .unwrap()
         };
-        let errors = derive(&spec(0.568), Capacity::default()).unwrap_err();
+        let errors = derive(&spec(r#", "solid_fraction": 0.568, "wall_spheres_per_side": 19"#), Capacity::default())
+            .unwrap_err();
         assert_eq!(errors.len(), 1);
         assert_eq!(errors[0].path, "scene.solid_fraction");
-        assert!(errors[0].allowed.contains("fill 0.666 of the 19.6 mm"), "{}", errors[0].allowed);
-        let d = derive(&spec(0.54), Capacity::default()).unwrap();
+        assert!(errors[0].allowed.contains("fill 0.660 of the 19.6 mm"), "{}", errors[0].allowed);
+        let d = derive(&spec(""), Capacity::default()).unwrap();
         let z = [0.01, 0.2].map(|zs| zs * d.lx + 0.5 * d.lz);
         let slab = fcc_slab(d.lx, d.diameter, z[0], z[1]);
         let regions = slab.fluid_regions(d.lz, d.diameter);
         assert_eq!(regions.len(), 1, "{regions:?}");
         assert!(regions[0].centres.1 < slab.bottom());
+    }
+
+    /// The default cell is the paper's: Lx = 80.68 mm (20 hemispheres of 4 mm fit
+    /// along a side), its interior fraction 0.568 and its nominal 0.598 ("0.6") by
+    /// the definitions of `Derived`. The old cell, 0.568 over the whole gap, makes
+    /// plates of 78.62 mm on which 20 hemispheres would overlap: refused, naming both
+    /// fields that set the spacing, with the largest values that keep it.
+    #[test]
+    fn the_default_cell_is_the_papers_and_its_plates_never_overlap() {
+        let couette =
+            |scene: &str| JobSpec::from_json(&format!(r#"{{"scene": {{"kind": "couette"{scene}}}}}"#)).unwrap();
+        let d = derive(&couette(""), Capacity::default()).unwrap();
+        assert!((d.lx - 0.08068).abs() < 1e-5, "{}", d.lx);
+        assert!((d.interior_solid_fraction.unwrap() - 0.568).abs() < 1e-4, "{d:?}");
+        assert!((d.nominal_solid_fraction.unwrap() - 0.5978).abs() < 1e-4, "{d:?}");
+        assert!(d.wall_spacing.unwrap() >= d.diameter);
+        let errors = derive(&couette(r#", "solid_fraction": 0.568, "wall_spheres_per_side": 20"#), Capacity::default())
+            .unwrap_err();
+        let paths: Vec<&str> = errors.iter().map(|e| e.path.as_str()).collect();
+        assert_eq!(paths, ["scene.solid_fraction", "scene.wall_spheres_per_side"], "{errors:?}");
+        assert!(errors[0].allowed.starts_with("at most 0.5486 ("), "{}", errors[0].allowed);
+        assert!(errors[1].allowed.starts_with("at most 19 ("), "{}", errors[1].allowed);
+        // the largest fraction named is taken, and by default the plates hold as
+        // many hemispheres as fit (19 in the denser cell)
+        assert!(derive(&couette(r#", "solid_fraction": 0.5486"#), Capacity::default()).is_ok());
+        assert_eq!(
+            derive(&couette(r#", "solid_fraction": 0.568"#), Capacity::default()).unwrap().wall_spheres,
+            Some(361)
+        );
+        assert!(
+            derive(&couette(r#", "solid_fraction": 0.568, "wall_spheres_per_side": 19"#), Capacity::default()).is_ok()
+        );
     }
 
     /// The geometric checks are reported together: a gap too thin and a plate too
@@ -288,6 +379,6 @@ mod tests {
         .unwrap();
         let errors = derive(&spec, Capacity::default()).unwrap_err();
         let paths: Vec<&str> = errors.iter().map(|e| e.path.as_str()).collect();
-        assert_eq!(paths, ["scene.gap", "scene.particles"], "{errors:?}");
+        assert_eq!(paths, ["scene.gap", "scene.particles", "scene.wall_spheres_per_side"], "{errors:?}");
     }
 }

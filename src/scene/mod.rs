@@ -122,8 +122,9 @@ fn initial_motion(
     (velocities, spins)
 }
 
-/// Checks that a restart snapshot fits the scene of the spec.
-fn check_restart(snapshot: Option<&Snapshot>, derived: &Derived, loaded: bool) -> Result<(), SceneError> {
+/// Checks that a restart snapshot fits the scene of the spec (the service checks
+/// it at submit, a build again).
+pub fn check_restart(snapshot: Option<&Snapshot>, derived: &Derived, loaded: bool) -> Result<(), SceneError> {
     let fail = |allowed: String| {
         SceneError::Invalid(vec![FieldError { path: "scene.initial".into(), value: "restart".into(), allowed }])
     };
@@ -245,7 +246,7 @@ fn couette_start(
     let n = s.particles as usize;
     let lengths = [derived.lx, derived.ly, derived.lz];
     let mid_gap = Vec3::new(0.0, 0.0, 0.5 * derived.lz);
-    let per_side = s.wall_spheres_per_side as usize;
+    let per_side = s.wall_spheres_per_side() as usize;
     let (bottom, top) = match restart {
         // the hemispheres where the plates left them
         Some(snap) => {
@@ -299,7 +300,10 @@ fn couette_start(
             let room = [lengths[0], lengths[1], 1.5 * lengths[2]];
             let mass = load.plate_mass.unwrap_or(n as f64 * derived.particle_mass);
             let spring = load.spring.unwrap_or(mass * (std::f64::consts::PI * derived.shear_rate).powi(2));
-            let interval = 2.0 * load.update_t_star / derived.shear_rate;
+            let update = load.update_t_star.unwrap_or_else(|| {
+                defaults::load_update_t_star(load.force, mass, s.gravity, s.diameter, derived.shear_rate)
+            });
+            let interval = 2.0 * update / derived.shear_rate;
             // a restart goes on with the plate where the load left it
             let z = restart.map_or(lengths[2], |snap| top_plate_height(snap) + mid_gap.z);
             let plate = LoadedPlate::new(load.force, mass, spring, u_top, s.gravity, interval, z);

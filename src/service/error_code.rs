@@ -40,6 +40,7 @@ error_codes! {
     Malformed => "malformed", BAD_REQUEST, InvalidArgument;
     Invalid => "invalid", UNPROCESSABLE_ENTITY, InvalidArgument;
     Unauthorized => "unauthorized", UNAUTHORIZED, Unauthenticated;
+    Forbidden => "forbidden", FORBIDDEN, PermissionDenied;
     NotFound => "not_found", NOT_FOUND, NotFound;
     QueueFull => "queue_full", TOO_MANY_REQUESTS, ResourceExhausted;
     Conflict => "conflict", CONFLICT, FailedPrecondition;

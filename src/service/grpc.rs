@@ -2,6 +2,7 @@
 //! health and reflection services. Handlers only translate between messages and the
 //! service's plain types.
 
+use crate::bounds::{MAX_PAGE_BYTES, MAX_REQUEST_BYTES};
 use std::pin::Pin;
 use std::sync::Arc;
 
@@ -40,13 +41,6 @@ impl From<ServiceError> for Status {
         Status::new(e.code().grpc_code(), message)
     }
 }
-
-/// The largest request either door reads (HTTP's body limit too).
-pub const MAX_REQUEST_BYTES: usize = 1 << 20;
-
-/// A ListJobs page ends before its jobs pass this many bytes (a default client
-/// takes 4 MiB).
-const MAX_PAGE_BYTES: usize = 3 << 20;
 
 /// The health, reflection and simulation services; with a `token`, `Simulations`
 /// and reflection want `authorization: Bearer <token>` (health stays open, as
@@ -205,7 +199,7 @@ impl Simulations for Grpc {
         request: Request<proto::GetSweepTableRequest>,
     ) -> Result<Response<proto::SweepTable>, Status> {
         let proto::GetSweepTableRequest { id, columns } = request.into_inner();
-        let columns = if columns.is_empty() { crate::sweep::columns(None) } else { columns };
+        let columns = crate::sweep::checked_columns(columns).map_err(|e| ServiceError::Invalid(vec![e]))?;
         let s = self.0.clone();
         let table = blocking(move || s.sweep_table(&id, &columns)).await?;
         Ok(Response::new(proto::SweepTable {
@@ -293,6 +287,7 @@ fn event(stored: &StoredEvent) -> Option<proto::JobEvent> {
             q6: q.q6,
             bonds: q.bonds,
             random_reference: q.random_reference,
+            solid_like: q.solid_like,
         }),
         JobEvent::Status(change) => Payload::Status(proto::StatusChange {
             status: to_proto_status(change.status).into(),

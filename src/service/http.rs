@@ -41,9 +41,54 @@ type Shared = State<Arc<Service>>;
 /// The OpenAPI 3.1 document of these routes, served at `/v1/openapi.json`.
 pub const OPENAPI: &str = include_str!("openapi.json");
 
-/// The routes of DESIGN.md section 7; with a `token`, every route but `/healthz` and
-/// the dashboard page (which holds no data) wants `Authorization: Bearer <token>`.
-pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
+/// Who may call the HTTP door.
+#[derive(Clone, Debug, Default)]
+pub struct Access {
+    /// every route but `/healthz` and the dashboard page (which holds no data) wants
+    /// `Authorization: Bearer <token>`
+    pub token: Option<String>,
+    /// the door listens on loopback: a `Host` that names another machine is a page
+    /// that rebound its name to this one (DNS rebinding), refused on every route
+    pub loopback: bool,
+}
+
+/// Refuses what a page of another origin could make a browser send: on a loopback
+/// door a `Host` that is not a loopback name, and on any door a request that changes
+/// something (not GET, HEAD or OPTIONS) whose `Origin` is not the door's own.
+/// Browsers send `Origin` with every such request from another page, forms and
+/// `no-cors` fetches too; curl, scripts and the gRPC door send none.
+fn cross_origin(headers: &HeaderMap, method: &axum::http::Method, loopback: bool) -> Option<&'static str> {
+    let host = headers.get(header::HOST).and_then(|v| v.to_str().ok()).unwrap_or("");
+    if loopback && !host.is_empty() && !is_loopback_host(host) {
+        return Some("this server listens on loopback: a Host that names another machine is refused (DNS rebinding)");
+    }
+    let changes = !matches!(*method, axum::http::Method::GET | axum::http::Method::HEAD | axum::http::Method::OPTIONS);
+    let origin = headers.get(header::ORIGIN).map(|v| v.to_str().unwrap_or("null"));
+    match origin {
+        Some(origin) if changes => {
+            let authority = origin.strip_prefix("http://").or_else(|| origin.strip_prefix("https://"));
+            (authority != Some(host)).then_some("a request from a page of another origin is refused")
+        }
+        _ => None,
+    }
+}
+
+/// `localhost`, `127.x.y.z` or `[::1]`, with or without a port.
+fn is_loopback_host(host: &str) -> bool {
+    let name = match host.strip_prefix('[') {
+        Some(rest) => rest.split(']').next().unwrap_or(""),
+        None => {
+            host.rsplit_once(':').map_or(host, |(name, port)| if port.parse::<u16>().is_ok() { name } else { host })
+        }
+    };
+    name.eq_ignore_ascii_case("localhost")
+        || name.to_ascii_lowercase().ends_with(".localhost")
+        || name.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
+/// The routes of DESIGN.md section 7, guarded by `access`.
+pub fn router(service: Arc<Service>, access: Access) -> Router {
+    let Access { token, loopback } = access;
     let token: Arc<Option<String>> = Arc::new(token);
     let api = Router::new()
         .route("/metrics", get(metrics))
@@ -60,7 +105,7 @@ pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
         .route("/v1/sweeps/{id}/cancel", post(cancel_sweep))
         .route("/v1/sweeps/{id}/table", get(sweep_table))
         .route("/v1/sweeps/{id}/events", get(sweep_events))
-        .layer(DefaultBodyLimit::max(super::grpc::MAX_REQUEST_BYTES))
+        .layer(DefaultBodyLimit::max(crate::bounds::MAX_REQUEST_BYTES))
         .layer(axum::middleware::from_fn(move |request: axum::extract::Request, next: axum::middleware::Next| {
             let token = token.clone();
             async move {
@@ -76,7 +121,16 @@ pub fn router(service: Arc<Service>, token: Option<String>) -> Router {
             }
         }))
         .with_state(service);
-    Router::new().route("/healthz", get(|| async { "ok" })).merge(super::dashboard::router()).merge(api)
+    Router::new().route("/healthz", get(|| async { "ok" })).merge(super::dashboard::router()).merge(api).layer(
+        axum::middleware::from_fn(move |request: axum::extract::Request, next: axum::middleware::Next| async move {
+            if let Some(reason) = cross_origin(request.headers(), request.method(), loopback) {
+                let code = ErrorCode::Forbidden;
+                tracing::info!(code = code.as_str(), reason, "refused");
+                return (code.http_status(), Json(json!({"error": code.as_str(), "message": reason}))).into_response();
+            }
+            next.run(request).await
+        }),
+    )
 }
 
 async fn submit(State(s): Shared, headers: HeaderMap, body: Bytes) -> Result<Response, ServiceError> {
@@ -233,7 +287,7 @@ async fn sweep_table(
             }]));
         }
     };
-    let columns = crate::sweep::columns(q.columns.as_deref());
+    let columns = crate::sweep::columns(q.columns.as_deref()).map_err(|e| ServiceError::Invalid(vec![e]))?;
     let table = blocking(move || s.sweep_table(&id, &columns)).await?;
     Ok(if csv {
         ([(header::CONTENT_TYPE, "text/csv")], table.csv()).into_response()

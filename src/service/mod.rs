@@ -191,8 +191,9 @@ impl Service {
         Ok(record)
     }
 
-    /// A restart names a finished job of this store, never a file.
-    fn check_restart(&self, spec: &JobSpec) -> Result<(), ServiceError> {
+    /// A restart names a finished job of this store, never a file, whose final
+    /// state fits the spec's scene (its particles, its box, its plates).
+    fn check_restart(&self, spec: &JobSpec, derived: &crate::scene::Derived) -> Result<(), ServiceError> {
         let InitialSpec::Restart { job, path, .. } = &spec.scene.initial else { return Ok(()) };
         let invalid = |value: serde_json::Value, allowed: &str| {
             ServiceError::Invalid(vec![FieldError { path: "scene.initial".into(), value, allowed: allowed.into() }])
@@ -206,7 +207,13 @@ impl Service {
         if !ready || id.contains('/') || id.starts_with('.') {
             return Err(invalid(serde_json::json!(id), "the id of a finished job of this server"));
         }
-        Ok(())
+        let bytes = self.store.result(id, "final_state.xyz")?.unwrap_or_default();
+        let state = results::read_extended_xyz(&String::from_utf8_lossy(&bytes))
+            .map_err(|e| invalid(serde_json::json!(id), &format!("a job whose final state reads ({e})")))?;
+        match crate::scene::check_restart(Some(&state), derived, spec.scene.load.is_some()) {
+            Err(crate::scene::SceneError::Invalid(errors)) => Err(ServiceError::Invalid(errors)),
+            _ => Ok(()),
+        }
     }
 
     /// The derived scene of a spec, or every error.
@@ -220,7 +227,7 @@ impl Service {
     fn checked(&self, body: &str) -> Result<(JobSpec, crate::scene::Derived), ServiceError> {
         let mut spec = JobSpec::from_json(body)?;
         let derived = crate::scene::derive(&spec, self.capacity).map_err(ServiceError::Invalid)?;
-        self.check_restart(&spec)?;
+        self.check_restart(&spec, &derived)?;
         // a job that names no wall-time limit runs under the server's
         if spec.run.max_wall_seconds.is_none() {
             spec.run.max_wall_seconds = self.capacity.max_job_seconds;

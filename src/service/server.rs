@@ -62,7 +62,8 @@ pub async fn serve(
     let until_stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
         let _ = rx.wait_for(|s| *s).await;
     };
-    let router = http::router(service.clone(), token);
+    let loopback = listeners.http.local_addr().is_ok_and(|a| a.ip().is_loopback());
+    let router = http::router(service.clone(), http::Access { token, loopback });
     let http_server = serve_router(listeners.http, router, listeners.limits, until_stopped(stopped.clone()));
     let grpc_server = serve_router(listeners.grpc, routes.into_axum_router(), listeners.limits, until_stopped(stopped));
     let on_shutdown = async move {

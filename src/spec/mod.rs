@@ -63,16 +63,21 @@ pub struct SceneSpec {
     /// material density, kg/m³
     #[serde(default = "defaults::density")]
     pub density: f64,
-    /// particle volume over the box volume (couette: over the gap's volume)
+    /// particle volume over the box volume (couette: over the volume between the
+    /// plates' hemisphere centres, Lx² × gap)
     #[serde(default = "defaults::solid_fraction")]
     pub solid_fraction: f64,
     /// couette: distance between the plates' hemisphere centres, m
     #[serde(default = "defaults::gap")]
     pub gap: f64,
     /// couette: hemispheres along each side of a plate
-    #[serde(default = "defaults::wall_spheres_per_side")]
-    pub wall_spheres_per_side: u32,
-    /// couette: random shift of each hemisphere, as a fraction of the lattice spacing
+    /// default: as many as fit along the plate without overlapping, Lx/σ rounded
+    /// down (the paper's 20 in its cell); `SceneSpec::wall_spheres_per_side`
+    #[serde(default)]
+    pub wall_spheres_per_side: Option<u32>,
+    /// couette: the largest shift of a hemisphere from its site in the square array,
+    /// in x and in y, as a fraction of the spacing (±jitter/2); within it the shifts
+    /// are as large as the room between hemispheres that may not overlap allows
     #[serde(default = "defaults::wall_jitter")]
     pub wall_jitter: f64,
     /// γ, 1/s (not for `box`)
@@ -96,6 +101,26 @@ pub struct SceneSpec {
 }
 
 impl SceneSpec {
+    /// couette: the plates' side Lx = Ly, m, from the particles' volume over the gap.
+    pub fn plate_length(&self) -> f64 {
+        (self.particles as f64 * crate::physics::kinetic::sphere_volume(self.diameter)
+            / (self.solid_fraction * self.gap))
+            .sqrt()
+    }
+
+    /// couette: hemispheres along each side of a plate, as given or by default as
+    /// many as fit without overlapping (at least 1).
+    pub fn wall_spheres_per_side(&self) -> u32 {
+        self.wall_spheres_per_side.unwrap_or_else(|| {
+            let fit = (self.plate_length() / self.diameter).floor();
+            if fit.is_finite() {
+                fit.clamp(1.0, 1000.0) as u32
+            } else {
+                1
+            }
+        })
+    }
+
     /// Whether the scene is sheared (and t* = tγ/2 has a meaning).
     pub fn sheared(&self) -> bool {
         self.kind != SceneKind::Box && self.shear_rate > 0.0
@@ -103,8 +128,8 @@ impl SceneSpec {
 
     /// couette: the fraction of the gap that the particles and the hemispheres fill,
     /// φ (1 + n_w²/N): half of each of the 2 n_w² hemispheres lies in the gap.
-    pub fn nominal_solid_fraction(&self) -> f64 {
-        self.solid_fraction * (1.0 + (self.wall_spheres_per_side as f64).powi(2) / self.particles.max(1) as f64)
+    pub fn gap_fill_fraction(&self) -> f64 {
+        self.solid_fraction * (1.0 + (self.wall_spheres_per_side() as f64).powi(2) / self.particles.max(1) as f64)
     }
 }
 
@@ -121,9 +146,10 @@ pub struct LoadSpec {
     /// N/m; default: M (πγ)², a spring period of one unit of t*
     #[serde(default)]
     pub spring: Option<f64>,
-    /// t* between plate updates
-    #[serde(default = "defaults::load_update_t_star")]
-    pub update_t_star: f64,
+    /// t* between plate updates; default: `defaults::load_update_t_star`, which
+    /// follows from the load over the plate's mass
+    #[serde(default)]
+    pub update_t_star: Option<f64>,
 }
 
 /// `scene.initial`: how the particles start.
@@ -347,11 +373,24 @@ pub struct Q6Spec {
     /// bond cutoff in units of σ
     #[serde(default = "defaults::q6_cutoff")]
     pub cutoff: f64,
+    /// solid-like particles (ten Wolde–Frenkel): neighbours are connected when
+    /// their normalised q6 vectors' dot product exceeds this
+    #[serde(default = "defaults::solid_dot")]
+    pub solid_dot: f64,
+    /// … and a particle with at least this many connected neighbours is solid-like
+    #[serde(default = "defaults::solid_connections")]
+    pub solid_connections: u32,
 }
 
 impl Default for Q6Spec {
     fn default() -> Self {
-        Q6Spec { every_t_star: defaults::q6_every(), z_star: defaults::q6_z_star(), cutoff: defaults::q6_cutoff() }
+        Q6Spec {
+            every_t_star: defaults::q6_every(),
+            z_star: defaults::q6_z_star(),
+            cutoff: defaults::q6_cutoff(),
+            solid_dot: defaults::solid_dot(),
+            solid_connections: defaults::solid_connections(),
+        }
     }
 }
 
@@ -409,17 +448,16 @@ pub mod defaults {
     pub fn density() -> f64 {
         2500.0
     }
-    /// the paper's 0.568
+    /// the paper's cell: with its 4296 spheres, 41 mm gap and 20 × 20 hemispheres,
+    /// Lx = 80.68 mm, the paper's interior fraction 0.568 and nominal 0.598
+    /// (`scene::Derived`); its "0.568" over the whole gap would make Lx = 78.6 mm and
+    /// plates whose hemispheres overlap
     pub fn solid_fraction() -> f64 {
-        0.568
+        0.5395
     }
     /// the paper's 41 mm (about 10 σ)
     pub fn gap() -> f64 {
         0.041
-    }
-    /// 20 × 20 hemispheres on each plate
-    pub fn wall_spheres_per_side() -> u32 {
-        20
     }
     /// a quarter of the lattice spacing
     pub fn wall_jitter() -> f64 {
@@ -441,9 +479,16 @@ pub mod defaults {
     pub fn seed() -> u64 {
         1
     }
-    /// the plate is updated every 0.002 t*
-    pub fn load_update_t_star() -> f64 {
-        0.002
+    /// The plate's updates: every 0.002 t*, or more often where the load would move
+    /// the plate more than 10⁻³ σ in one interval, (W + Mg)/M Δt² ≤ 10⁻³ σ: within an
+    /// interval the plate's velocity is held while the particles' impulses wait for
+    /// its end, so a plate that falls further than the gaps between the particles in
+    /// one interval crushes them (the paper's 400 N on 0.36 kg: Δt* = 1.2·10⁻⁴, where
+    /// 0.002 failed in t* = 0.006 with `plate_out_of_range`).
+    pub fn load_update_t_star(force: f64, mass: f64, gravity: f64, sigma: f64, shear_rate: f64) -> f64 {
+        let push = force / mass + gravity;
+        let interval = (1e-3 * sigma / push).sqrt();
+        (0.5 * shear_rate * interval).min(0.002)
     }
     /// glass, 63 GPa
     pub fn youngs_modulus() -> f64 {
@@ -472,6 +517,18 @@ pub mod defaults {
     /// bonds shorter than 1.2 σ
     pub fn q6_cutoff() -> f64 {
         1.2
+    }
+    /// 0.9: stricter than Auer and Frenkel's 0.7 for hard spheres, under which the
+    /// sheared quasi-fluid of the Couette cell (hexagonal layers sliding over each
+    /// other) is half solid-like; under 0.9 it is under a fifth and the shear-grown
+    /// crystal above nine tenths (docs/paper), while fcc and hcp shaken by ±0.06 σ
+    /// stay solid-like throughout (`observe::bond_order` tests)
+    pub fn solid_dot() -> f64 {
+        0.9
+    }
+    /// 7 of the 12 neighbours of a close packing (ten Wolde, Ruiz-Montero and Frenkel)
+    pub fn solid_connections() -> u32 {
+        7
     }
     /// every 5 t*
     pub fn profiles_every() -> f64 {
@@ -564,7 +621,7 @@ impl Default for Capacity {
 /// The largest solid fraction a random start reaches (random close packing is 0.64).
 pub const MAX_RANDOM_SOLID_FRACTION: f64 = 0.62;
 /// The same for the couette gap, counting the hemispheres' volume in it (the
-/// paper's cell: 0.568 × (1 + 400/4296) = 0.621).
+/// paper's cell: 0.5395 × (1 + 400/4296) = 0.589).
 pub const MAX_RANDOM_SOLID_FRACTION_WITH_WALLS: f64 = 0.63;
 
 struct Checker {
@@ -628,6 +685,10 @@ impl JobSpec {
         }
         // bonds are found through cells of the cutoff's size, three or more a side
         c.range("observe.q6.cutoff", o.q6.cutoff, 0.0, 2.0, true);
+        c.range("observe.q6.solid_dot", o.q6.solid_dot, -1.0, 1.0, false);
+        if o.q6.solid_connections == 0 || o.q6.solid_connections > 24 {
+            c.fail("observe.q6.solid_connections", o.q6.solid_connections, "1 to 24");
+        }
         c.range("observe.profiles.every_t_star", o.profiles.every_t_star, 0.0, 1e9, true);
         at_most(c, "observe.profiles.every_t_star", o.profiles.every_t_star, t_star, MAX_SNAPSHOTS, "profiles");
         if o.profiles.bins == 0 || o.profiles.bins > MAX_PROFILE_BINS {
@@ -696,17 +757,15 @@ impl JobSpec {
         c.range("scene.temperature", s.temperature, 0.0, 1e6, true);
         match s.initial {
             InitialSpec::Random if s.kind == SceneKind::Couette => {
-                let nominal = s.nominal_solid_fraction();
-                if s.solid_fraction.is_nan()
-                    || s.solid_fraction <= 0.0
-                    || nominal > MAX_RANDOM_SOLID_FRACTION_WITH_WALLS
+                let filled = s.gap_fill_fraction();
+                if s.solid_fraction.is_nan() || s.solid_fraction <= 0.0 || filled > MAX_RANDOM_SOLID_FRACTION_WITH_WALLS
                 {
                     c.fail(
                         "scene.solid_fraction",
                         s.solid_fraction,
                         format!(
-                            "(0, {:.4}]: with the hemispheres the gap would be {nominal:.3} full (at most {MAX_RANDOM_SOLID_FRACTION_WITH_WALLS} for a random start)",
-                            MAX_RANDOM_SOLID_FRACTION_WITH_WALLS * s.solid_fraction / nominal
+                            "(0, {:.4}]: with the hemispheres the gap would be {filled:.3} full (at most {MAX_RANDOM_SOLID_FRACTION_WITH_WALLS} for a random start)",
+                            MAX_RANDOM_SOLID_FRACTION_WITH_WALLS * s.solid_fraction / filled
                         ),
                     );
                 }
@@ -731,8 +790,8 @@ impl JobSpec {
             c.range("scene.gap", s.gap, 0.0, 100.0, true);
             c.range("scene.gravity", s.gravity, 0.0, 1e3, false);
             c.range("scene.wall_jitter", s.wall_jitter, 0.0, 1.0, false);
-            if s.wall_spheres_per_side == 0 || s.wall_spheres_per_side > 1000 {
-                c.fail("scene.wall_spheres_per_side", s.wall_spheres_per_side, "1 to 1000");
+            if let Some(n) = s.wall_spheres_per_side.filter(|n| *n == 0 || *n > 1000) {
+                c.fail("scene.wall_spheres_per_side", n, "1 to 1000");
             }
             if let Some(load) = &s.load {
                 c.range("scene.load.force", load.force, 0.0, 1e9, true);
@@ -742,7 +801,9 @@ impl JobSpec {
                 if let Some(k) = load.spring {
                     c.range("scene.load.spring", k, 0.0, 1e15, false);
                 }
-                c.range("scene.load.update_t_star", load.update_t_star, 0.0, 1.0, true);
+                if let Some(update) = load.update_t_star {
+                    c.range("scene.load.update_t_star", update, 0.0, 1.0, true);
+                }
                 if s.drive != Drive::Top {
                     c.fail("scene.drive", "both", "\"top\" with load control (the loaded top plate is the driven one)");
                 }
@@ -874,6 +935,23 @@ mod tests {
         )
         .unwrap();
         assert!(short.validate(Capacity::default()).is_ok());
+    }
+
+    /// The load's default update interval keeps the plate's fall per interval at
+    /// 10⁻³ σ: (W/M) Δt² = 10⁻³ σ for the paper's 400 N on its 0.36 kg of
+    /// particles (Δt* = 1.2·10⁻⁴ at γ = 4 s⁻¹), and 0.002 for a light load.
+    #[test]
+    fn the_load_update_follows_from_the_load_over_the_plate_mass() {
+        let mass = 4296.0 * 2500.0 * std::f64::consts::PI / 6.0 * 0.004f64.powi(3);
+        let update = defaults::load_update_t_star(400.0, mass, 0.0, 0.004, 4.0);
+        let dt = 2.0 * update / 4.0;
+        assert!((400.0 / mass * dt * dt / 4e-6 - 1.0).abs() < 1e-12);
+        assert!((update - 1.2e-4).abs() < 0.05e-4, "{update}");
+        assert_eq!(defaults::load_update_t_star(0.1, mass, 0.0, 0.004, 4.0), 0.002);
+        // the plate's weight counts: 0.1 N under gravity, (W/M + g) Δt² = 10⁻³ σ
+        let heavy = defaults::load_update_t_star(0.1, mass, 9.81, 0.004, 4.0);
+        let dt = 2.0 * heavy / 4.0;
+        assert!(((0.1 / mass + 9.81) * dt * dt / 4e-6 - 1.0).abs() < 1e-12, "{heavy}");
     }
 
     /// A spec stored by an earlier version, with the removed field as null, still

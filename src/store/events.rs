@@ -118,7 +118,13 @@ mod tests {
         let events = [
             JobEvent::Progress(progress),
             JobEvent::Stress(StressBatch::new(&[row])),
-            JobEvent::Q6(Q6Row { t_star: 1.0, q6: None, bonds: 0, random_reference: Some(0.1) }),
+            JobEvent::Q6(Q6Row {
+                t_star: 1.0,
+                q6: None,
+                bonds: 0,
+                random_reference: Some(0.1),
+                solid_like: Some(0.25),
+            }),
             JobEvent::Status(failed),
             StatusChange::queued_because("server stopped"),
             JobEvent::Done(Done {}),

@@ -273,7 +273,7 @@ mod tests {
     fn a_couette_run_draws_every_figure() {
         let spec = JobSpec::from_json(
             r#"{"scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
-                          "wall_spheres_per_side": 10, "shear_rate": 10.0, "temperature": 1e-3},
+                          "wall_spheres_per_side": 8, "shear_rate": 10.0, "temperature": 1e-3},
                 "run": {"until": {"t_star": 4.0}},
                 "observe": {"q6": {"every_t_star": 0.5}, "profiles": {"every_t_star": 0.5}}}"#,
         )

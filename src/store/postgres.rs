@@ -251,13 +251,13 @@ fn start_attempt(tx: &mut Transaction, id: &str) -> Result<(), postgres::Error> 
     let last = tx.query_opt("SELECT seq, kind, data FROM events WHERE job = $1 ORDER BY seq DESC LIMIT 1", &[&id])?;
     if let Some(row) = last {
         let (seq, kind, data): (i64, String, String) = (row.get(0), row.get(1), row.get(2));
-        tx.execute("DELETE FROM events WHERE job = $1 AND seq < $2", &[&id, &seq])?;
-        if !super::jobs::put_back(&kind, &data) {
-            let marker = StatusChange::queued_because("an earlier attempt was interrupted by a crash").data();
-            tx.execute(
-                "UPDATE events SET kind = 'status', data = $3 WHERE job = $1 AND seq = $2",
-                &[&id, &seq, &marker],
-            )?;
+        // an event is never rewritten (a live stream has seen it): a crashed
+        // attempt's marker comes after its last event, which then goes with the rest
+        if super::jobs::put_back(&kind, &data) {
+            tx.execute("DELETE FROM events WHERE job = $1 AND seq < $2", &[&id, &seq])?;
+        } else {
+            insert_events(tx, id, &[StatusChange::queued_because(super::jobs::CRASHED_ATTEMPT)])?;
+            tx.execute("DELETE FROM events WHERE job = $1 AND seq <= $2", &[&id, &seq])?;
         }
     }
     insert_events(tx, id, &[StatusChange::to(JobStatus::Running)])

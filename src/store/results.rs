@@ -158,12 +158,14 @@ const STRESS_COLUMNS: [Column<StressRow>; 6] = [
 ];
 
 /// The columns of `profiles.csv` after its `t_star` (and of `profiles_mean.csv`).
-const PROFILE_COLUMNS: [Column<ProfileRow>; 5] = [
+const PROFILE_COLUMNS: [Column<ProfileRow>; 7] = [
     ("z_star", |r| Cell::Real(r.z_star)),
     ("solid_fraction", |r| Cell::Real(r.solid_fraction)),
     ("vx_star", |r| Cell::Maybe(r.vx_star)),
     ("q6", |r| Cell::Maybe(r.q6)),
     ("temperature_star", |r| Cell::Maybe(r.temperature_star)),
+    ("solid_like", |r| Cell::Maybe(r.solid_like)),
+    ("centres", |r| Cell::Real(r.centres)),
 ];
 
 fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
@@ -180,6 +182,7 @@ fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
             ("q6", |r| Cell::Maybe(r.q6)),
             ("bonds", |r| Cell::Count(r.bonds)),
             ("random_reference", |r| Cell::Maybe(r.random_reference)),
+            ("solid_like", |r| Cell::Maybe(r.solid_like)),
         ],
     )?;
     let mut profile_columns = vec![("t_star", (|r| Cell::Real(r.t_star)) as fn(&ProfileRow) -> Cell)];

@@ -10,7 +10,9 @@ use std::time::{Duration, SystemTime};
 use rusqlite::{params, Connection, OptionalExtension, Transaction};
 
 use super::events::{Done, JobEvent, StatusChange};
-use super::jobs::{put_back, Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, MAX_CRASHES};
+use super::jobs::{
+    put_back, Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, CRASHED_ATTEMPT, MAX_CRASHES,
+};
 use crate::job::{ErrorReport, Progress};
 
 pub struct SqliteStore {
@@ -469,8 +471,9 @@ fn insert_job(
 }
 
 /// Starts a job's log again: the events of the attempts before are dropped but for
-/// their last, which stays as a `status` marker (the `queued` of a job put back as
-/// it was; after a crash, a `queued` that says so), then `running`.
+/// a `status` marker (the `queued` of a job put back, as it was; after a crash, a
+/// `queued` that says so, after the crashed attempt's last event), then `running`.
+/// An event is never rewritten: a live stream has seen it under its id.
 fn start_attempt(tx: &Transaction, id: &str) -> rusqlite::Result<()> {
     let last: Option<(i64, String, String)> = tx
         .query_row("SELECT seq, kind, data FROM events WHERE job = ?1 ORDER BY seq DESC LIMIT 1", [id], |r| {
@@ -478,13 +481,11 @@ fn start_attempt(tx: &Transaction, id: &str) -> rusqlite::Result<()> {
         })
         .optional()?;
     if let Some((seq, kind, data)) = last {
-        tx.execute("DELETE FROM events WHERE job = ?1 AND seq < ?2", params![id, seq])?;
-        if !put_back(&kind, &data) {
-            let marker = StatusChange::queued_because("an earlier attempt was interrupted by a crash").data();
-            tx.execute(
-                "UPDATE events SET kind = 'status', data = ?3 WHERE job = ?1 AND seq = ?2",
-                params![id, seq, marker],
-            )?;
+        if put_back(&kind, &data) {
+            tx.execute("DELETE FROM events WHERE job = ?1 AND seq < ?2", params![id, seq])?;
+        } else {
+            insert_events(tx, id, &[StatusChange::queued_because(CRASHED_ATTEMPT)])?;
+            tx.execute("DELETE FROM events WHERE job = ?1 AND seq <= ?2", params![id, seq])?;
         }
     }
     insert_events(tx, id, &[StatusChange::to(JobStatus::Running)])

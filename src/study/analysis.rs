@@ -6,7 +6,8 @@ use std::collections::BTreeMap;
 
 use super::readback::Run;
 use crate::engine::walls::Couette;
-use crate::observe::bond_order::{for_each_bond, for_each_pair, local_order, BondOrder};
+use crate::job::ProfileRow;
+use crate::observe::bond_order::{for_each_bond, local_order, solid_like, BondOrder, SolidRule};
 use crate::observe::spectrum;
 use crate::physics::Vec3;
 use crate::scene::Snapshot;
@@ -63,15 +64,10 @@ pub(super) fn in_box(state: &Snapshot, sigma: f64) -> (Vec<Vec3>, Couette, f64) 
 }
 
 /// Local structure of the particles whose centres lie in a Z* range: the mean of the
-/// per-particle Steinhardt q4 and q6 over their own bonds (fcc 0.191, 0.575; hcp
-/// 0.097, 0.485), the mean number of bonds shorter than 1.2 σ, and how many of them
-/// lead to the layer above (3 in a close-packed stacking).
+/// per-particle Steinhardt q6 over their own bonds shorter than 1.2 σ, and the shares
+/// whose (q4, q6) lie within 0.05 of fcc's (0.191, 0.575) and of hcp's (0.097, 0.485).
 pub(super) struct Structure {
-    pub(super) particles: usize,
-    pub(super) q4: f64,
     pub(super) q6: f64,
-    pub(super) bonds: f64,
-    pub(super) above: f64,
     pub(super) fcc_like: f64,
     pub(super) hcp_like: f64,
 }
@@ -79,13 +75,6 @@ pub(super) struct Structure {
 pub(super) fn structure(state: &Snapshot, sigma: f64, z_star: [f64; 2]) -> Structure {
     let (positions, cell, lx) = in_box(state, sigma);
     let local = local_order(&positions, &cell, 1.2 * sigma);
-    let mut above = vec![0u32; positions.len()];
-    for_each_pair(&positions, &cell, 1.2 * sigma, |i, j, bond| {
-        // a bond that climbs more than a third of σ joins two layers
-        if bond.z.abs() > sigma / 3.0 {
-            above[if bond.z > 0.0 { i } else { j }] += 1;
-        }
-    });
     let inside: Vec<usize> = (0..positions.len())
         .filter(|&i| {
             let z = (positions[i].z - 0.5 * state.lengths[2]) / lx;
@@ -96,13 +85,204 @@ pub(super) fn structure(state: &Snapshot, sigma: f64, z_star: [f64; 2]) -> Struc
     let mean = |f: &dyn Fn(usize) -> f64| inside.iter().map(|&i| f(i)).sum::<f64>() / n;
     let near = |i: usize, q4: f64, q6: f64| (local[i].q4 - q4).hypot(local[i].q6 - q6) < 0.05;
     Structure {
-        particles: inside.len(),
-        q4: mean(&|i| local[i].q4),
         q6: mean(&|i| local[i].q6),
-        bonds: mean(&|i| local[i].bonds as f64),
-        above: mean(&|i| above[i] as f64),
         fcc_like: mean(&|i| f64::from(u8::from(near(i, 0.191, 0.575)))),
         hcp_like: mean(&|i| f64::from(u8::from(near(i, 0.097, 0.485)))),
+    }
+}
+
+/// Where a state's crystal is: the largest band of the gap in which at least half
+/// of the centres within σ of every height are solid-like (ten Wolde–Frenkel, the
+/// default rule of `observe.q6`: q6·q6 > 0.9 with 7 neighbours closer than 1.2 σ).
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Crystal {
+    /// Z* of its lowest and highest solid-like centre: the slab in which bond
+    /// midpoints of the crystal lie
+    pub(super) z_star: [f64; 2],
+    /// the plates it rests against (its outer centres within 1.5 σ of their plane)
+    pub(super) side: Side,
+    /// centres in the band, and the share of them that are solid-like
+    pub(super) particles: usize,
+    pub(super) solid_share: f64,
+    /// Q6 of the bonds whose midpoints lie in the band
+    pub(super) q6: Option<f64>,
+    /// the share of all the particles that are solid-like
+    pub(super) solid_overall: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Side {
+    Top,
+    Bottom,
+    /// both plates: the whole gap
+    Both,
+    /// neither: a crystal in the middle of the gap
+    Middle,
+}
+
+impl Side {
+    pub(super) fn name(self) -> &'static str {
+        match self {
+            Side::Top => "top",
+            Side::Bottom => "bottom",
+            Side::Both => "whole gap",
+            Side::Middle => "middle",
+        }
+    }
+}
+
+/// The rule `observe.q6` applies by default.
+pub(super) const SOLID_RULE: SolidRule = SolidRule { dot: 0.9, connections: 7 };
+
+/// The crystal of a Couette state, if any band of it is crystalline.
+pub(super) fn crystal(state: &Snapshot, sigma: f64) -> Option<Crystal> {
+    let (positions, cell, lx) = in_box(state, sigma);
+    let lz = state.lengths[2];
+    let solid = solid_like(&positions, &cell, 1.2 * sigma, SOLID_RULE);
+    // the share of solid-like centres within σ/2 of each height, on a grid of σ/20
+    let step = 0.05 * sigma;
+    let heights: Vec<f64> = (0..=(lz / step) as usize).map(|k| k as f64 * step).collect();
+    let crystalline: Vec<bool> = heights
+        .iter()
+        .map(|&z| {
+            let near: Vec<bool> =
+                positions.iter().zip(&solid).filter(|(r, _)| (r.z - z).abs() <= 0.5 * sigma).map(|(_, &s)| s).collect();
+            !near.is_empty() && 2 * near.iter().filter(|&&s| s).count() >= near.len()
+        })
+        .collect();
+    // the runs of crystalline heights, the one holding the most solid-like centres
+    let mut best: Option<(f64, f64, usize)> = None;
+    let mut k = 0;
+    while k < heights.len() {
+        if !crystalline[k] {
+            k += 1;
+            continue;
+        }
+        let start = k;
+        while k < heights.len() && crystalline[k] {
+            k += 1;
+        }
+        let (lo, hi) = (heights[start] - 0.5 * sigma, heights[k - 1] + 0.5 * sigma);
+        let inside = positions.iter().zip(&solid).filter(|(r, &s)| s && r.z >= lo && r.z <= hi).count();
+        if best.map_or(true, |b| inside > b.2) {
+            best = Some((lo, hi, inside));
+        }
+    }
+    let (lo, hi, _) = best?;
+    let members: Vec<(f64, bool)> =
+        positions.iter().zip(&solid).filter(|(r, _)| r.z >= lo && r.z <= hi).map(|(r, &s)| (r.z, s)).collect();
+    let solid_z: Vec<f64> = members.iter().filter(|m| m.1).map(|m| m.0).collect();
+    let (bottom, top) = solid_z.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| (a.min(z), b.max(z)));
+    let z_star = [(bottom - 0.5 * lz) / lx, (top - 0.5 * lz) / lx];
+    let side = match (bottom < 1.5 * sigma, top > lz - 1.5 * sigma) {
+        (true, true) => Side::Both,
+        (true, false) => Side::Bottom,
+        (false, true) => Side::Top,
+        (false, false) => Side::Middle,
+    };
+    Some(Crystal {
+        z_star,
+        side,
+        particles: members.len(),
+        solid_share: solid_z.len() as f64 / members.len() as f64,
+        q6: slab_q6(state, sigma, z_star).0,
+        solid_overall: solid.iter().filter(|&&s| s).count() as f64 / solid.len().max(1) as f64,
+    })
+}
+
+/// Thin layers of a profile (bins much thinner than σ) joined into the layers the
+/// particles make (after Loose and Ciccotti, Phys. Rev. A 45, 3859 (1992)): a layer
+/// ends at each least of the centres' density that is the least within 0.4 σ on
+/// either side (a layer spacing is 0.8–1 σ), so a layer's bins are those between
+/// two such minima. Solid fraction is the mean over the layer's height; V*x, T*,
+/// Q6 and the solid-like share are means weighted by the bins' centres (Q6 so is
+/// the mean of its bins' shell Q6, not Q6 of the whole layer's shells); Z* is the
+/// centres' mean height. A fluid shows minima too, about σ apart.
+pub(super) fn by_layers(fine: &[ProfileRow], sigma_star: f64) -> Vec<ProfileRow> {
+    let n = fine.len();
+    if n < 3 {
+        return fine.to_vec();
+    }
+    let h = (fine[n - 1].z_star - fine[0].z_star) / (n - 1) as f64;
+    let reach = ((0.4 * sigma_star / h).round() as usize).max(1);
+    let smooth = ((0.05 * sigma_star / h).round() as usize).max(1);
+    // the centres' density, smoothed over ±σ/20
+    let counts: Vec<f64> = (0..n)
+        .map(|k| {
+            let (lo, hi) = (k.saturating_sub(smooth), (k + smooth).min(n - 1));
+            fine[lo..=hi].iter().map(|r| r.centres).sum::<f64>() / (hi - lo + 1) as f64
+        })
+        .collect();
+    let mut ends = vec![0];
+    for k in 1..n - 1 {
+        let (lo, hi) = (k.saturating_sub(reach), (k + reach).min(n - 1));
+        let least = counts[lo..=hi].iter().all(|&c| counts[k] <= c);
+        // the first bin of a flat run of minima
+        if least && counts[k] < counts[k - 1] && k > *ends.last().unwrap_or(&0) + reach {
+            ends.push(k);
+        }
+    }
+    ends.push(n);
+    ends.windows(2)
+        .filter_map(|w| {
+            let bins = &fine[w[0]..w[1]];
+            let centres: f64 = bins.iter().map(|r| r.centres).sum();
+            if centres <= 0.0 {
+                return None;
+            }
+            let weighted = |f: fn(&ProfileRow) -> Option<f64>| {
+                let (sum, weight) = bins.iter().fold((0.0, 0.0), |(s, w), r| match f(r) {
+                    Some(x) => (s + x * r.centres, w + r.centres),
+                    None => (s, w),
+                });
+                (weight > 0.0).then(|| sum / weight)
+            };
+            Some(ProfileRow {
+                t_star: bins[0].t_star,
+                z_star: bins.iter().map(|r| r.z_star * r.centres).sum::<f64>() / centres,
+                solid_fraction: bins.iter().map(|r| r.solid_fraction).sum::<f64>() / bins.len() as f64,
+                vx_star: weighted(|r| r.vx_star),
+                temperature_star: weighted(|r| r.temperature_star),
+                q6: weighted(|r| r.q6),
+                solid_like: weighted(|r| r.solid_like),
+                centres,
+            })
+        })
+        .collect()
+}
+
+/// Whether the crystal of a run's Q6 slab melts: its solid-like share over the
+/// second half below half of what it was at the start ("melts"), or not ("keeps its
+/// order"); none without the share.
+pub(super) fn melts(run: &Run) -> Option<&'static str> {
+    let start = run.q6.first()?.solid_like?;
+    let half = 0.5 * run.q6.last()?.t_star;
+    let late: Vec<f64> = run.q6.iter().filter(|r| r.t_star >= half).filter_map(|r| r.solid_like).collect();
+    let mean = late.iter().sum::<f64>() / late.len().max(1) as f64;
+    (!late.is_empty() && start > 0.0).then_some(if mean < 0.5 * start { "melts" } else { "keeps its order" })
+}
+
+/// The solid-like share of a run's Q6 slab over the second half: block mean and
+/// its standard error.
+pub(super) fn solid_plateau(run: &Run) -> Option<(f64, f64)> {
+    let half = 0.5 * run.q6.last()?.t_star;
+    let late: Vec<f64> = run.q6.iter().filter(|r| r.t_star >= half).filter_map(|r| r.solid_like).collect();
+    block_mean(&late, BLOCKS)
+}
+
+/// A window of P*, binned `k` times wider (the mean of `k` consecutive bins is the
+/// stress over their span).
+pub(super) fn rebinned(signal: &[f64], k: usize) -> Vec<f64> {
+    signal.chunks_exact(k.max(1)).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect()
+}
+
+/// Measure Q6 and the solid-like share in the slab of the start's crystal (the
+/// paper measured the region that was ordered at the start, 0.01 ≤ Z* ≤ 0.2; ours
+/// forms where the shear puts it, on either plate); without a crystal the spec's
+/// slab stays.
+pub(super) fn measure_in_start_crystal(spec: &mut crate::spec::JobSpec, start: &Snapshot) {
+    if let Some(c) = crystal(start, spec.scene.diameter) {
+        spec.observe.q6.z_star = c.z_star;
     }
 }
 
@@ -176,25 +356,6 @@ pub(super) fn ridge_persistence(ridge: &[f64]) -> Option<(f64, f64)> {
     Some((mode, near as f64 / ridge.len() as f64))
 }
 
-/// Width of the widest band of consecutive layers whose mean V*x stays within
-/// ±0.05 of each other (a block moving as one), in layers of the profile.
-pub(super) fn rigid_band(rows: &[crate::job::ProfileRow]) -> usize {
-    let values: Vec<f64> = rows.iter().filter_map(|r| r.vx_star).collect();
-    let mut best = 0;
-    for i in 0..values.len() {
-        let (mut lo, mut hi) = (values[i], values[i]);
-        for (j, v) in values.iter().enumerate().skip(i) {
-            lo = lo.min(*v);
-            hi = hi.max(*v);
-            if hi - lo > 0.1 {
-                break;
-            }
-            best = best.max(j - i + 1);
-        }
-    }
-    best
-}
-
 /// t* at which a run has made 90 % of its fall in potential energy.
 pub(super) fn settling_t_star(run: &Run) -> Option<f64> {
     let (first, last) = (run.potential.first()?.1, run.potential.last()?.1);
@@ -215,6 +376,68 @@ mod tests {
         assert!((se - (10.0f64 / 5.0).sqrt()).abs() < 1e-12, "{se}");
         assert_eq!(block_mean(&[1.0, 2.0], 5), None);
         assert_eq!(pm((0.43712, 0.0041)), "0.4371 ± 0.0041");
+    }
+
+    /// An fcc slab against the top plate above a dilute random gas is found where it
+    /// is: on the top, its band from its lowest to its highest layer, every centre in
+    /// it solid-like, with fcc's Q6; mirrored to the bottom plate it is found there.
+    #[test]
+    fn the_crystal_of_a_state_is_found_where_it_is() {
+        use rand::{Rng, SeedableRng};
+        let (l, lz, sigma) = (0.04, 0.041, 0.004);
+        let slab = crate::scene::fcc_slab(l, sigma, lz - 0.02, lz - 1.1 * sigma);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let gas: Vec<Vec3> = (0..60)
+            .map(|_| Vec3::new(rng.gen_range(0.0..l), rng.gen_range(0.0..l), rng.gen_range(sigma..lz - 0.025)))
+            .collect();
+        let state = |flip: bool| {
+            let z = |r: &Vec3| if flip { lz - r.z } else { r.z } - 0.5 * lz;
+            let positions = slab.sites.iter().chain(&gas).map(|r| Vec3::new(r.x, r.y, z(r))).collect();
+            Snapshot { lengths: [l, l, lz], positions, ..Snapshot::default() }
+        };
+        let top = crystal(&state(false), sigma).unwrap();
+        assert_eq!(top.side, Side::Top);
+        let expected = [(slab.bottom() - 0.5 * lz) / l, (slab.top() - 0.5 * lz) / l];
+        assert!((top.z_star[0] - expected[0]).abs() < 1e-12 && (top.z_star[1] - expected[1]).abs() < 1e-12, "{top:?}");
+        assert!(top.solid_share > 0.99 && (top.q6.unwrap() - 0.5745).abs() < 0.01, "{top:?}");
+        let bottom = crystal(&state(true), sigma).unwrap();
+        assert_eq!(bottom.side, Side::Bottom);
+        assert!((bottom.z_star[0] + expected[1]).abs() < 1e-12 && (bottom.z_star[1] + expected[0]).abs() < 1e-12);
+        let gas_only = Snapshot {
+            lengths: [l, l, lz],
+            positions: gas.iter().map(|r| r - Vec3::new(0.0, 0.0, 0.5 * lz)).collect(),
+            ..Snapshot::default()
+        };
+        assert_eq!(crystal(&gas_only, sigma), None);
+    }
+
+    /// Fine bins over three layers of centres (at Z* 0.1, 0.2, 0.3, each spread over
+    /// three bins) join into three layers at those heights, with the centres'
+    /// weighted velocity and every centre kept.
+    #[test]
+    fn fine_bins_join_into_the_particles_layers() {
+        let bins: Vec<ProfileRow> = (0..40)
+            .map(|k| {
+                let z = 0.01 * k as f64;
+                let centres = [0.1f64, 0.2, 0.3].iter().map(|c| if (z - c).abs() < 0.015 { 10.0 } else { 0.0 }).sum();
+                ProfileRow {
+                    t_star: 1.0,
+                    z_star: z,
+                    solid_fraction: 0.5,
+                    vx_star: (centres > 0.0).then_some(z),
+                    temperature_star: None,
+                    q6: None,
+                    solid_like: (centres > 0.0).then_some(1.0),
+                    centres,
+                }
+            })
+            .collect();
+        let layers = by_layers(&bins, 0.1);
+        assert_eq!(layers.len(), 3, "{layers:?}");
+        for (layer, z) in layers.iter().zip([0.1, 0.2, 0.3]) {
+            assert!((layer.z_star - z).abs() < 1e-12 && (layer.vx_star.unwrap() - z).abs() < 1e-12, "{layer:?}");
+            assert_eq!(layer.centres, 30.0);
+        }
     }
 
     /// A ridge held at one scale persists; a ridge that wanders does not.

@@ -7,9 +7,7 @@ mod analysis;
 mod figures;
 pub mod order_melt;
 pub mod paper;
-mod probes;
 pub mod readback;
-mod report;
 pub mod stability;
 
 use std::path::{Path, PathBuf};
@@ -17,17 +15,37 @@ use std::sync::{Condvar, Mutex};
 use std::time::Instant;
 
 use crate::job::{self, Control, Status};
+use crate::scene::Snapshot;
 use crate::spec::{Capacity, InitialSpec, JobSpec};
 use crate::store::results;
 
 /// One job of a study.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct Case {
     pub name: String,
     pub spec: JobSpec,
+    /// a change of the spec that depends on the state it starts from, made once that
+    /// state exists (the slab of the start's crystal, where Q6 is measured)
+    pub adapt: Option<Adapt>,
 }
 
+/// Changes a spec to fit the final state it restarts from.
+pub type Adapt = fn(&mut JobSpec, &Snapshot);
+
 impl Case {
+    pub fn new(name: impl Into<String>, spec: JobSpec) -> Self {
+        Case { name: name.into(), spec, adapt: None }
+    }
+
+    /// The spec as it runs from `start`: adapted to it where the case asks.
+    fn spec_from(&self, start: Option<&Snapshot>) -> JobSpec {
+        let mut spec = self.spec.clone();
+        if let (Some(adapt), Some(state)) = (self.adapt, start) {
+            adapt(&mut spec, state);
+        }
+        spec
+    }
+
     /// The case this one starts from: a restart path `…/runs/<case>/final_state.xyz`
     /// names a case of the same study, whatever folder the study runs in.
     pub fn starts_from(&self) -> Option<String> {
@@ -51,6 +69,20 @@ pub enum StudyError {
     Figure { figure: String, message: String },
 }
 
+/// `patch` written over `base`, objects field by field (how a case is one base
+/// spec changed in a few fields).
+pub(super) fn merge(base: &mut serde_json::Value, patch: &serde_json::Value) {
+    use serde_json::Value;
+    match (base, patch) {
+        (Value::Object(b), Value::Object(p)) => {
+            for (k, v) in p {
+                merge(b.entry(k.clone()).or_insert(Value::Null), v);
+            }
+        }
+        (b, p) => *b = p.clone(),
+    }
+}
+
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StudyError + '_ {
     move |source| StudyError::Io { path: path.to_path_buf(), source }
 }
@@ -69,13 +101,13 @@ pub struct Finished {
 
 /// The cases' files are there, complete (the summary is written last) and for the
 /// same spec: the case need not run again.
-fn kept(case: &Case, dir: &Path) -> Option<Finished> {
-    let spec = JobSpec::from_json(&std::fs::read_to_string(dir.join("spec.json")).ok()?).ok()?;
+fn kept(case: &Case, spec: &JobSpec, dir: &Path) -> Option<Finished> {
+    let stored = JobSpec::from_json(&std::fs::read_to_string(dir.join("spec.json")).ok()?).ok()?;
     // a fresh clone has the committed summaries but not the series
     let couette = case.spec.scene.kind == crate::spec::SceneKind::Couette;
     let series: &[&str] = if couette { &["stress.csv", "final_state.xyz"] } else { &["final_state.xyz"] };
     let complete = series.iter().all(|f| dir.join(f).exists());
-    if spec != case.spec || !complete {
+    if &stored != spec || !complete {
         return None;
     }
     let summary: serde_json::Value =
@@ -98,7 +130,8 @@ pub fn ended_before(cases: &[Case], runs: &Path) -> Ended {
     cases
         .iter()
         .map(|case| {
-            kept(case, &runs.join(&case.name)).ok_or_else(|| StudyError::Case {
+            let start = start_of(case, cases, runs).and_then(|path| results::read_state(&path).ok());
+            kept(case, &case.spec_from(start.as_ref()), &runs.join(&case.name)).ok_or_else(|| StudyError::Case {
                 case: case.name.clone(),
                 message: "has not run with this spec".into(),
             })
@@ -124,20 +157,21 @@ fn run_case(
     log: &(dyn Fn(&str) + Sync),
 ) -> Result<Finished, StudyError> {
     let dir = runs.join(&case.name);
-    if let Some(done) = kept(case, &dir) {
-        return Ok(done);
-    }
     let restart = match start {
         Some(path) => Some(results::read_state(&path).map_err(|message| StudyError::Files { path, message })?),
         None => None,
     };
+    let spec = case.spec_from(restart.as_ref());
+    if let Some(done) = kept(case, &spec, &dir) {
+        return Ok(done);
+    }
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
     // no summary until the new run has written every file
     let summary = dir.join("summary.json");
     if summary.exists() {
         std::fs::remove_file(&summary).map_err(io(&summary))?;
     }
-    let spec_json = serde_json::to_vec_pretty(&case.spec)
+    let spec_json = serde_json::to_vec_pretty(&spec)
         .map_err(|e| StudyError::Case { case: case.name.clone(), message: e.to_string() })?;
     results::write_atomic(&dir, "spec.json", &spec_json).map_err(io(&dir))?;
     let mut last_report = Instant::now();
@@ -150,7 +184,7 @@ fn run_case(
         }
         Control::Continue
     };
-    let mut outcome = job::run(&case.spec, Capacity::default(), restart.as_ref(), &mut progress)
+    let mut outcome = job::run(&spec, Capacity::default(), restart.as_ref(), &mut progress)
         .map_err(|e| StudyError::Case { case: case.name.clone(), message: e.to_string() })?;
     results::write_run(&dir, &mut outcome).map_err(io(&dir))?;
     let s = &outcome.summary;
@@ -171,6 +205,37 @@ enum Slot {
 
 /// How each case of a study ended, in the order given.
 pub type Ended = Vec<Result<Finished, StudyError>>;
+
+/// `run` of the cases whose names start with `only` and of those they start from;
+/// the others end as they ended before (`ended_before`). All of them without `only`.
+pub fn run_only(
+    cases: &[Case],
+    only: Option<&str>,
+    runs: &Path,
+    workers: usize,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<Ended, StudyError> {
+    let Some(prefix) = only else { return run(cases, runs, workers, log) };
+    let mut chosen: Vec<bool> = cases.iter().map(|c| c.name.starts_with(prefix)).collect();
+    // and what they start from, transitively
+    loop {
+        let before = chosen.clone();
+        for (k, case) in cases.iter().enumerate() {
+            if let (true, Some(from)) = (chosen[k], case.starts_from()) {
+                if let Some(j) = cases.iter().position(|c| c.name == from) {
+                    chosen[j] = true;
+                }
+            }
+        }
+        if chosen == before {
+            break;
+        }
+    }
+    let picked: Vec<Case> = cases.iter().zip(&chosen).filter(|(_, &c)| c).map(|(c, _)| c.clone()).collect();
+    let mut ran = run(&picked, runs, workers, log)?.into_iter();
+    let before = ended_before(cases, runs);
+    Ok(chosen.iter().zip(before).map(|(&c, earlier)| if c { ran.next().unwrap_or(earlier) } else { earlier }).collect())
+}
 
 /// Runs every case on `workers` threads, each after the case it starts from. A case
 /// whose start failed fails too.

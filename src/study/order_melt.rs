@@ -1,8 +1,8 @@
 //! The order/melt map, `granflow study order-melt` (beyond the paper, whose section
 //! 3.1 leaves where the ordered phase melts "beyond the scope"): the paper's cell
 //! from its ordered state, swept over shear rate × friction × e0 with seeds, each
-//! point classified from its Q6 series as ordered, melted or intermittent, beside
-//! its wall-stress PDF; `docs/studies/order-melt.md` with the map as a figure and a
+//! point classified from the solid-like share of its start's crystal as ordered,
+//! melted or intermittent, beside its Q6 and its wall-stress PDF; `docs/studies/order-melt.md` with the map as a figure and a
 //! table, and what the sweep cost.
 
 use std::fmt::Write as _;
@@ -17,7 +17,7 @@ use crate::store::results::write_atomic;
 use crate::sweep::{Axis, Point, SweepSpec};
 
 /// The paper's ordered state, made by `granflow study paper` and committed.
-const ORDERED_START: &str = "docs/paper/runs/order/final_state.xyz";
+const ORDERED_START: &str = "docs/paper/runs/order-r1/final_state.xyz";
 
 /// The seeded relative change of the ordered state's velocities that makes each
 /// seed its own replica (a restart is otherwise the stored state exactly).
@@ -26,20 +26,21 @@ const PERTURB: f64 = 1e-9;
 /// Length of each run in t*.
 const T_STAR: f64 = 30.0;
 
-/// A point is ordered while its Q6 stays above this share of Q6 at the start.
+/// A point is ordered while the solid-like share of its start's crystal stays above
+/// this share of what it was at the start.
 const HOLD: f64 = 0.5;
 
 /// Of the samples of the second half: at least this share above the line is
 /// ordered, at most `1 − ORDERED_SHARE` melted, between the two intermittent.
 const ORDERED_SHARE: f64 = 0.9;
 
-/// The sweep: the paper's cell (4296 spheres, φ = 0.568, smooth walls of
-/// hemispheres) from the ordered start, with V0 fixed at the paper's 0.082 m/s.
+/// The sweep: the paper's cell (4296 spheres, Lx = 80.7 mm, walls of hemispheres)
+/// from the first ordering run's crystal, with V0 fixed at the paper's 0.082 m/s.
 fn sweep(quick: bool) -> SweepSpec {
     let t_star = if quick { 0.5 } else { T_STAR };
     let base = json!({
         "scene": {"kind": "couette", "particles": 4296, "diameter": 0.004, "density": 2500.0,
-                  "solid_fraction": 0.568, "gap": 0.041, "wall_spheres_per_side": 20, "wall_jitter": 0.25,
+                  "solid_fraction": 0.5395, "gap": 0.041, "wall_spheres_per_side": 20, "wall_jitter": 0.25,
                   "shear_rate": 4.0, "initial": {"kind": "restart", "path": ORDERED_START, "perturb": PERTURB}},
         "material": {"restitution": {"model": "velocity_dependent", "e0": 0.93, "v0": 0.082}, "friction": 0.0},
         "run": {"until": {"t_star": t_star}, "seed": 1},
@@ -78,12 +79,12 @@ pub fn cases(quick: bool) -> Result<Vec<Case>, StudyError> {
         .map(|p| {
             let spec = JobSpec::from_json(&p.spec.to_string())
                 .map_err(|e| StudyError::Case { case: name(p), message: e.to_string() })?;
-            Ok(Case { name: name(p), spec })
+            Ok(Case { name: name(p), spec, adapt: Some(super::analysis::measure_in_start_crystal) })
         })
         .collect()
 }
 
-/// What a point's Q6 series says.
+/// What a point's solid-like share says.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Phase {
     Ordered,
@@ -101,12 +102,12 @@ impl Phase {
     }
 }
 
-/// The share of the second half's Q6 samples at or above `HOLD` × Q6 at the start,
-/// and the phase it gives; None without samples.
-pub fn classify(q6: &[(f64, f64)]) -> Option<(f64, Phase)> {
-    let (&(_, start), &(end, _)) = (q6.first()?, q6.last()?);
+/// The share of the second half's samples (t*, solid-like share) at or above
+/// `HOLD` × the start's, and the phase it gives; None without samples.
+pub fn classify(solid: &[(f64, f64)]) -> Option<(f64, Phase)> {
+    let (&(_, start), &(end, _)) = (solid.first()?, solid.last()?);
     let line = HOLD * start;
-    let late: Vec<f64> = q6.iter().filter(|(t, _)| *t >= 0.5 * end).map(|(_, q)| *q).collect();
+    let late: Vec<f64> = solid.iter().filter(|(t, _)| *t >= 0.5 * end).map(|(_, q)| *q).collect();
     if late.is_empty() {
         return None;
     }
@@ -130,6 +131,8 @@ struct Row {
     values: Vec<f64>,
     q6_start: f64,
     q6_late: f64,
+    solid_start: f64,
+    solid_late: f64,
     share: f64,
     phase: Phase,
     fit: String,
@@ -138,24 +141,31 @@ struct Row {
     collisions: f64,
 }
 
-/// A run's summary and its Q6 series (t*, Q6), from the files a clone keeps.
-fn read_point(dir: &Path) -> Result<(Value, Vec<(f64, f64)>), StudyError> {
+/// (t*, value) samples of a run's series.
+type Samples = Vec<(f64, f64)>;
+
+/// A run's summary, its Q6 series (t*, Q6) and its solid-like share (t*, share),
+/// from the files a clone keeps.
+fn read_point(dir: &Path) -> Result<(Value, Samples, Samples), StudyError> {
     let read = |file: &str| {
         let path = dir.join(file);
         std::fs::read_to_string(&path).map_err(super::io(&path))
     };
     let files = |message: String| StudyError::Files { path: dir.to_path_buf(), message };
     let summary = serde_json::from_str(&read("summary.json")?).map_err(|e| files(e.to_string()))?;
-    let mut q6 = Vec::new();
+    let (mut q6, mut solid) = (Vec::new(), Vec::new());
+    // t_star, q6, bonds, random_reference, solid_like; an empty cell has no value
     for line in read("q6.csv")?.lines().skip(1) {
-        let mut cells = line.split(',');
-        let (t, q) = (cells.next().and_then(|c| c.parse().ok()), cells.next().and_then(|c| c.parse().ok()));
-        // a sample without bonds has no Q6
-        if let (Some(t), Some(q)) = (t, q) {
+        let cells: Vec<Option<f64>> = line.split(',').map(|c| c.parse().ok()).collect();
+        let cell = |k: usize| cells.get(k).copied().flatten();
+        if let (Some(t), Some(q)) = (cell(0), cell(1)) {
             q6.push((t, q));
         }
+        if let (Some(t), Some(s)) = (cell(0), cell(4)) {
+            solid.push((t, s));
+        }
     }
-    Ok((summary, q6))
+    Ok((summary, q6, solid))
 }
 
 fn mean(xs: &[f64]) -> f64 {
@@ -171,22 +181,26 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
             missing.push(format!("{}: {e}", point.label(&axes)));
             continue;
         }
-        let (summary, q6) = read_point(&runs.join(name(point)))?;
+        let (summary, q6, solid) = read_point(&runs.join(name(point)))?;
         let number = |path: &str| crate::sweep::get_path(&summary, path).and_then(Value::as_f64);
-        let Some((share, phase)) = classify(&q6) else {
-            missing.push(format!("{}: no Q6 samples", point.label(&axes)));
+        let Some((share, phase)) = classify(&solid) else {
+            missing.push(format!("{}: no solid-like samples", point.label(&axes)));
             continue;
         };
-        let end = q6.last().map_or(0.0, |q| q.0);
-        let late: Vec<f64> = q6.iter().filter(|(t, _)| *t >= 0.5 * end).map(|(_, q)| *q).collect();
+        let late_of = |series: &[(f64, f64)]| {
+            let end = series.last().map_or(0.0, |q| q.0);
+            mean(&series.iter().filter(|(t, _)| *t >= 0.5 * end).map(|(_, q)| *q).collect::<Vec<_>>())
+        };
         let fit = crate::sweep::get_path(&summary, "stress.top.best_fit").and_then(Value::as_str);
         rows.push(Row {
             values: FIELDS
                 .iter()
                 .map(|f| crate::sweep::get_path(&point.spec, f).and_then(Value::as_f64).unwrap_or(f64::NAN))
                 .collect(),
-            q6_start: q6[0].1,
-            q6_late: mean(&late),
+            q6_start: q6.first().map_or(f64::NAN, |q| q.1),
+            q6_late: late_of(&q6),
+            solid_start: solid[0].1,
+            solid_late: late_of(&solid),
             share,
             phase,
             fit: fit.unwrap_or("–").to_string(),
@@ -246,14 +260,14 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
     let _ = writeln!(md, "# The order/melt map (beyond the paper)\n");
     let _ = writeln!(
         md,
-        "Made by `granflow study order-melt --out {}`{}. The paper's cell (4296 spheres, φ = 0.568, \
-         walls of hemispheres) from its ordered state (`{ORDERED_START}`), velocity-dependent e \
+        "Made by `granflow study order-melt --out {}`{}. The paper's cell (4296 spheres, Lx = 80.7 mm, \
+         walls of hemispheres) from the crystal of its first ordering run (`{ORDERED_START}`), velocity-dependent e \
          with V0 = 0.082 m/s and velocities changed by a seeded relative {PERTURB:e}, run for t* = {} at each point of shear rate × friction μ × e0 \
-         × seed. A point is **ordered** when at least {:.0} % of the Q6 samples of its second \
-         half (Q6 in the slab 0.01 ≤ Z* ≤ 0.2, every {} t*) stay at or above {HOLD} × its Q6 \
-         at the start, **melted** when at most {:.0} % do, **intermittent** between. The wall \
-         stress PDF's better fit (top plate, second half: Gaussian or exponential, by \
-         likelihood) is shown beside it.\n",
+         × seed. A point is **ordered** when at least {:.0} % of the samples of its second \
+         half (every {} t*) keep the solid-like share of the start's crystal slab (ten Wolde–Frenkel, \
+         `observe.q6`'s rule) at or above {HOLD} × its share at the start, **melted** when at most {:.0} % do, \
+         **intermittent** between. Q6 in that slab, and the wall stress PDF's better fit (top plate, \
+         second half: Gaussian or exponential, by likelihood), are shown beside it.\n",
         out.display(),
         if quick {
             " --quick (two rates and frictions for t* = 0.5: it checks the pipeline, not the physics)"
@@ -266,16 +280,18 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         100.0 * (1.0 - ORDERED_SHARE),
     );
     let count = |phase: Phase| rows.iter().filter(|r| r.phase == phase).count();
-    let late: Vec<f64> = rows.iter().map(|r| r.q6_late).collect();
-    let (lo, hi) = late.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| (a.min(*q), b.max(*q)));
+    let range = |f: fn(&Row) -> f64| {
+        rows.iter().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| (a.min(q), b.max(q)))
+    };
+    let ((q_lo, q_hi), (s_lo, s_hi)) = (range(|r| r.q6_late), range(|r| r.solid_late));
     let fits = |fit: &str| rows.iter().filter(|r| r.fit == fit).count();
     let _ = writeln!(
         md,
-        "Of {} points, {} are ordered, {} intermittent and {} melted. The mean Q6 of the second \
-         halves lies between {lo:.3} and {hi:.3} (the cell sheared from a random packing at \
-         φ = 0.5 ends at 0.068, `docs/paper/runs/contrast-phi0.5-smooth`; uncorrelated \
-         bonds give the reference of about 0.01 in `q6.csv`). The top plate's stress PDF is fitted better by a \
-         Gaussian at {} points and by an exponential at {}.\n",
+        "Of {} points, {} are ordered, {} intermittent and {} melted. Over the second halves the \
+         mean solid-like share of the start's crystal slab lies between {s_lo:.3} and {s_hi:.3}, \
+         and its Q6 between {q_lo:.3} and {q_hi:.3} (uncorrelated bonds give the reference of about \
+         0.01 in `q6.csv`). The top plate's stress PDF is fitted better by a Gaussian at {} points \
+         and by an exponential at {}.\n",
         rows.len(),
         count(Phase::Ordered),
         count(Phase::Intermittent),
@@ -347,19 +363,21 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
     let _ = writeln!(md, "\n## Every point\n");
     let _ = writeln!(
         md,
-        "| μ | e0 | γ s⁻¹ | seed | Q6 start | Q6 second half | share held | phase | P*top mean | PDF fit | wall s |"
+        "| μ | e0 | γ s⁻¹ | seed | Q6 start | Q6 second half | solid-like start | solid-like second half | samples held | phase | P*top mean | PDF fit | wall s |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {:.3} | {} | {:.3} | {:.3} | {:.2} | {} | {:.3} | {} | {:.0} |",
+            "| {} | {} | {:.3} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {:.3} | {} | {:.0} |",
             value(r, mu),
             value(r, e0),
             value(r, gamma),
             value(r, seed),
             r.q6_start,
             r.q6_late,
+            r.solid_start,
+            r.solid_late,
             r.share,
             r.phase.as_str(),
             r.p_mean,

@@ -81,6 +81,8 @@ impl Run {
                     vx_star: mean(rows.iter().filter_map(|r| r.vx_star).collect()),
                     temperature_star: mean(rows.iter().filter_map(|r| r.temperature_star).collect()),
                     q6: mean(rows.iter().filter_map(|r| r.q6).collect()),
+                    solid_like: mean(rows.iter().filter_map(|r| r.solid_like).collect()),
+                    centres: mean(rows.iter().map(|r| r.centres).collect()).unwrap_or(0.0),
                 }
             })
             .collect()
@@ -152,27 +154,30 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
     let transducer =
         if dir.join("stress_transducer.csv").exists() { stress_rows("stress_transducer.csv")? } else { Vec::new() };
     let q6 = table("q6.csv")?
-        .select(["t_star", "q6", "bonds", "random_reference"])
+        .select(["t_star", "q6", "bonds", "random_reference", "solid_like"])
         .map_err(|m| bad("q6.csv", m))?
         .into_iter()
-        .map(|[t_star, q6, bonds, random_reference]| Q6Row {
+        .map(|[t_star, q6, bonds, random_reference, solid_like]| Q6Row {
             t_star: value(t_star),
             q6,
             bonds: bonds.unwrap_or(0.0) as u64,
             random_reference,
+            solid_like,
         })
         .collect();
     let profiles = table("profiles.csv")?
-        .select(["t_star", "z_star", "solid_fraction", "vx_star", "q6", "temperature_star"])
+        .select(["t_star", "z_star", "solid_fraction", "vx_star", "q6", "temperature_star", "solid_like", "centres"])
         .map_err(|m| bad("profiles.csv", m))?
         .into_iter()
-        .map(|[t_star, z_star, solid_fraction, vx_star, q6, temperature_star]| ProfileRow {
+        .map(|[t_star, z_star, solid_fraction, vx_star, q6, temperature_star, solid_like, centres]| ProfileRow {
             t_star: value(t_star),
             z_star: value(z_star),
             solid_fraction: value(solid_fraction),
             vx_star,
             temperature_star,
             q6,
+            solid_like,
+            centres: centres.unwrap_or(0.0),
         })
         .collect();
     let free_times = table("free_times.csv")?

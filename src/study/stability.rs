@@ -10,12 +10,12 @@ use std::path::Path;
 
 use serde_json::{json, Value};
 
-use super::{Case, Ended, StudyError};
+use super::{merge, Case, Ended, StudyError};
 use crate::spec::{Capacity, JobSpec};
 use crate::store::results::write_atomic;
 
 /// The paper's ordered state, made by `granflow study paper` and committed.
-const ORDERED_START: &str = "docs/paper/runs/order/final_state.xyz";
+const ORDERED_START: &str = "docs/paper/runs/order-r1/final_state.xyz";
 
 /// Wall-time limit of each case: a case that cannot finish in it is `stalled`
 /// early or ends at the limit, typed either way.
@@ -25,7 +25,7 @@ const CASE_SECONDS: f64 = 90.0;
 fn couette() -> Value {
     json!({
         "scene": {"kind": "couette", "particles": 1000, "solid_fraction": 0.5, "gap": 0.03,
-                  "wall_spheres_per_side": 12, "shear_rate": 10.0, "temperature": 1e-3},
+                  "shear_rate": 10.0, "temperature": 1e-3},
         "material": {"restitution": {"model": "velocity_dependent", "e0": 0.84}},
         "run": {"until": {"t_star": 10.0}, "seed": 1, "max_wall_seconds": CASE_SECONDS},
         "observe": {"q6": {"every_t_star": 0.5}, "profiles": {"every_t_star": 1.0}}
@@ -36,7 +36,7 @@ fn couette() -> Value {
 fn ordered() -> Value {
     json!({
         "scene": {"kind": "couette", "particles": 4296, "diameter": 0.004, "density": 2500.0,
-                  "solid_fraction": 0.568, "gap": 0.041, "wall_spheres_per_side": 20, "wall_jitter": 0.25,
+                  "solid_fraction": 0.5395, "gap": 0.041, "wall_spheres_per_side": 20, "wall_jitter": 0.25,
                   "shear_rate": 4.0, "initial": {"kind": "restart", "path": ORDERED_START}},
         "material": {"restitution": {"model": "velocity_dependent", "e0": 0.93}},
         "run": {"until": {"t_star": 3.0}, "seed": 1, "max_wall_seconds": CASE_SECONDS},
@@ -56,18 +56,6 @@ fn periodic_box() -> Value {
 
 /// The axis whose rows also get a table of their observables.
 const TC_SWEEP: &str = "TC model: t_c against its error (the Couette cell at e = 0.4, constant)";
-
-/// `patch` merged into `base`: objects field by field, anything else replaced.
-fn merge(base: &mut Value, patch: &Value) {
-    match (base, patch) {
-        (Value::Object(b), Value::Object(p)) => {
-            for (k, v) in p {
-                merge(b.entry(k.clone()).or_insert(Value::Null), v);
-            }
-        }
-        (b, p) => *b = p.clone(),
-    }
-}
 
 /// (axis, case name, base, patch) of every row, in the report's order.
 fn matrix() -> Vec<(&'static str, String, Value, Value)> {
@@ -130,14 +118,9 @@ fn matrix() -> Vec<(&'static str, String, Value, Value)> {
             json!({"scene": {"particles": n}, "run": {"until": {"collisions_per_particle": per_particle}}}),
         );
     }
+    // as many hemispheres as fit on each plate (the field's default)
     for n in [200u64, 4000] {
-        let side = (12.0 * (n as f64 / 1000.0).sqrt()).round() as u32;
-        add(
-            "N, Couette cell",
-            format!("couette-n{n}"),
-            couette(),
-            json!({"scene": {"particles": n, "wall_spheres_per_side": side}}),
-        );
+        add("N, Couette cell", format!("couette-n{n}"), couette(), json!({"scene": {"particles": n}}));
     }
     let cooling = |tc: Value| {
         json!({"material": {"restitution": {"model": "constant", "e0": 0.3}, "tc": tc},
@@ -185,7 +168,7 @@ pub fn cases(quick: bool) -> Result<Vec<Case>, StudyError> {
             }
             let spec = JobSpec::from_json(&spec.to_string())
                 .map_err(|e| StudyError::Case { case: name.clone(), message: e.to_string() })?;
-            Ok(Case { name, spec })
+            Ok(Case::new(name, spec))
         })
         .collect()
 }
@@ -194,12 +177,8 @@ fn shrink(spec: &mut Value) {
     let restart = spec["scene"]["initial"]["kind"] == "restart";
     let n = spec["scene"]["particles"].as_u64().unwrap_or(1000);
     if !restart && n > 500 {
-        let ratio = 500.0 / n as f64;
-        let side = spec["scene"]["wall_spheres_per_side"].as_f64().map(|s| (s * ratio.sqrt()).round().max(4.0) as u32);
-        merge(spec, &json!({"scene": {"particles": 500}}));
-        if let Some(side) = side {
-            merge(spec, &json!({"scene": {"wall_spheres_per_side": side}}));
-        }
+        // as many hemispheres as fit on the smaller plates
+        merge(spec, &json!({"scene": {"particles": 500, "wall_spheres_per_side": null}}));
     }
     let until = match spec["scene"]["kind"].as_str() {
         Some("box") => json!({"collisions_per_particle": 2}),

@@ -6,13 +6,9 @@
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
+use crate::bounds::{path_error, MAX_AXES, MAX_COLUMNS};
+pub use crate::bounds::{MAX_ERRORS, MAX_POINTS};
 use crate::spec::FieldError;
-
-/// The most points one sweep may have.
-pub const MAX_POINTS: usize = 2000;
-
-/// The most errors a refused sweep lists (the rest are counted in one more).
-pub const MAX_ERRORS: usize = 50;
 
 /// The table's columns when none are asked for: summary fields by their path.
 pub const DEFAULT_COLUMNS: &[&str] =
@@ -48,9 +44,18 @@ pub struct Point {
 impl SweepSpec {
     /// The axes, in the order of their paths (a JSON object's keys are sorted).
     pub fn axes(&self) -> Result<Vec<Axis>, Vec<FieldError>> {
+        if self.axes.len() > MAX_AXES {
+            let allowed = format!("at most {MAX_AXES} axes");
+            return Err(vec![FieldError { path: "axes".into(), value: self.axes.len().into(), allowed }]);
+        }
         let mut axes = Vec::new();
         let mut errors = Vec::new();
         for (path, axis) in &self.axes {
+            // a path past the bounds is named by its start, and its value not echoed
+            if let Some(allowed) = path_error(path) {
+                errors.push(FieldError { path: format!("axes.{}", shortened(path)), value: Value::Null, allowed });
+                continue;
+            }
             match axis_values(&self.base, path, axis) {
                 Ok(values) => axes.push(Axis { path: path.clone(), values }),
                 Err(allowed) => errors.push(FieldError { path: format!("axes.{path}"), value: axis.clone(), allowed }),
@@ -140,9 +145,6 @@ pub fn point_errors(failed: Vec<(Point, Vec<FieldError>)>, axes: &[Axis]) -> Vec
 fn axis_values(base: &Value, path: &str, axis: &Value) -> Result<Vec<Value>, String> {
     const SHAPES: &str =
         "a list of values, {\"range\": [a, b], \"points\": n}, {\"log\": [a, b], \"points\": n} or {\"count\": n}";
-    if path.is_empty() || path.split('.').any(str::is_empty) {
-        return Err("a spec field by its dotted path, e.g. material.friction".into());
-    }
     let points = |obj: &Map<String, Value>| -> Result<usize, String> {
         match obj.get("points").and_then(Value::as_u64) {
             Some(n) if (1..=MAX_POINTS as u64).contains(&n) => Ok(n as usize),
@@ -180,6 +182,14 @@ fn axis_values(base: &Value, path: &str, axis: &Value) -> Result<Vec<Value>, Str
             (0..n).map(|k| from.checked_add(k).map(Value::from).ok_or("a count that stays below 2^64".into())).collect()
         }
         _ => Err(SHAPES.into()),
+    }
+}
+
+/// A path as an error names it: its first 40 characters, and … where it goes on.
+fn shortened(path: &str) -> String {
+    match path.char_indices().nth(40) {
+        Some((cut, _)) => format!("{}…", &path[..cut]),
+        None => path.to_string(),
     }
 }
 
@@ -266,12 +276,33 @@ impl Table {
     }
 }
 
-/// The columns a user asks for (`q6.final,stress.top.mean`), or the defaults.
-pub fn columns(asked: Option<&str>) -> Vec<String> {
+/// The columns a user asks for (`q6.final,stress.top.mean`), or the defaults; at
+/// most `MAX_COLUMNS`, each a path within the bounds.
+pub fn columns(asked: Option<&str>) -> Result<Vec<String>, FieldError> {
     match asked.map(str::trim).filter(|s| !s.is_empty()) {
-        Some(list) => list.split(',').map(|c| c.trim().to_string()).filter(|c| !c.is_empty()).collect(),
-        None => DEFAULT_COLUMNS.iter().map(|c| c.to_string()).collect(),
+        Some(list) => checked_columns(list.split(',').map(str::trim).filter(|c| !c.is_empty()).map(String::from)),
+        None => Ok(DEFAULT_COLUMNS.iter().map(|c| c.to_string()).collect()),
     }
+}
+
+/// Columns given one by one (gRPC), checked as `columns` checks them; none given
+/// are the defaults.
+pub fn checked_columns(asked: impl IntoIterator<Item = String>) -> Result<Vec<String>, FieldError> {
+    let mut columns = Vec::new();
+    for (k, column) in asked.into_iter().enumerate() {
+        if k == MAX_COLUMNS {
+            let allowed = format!("at most {MAX_COLUMNS} columns");
+            return Err(FieldError { path: "columns".into(), value: Value::Null, allowed });
+        }
+        if let Some(allowed) = path_error(&column) {
+            return Err(FieldError { path: format!("columns[{k}]"), value: shortened(&column).into(), allowed });
+        }
+        columns.push(column);
+    }
+    if columns.is_empty() {
+        return Ok(DEFAULT_COLUMNS.iter().map(|c| c.to_string()).collect());
+    }
+    Ok(columns)
 }
 
 #[cfg(test)]
@@ -368,7 +399,7 @@ mod tests {
             },
             PointResult { index: 1, job: "job-2".into(), status: "running".into(), summary: None },
         ];
-        let table = Table::new(&axes, &points, &results, &columns(Some("q6.final, name,q6")));
+        let table = Table::new(&axes, &points, &results, &columns(Some("q6.final, name,q6")).unwrap());
         assert_eq!(table.columns, ["point", "job", "status", "material.friction", "q6.final", "name", "q6"]);
         assert_eq!(
             table.rows[0],
@@ -380,6 +411,28 @@ mod tests {
         assert_eq!(lines[0], "point,job,status,material.friction,q6.final,name,q6");
         assert_eq!(lines[1], "0,job-1,succeeded,0,0.45,\"a,\"\"b\"\"\",");
         assert_eq!(lines[2], "1,job-2,running,0.5,,,");
-        assert_eq!(columns(None).len(), DEFAULT_COLUMNS.len());
+        assert_eq!(columns(None).unwrap().len(), DEFAULT_COLUMNS.len());
+    }
+
+    /// Axes and columns past their bounds are refused by name before any work: a
+    /// path of 8000 segments (it overflowed the stack), more than 16 axes, 10,000
+    /// columns (a 100 MB table), a column of 200 bytes.
+    #[test]
+    fn what_a_request_names_is_bounded() {
+        let deep = ["a"; 8000].join(".");
+        let errors = sweep(json!({ deep.clone(): [1] })).points().unwrap_err();
+        assert_eq!(errors.len(), 1);
+        assert!(errors[0].path.starts_with("axes.a.a") && errors[0].path.ends_with('…'), "{errors:?}");
+        assert!(errors[0].allowed.contains("at most 128 bytes"), "{errors:?}");
+        let many: Map<String, Value> = (0..17).map(|k| (format!("x{k}"), json!([1]))).collect();
+        let errors = sweep(Value::Object(many)).points().unwrap_err();
+        assert_eq!((errors[0].path.as_str(), errors[0].value.clone()), ("axes", json!(17)));
+        let wide = vec!["a"; 10_000].join(",");
+        assert_eq!(columns(Some(&wide)).unwrap_err().allowed, "at most 64 columns");
+        assert_eq!(columns(Some(&vec!["a"; 64].join(","))).unwrap().len(), 64);
+        let long = columns(Some(&"b".repeat(200))).unwrap_err();
+        assert_eq!(long.path, "columns[0]");
+        assert!(checked_columns(vec!["x".repeat(129)]).is_err());
+        assert_eq!(checked_columns(Vec::new()).unwrap().len(), DEFAULT_COLUMNS.len());
     }
 }
