@@ -254,9 +254,10 @@ fn scalogram(times: &[f64], signal: &[f64], dt: f64, caption: &str) -> (Panel, V
 /// Writes the report of the runs in `runs` into `out`: `README.md`, `figures/` and
 /// `statements.json` (the table of the paper's statements beside ours, as data).
 pub fn report(runs_dir: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(), StudyError> {
+    // only the runs of this study's specs: a folder left by an earlier spec is stale
     let mut runs = BTreeMap::new();
-    for case in cases(quick)? {
-        if let Ok(run) = read_run(&runs_dir.join(&case.name)) {
+    for (case, ended) in cases(quick)?.into_iter().zip(ended) {
+        if let (Ok(_), Ok(run)) = (ended, read_run(&runs_dir.join(&case.name))) {
             runs.insert(case.name, run);
         }
     }

@@ -51,7 +51,7 @@ pub(super) fn cell(r: &mut Report) -> Result<(), StudyError> {
             closest = replicas(r)
                 .iter()
                 .filter_map(|(_, run)| run.number(&["scene", "wall_min_distance"]))
-                .map(|d| fixed(1e3 * d, 4))
+                .map(|d| fixed(1e3 * d, 5))
                 .collect::<Vec<_>>()
                 .join(", "),
         ),
@@ -65,7 +65,7 @@ pub(super) fn cell(r: &mut Report) -> Result<(), StudyError> {
         "fig2.png",
         format!(
             "Fig. 2(b–c): the hemisphere centres of the bottom and the top plate of `order-r1` (X* = X/Lx, Y* = Y/Lx), at the end of the run (the plates have moved by ±U t). Closest pair on either plate: {} mm (σ = {} mm).",
-            fixed(1e3 * closest, 4),
+            fixed(1e3 * closest, 5),
             1e3 * sigma
         ),
         2,
@@ -139,7 +139,7 @@ pub(super) fn start(r: &mut Report) -> Result<(), StudyError> {
         .collect();
     r.table(
         "The start: where each ordering run's crystal formed",
-        "Each run: smooth spheres, γ = 4 s⁻¹, t* = 150 from random (the paper's route to its start). The crystal is the largest band of the gap in which at least half of the centres within σ of every height are solid-like (ten Wolde–Frenkel: q6·q6 > 0.7 with at least 7 neighbours closer than 1.2 σ); its slab runs from its lowest to its highest solid-like centre. The local columns are the mean of each centre's own q6 over its bonds and the shares whose (q4, q6) lie within 0.05 of fcc's (0.191, 0.575) or hcp's (0.097, 0.485). Q6 is over the bonds (< 1.2 σ) whose midpoints lie in the slab, at the end of the run. The paper measured its crystal in 0.01 ≤ Z* ≤ 0.2; our crystals sit where the run put them, so each is measured in its own slab (mirrored, for a crystal at the bottom, by the sign of Z*), and Q6 in the paper's slab is beside it.",
+        "Each run: smooth spheres, γ = 4 s⁻¹, t* = 150 from random (the paper's route to its start). The crystal is the largest band of the gap in which at least half of the centres within σ of every height are solid-like (ten Wolde–Frenkel: q6·q6 > 0.9 with at least 7 neighbours closer than 1.2 σ); its slab runs from its lowest to its highest solid-like centre. The local columns are the mean of each centre's own q6 over its bonds and the shares whose (q4, q6) lie within 0.05 of fcc's (0.191, 0.575) or hcp's (0.097, 0.485). Q6 is over the bonds (< 1.2 σ) whose midpoints lie in the slab, at the end of the run. The paper measured its crystal in 0.01 ≤ Z* ≤ 0.2; our crystals sit where the run put them, so each is measured in its own slab (mirrored, for a crystal at the bottom, by the sign of Z*), and Q6 in the paper's slab is beside it.",
         &["run", "what differs", "Lx mm", "crystal at", "slab Z*", "thickness σ", "centres in it", "solid-like share", "Q6 of the slab", "local q6 / fcc-like / hcp-like", "solid-like share of all", "Q6 in 0.01 ≤ Z* ≤ 0.2"],
         rows,
     );
