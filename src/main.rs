@@ -45,10 +45,10 @@ enum Command {
     /// stops it; running jobs go back on the queue).
     Serve {
         /// HTTP address to listen on; any address but loopback needs a token.
-        #[arg(long, default_value = "127.0.0.1:8080")]
+        #[arg(long, default_value = "127.0.0.1:8080", value_parser = address)]
         http: SocketAddr,
         /// gRPC address to listen on; any address but loopback needs a token.
-        #[arg(long, default_value = "127.0.0.1:50051")]
+        #[arg(long, default_value = "127.0.0.1:50051", value_parser = address)]
         grpc: SocketAddr,
         /// File holding the bearer token (else the GRANFLOW_TOKEN environment variable).
         #[arg(long)]
@@ -107,7 +107,7 @@ enum Command {
     /// health checks, where no curl is installed).
     Health {
         /// HTTP address of the server.
-        #[arg(long, default_value = "127.0.0.1:8080")]
+        #[arg(long, default_value = "127.0.0.1:8080", value_parser = address)]
         http: SocketAddr,
     },
 }
@@ -178,7 +178,8 @@ struct StudyOptions {
     /// Small cells and short runs: checks the pipeline in seconds, not the physics.
     #[arg(long)]
     quick: bool,
-    /// Run nothing: write the report of the runs already made.
+    /// Run nothing: write the report of the runs already made (refused where runs
+    /// have a summary but not their series, as in a clone).
     #[arg(long)]
     report_only: bool,
     /// Run only the cases whose names start with this (and the cases they start
@@ -270,7 +271,19 @@ fn run_study(plan: StudyPlan, out: &Path, options: &StudyOptions) -> ExitCode {
     let runs = plan.runs;
     let log = |line: &str| eprintln!("{line}");
     let ended = if report_only {
-        study::ended_before(&cases, &runs)
+        let ended = study::ended_before(&cases, &runs);
+        let lost = study::without_series(&cases, &runs, &ended);
+        if !lost.is_empty() {
+            eprintln!(
+                "--report-only: {} of {} cases have a summary in {} but not their series (a clone keeps only the summaries), so the report would lose them; it is left as it is. Run them again here, or write the report where they ran: {}",
+                lost.len(),
+                cases.len(),
+                runs.display(),
+                lost.join(", ")
+            );
+            return ExitCode::from(1);
+        }
+        ended
     } else {
         match study::run_only(&cases, only.as_deref(), &runs, jobs, &log) {
             Ok(e) => e,
@@ -410,15 +423,35 @@ fn service_config(store: &StoreOptions, workers: Option<usize>, limits: Limits) 
         ..service::Config::default()
     };
     if let Some(w) = workers {
+        // one solver per core is what runs fastest; a thousand threads is already a
+        // mistake, and the system refuses threads long before 100,000
+        if w > MAX_WORKERS {
+            eprintln!("--workers {w}: at most {MAX_WORKERS} (each runs one job on its own thread)");
+            return Err(ExitCode::from(2));
+        }
         config.workers = w;
     }
     Ok(config)
 }
 
+/// An address to listen on or to ask: `IP:port`, or `host:port` with a name the
+/// system resolves (`localhost:0`), its IPv4 address first.
+fn address(text: &str) -> Result<SocketAddr, String> {
+    use std::net::ToSocketAddrs;
+    if let Ok(addr) = text.parse() {
+        return Ok(addr);
+    }
+    let all: Vec<SocketAddr> = text.to_socket_addrs().map_err(|e| format!("{text}: not host:port ({e})"))?.collect();
+    all.iter().find(|a| a.is_ipv4()).or(all.first()).copied().ok_or_else(|| format!("{text}: resolves to no address"))
+}
+
+/// The most worker threads a server or worker process takes.
+const MAX_WORKERS: usize = 1024;
+
 /// Opens a store (before any async runtime: PostgreSQL's client blocks).
 fn open_store(location: &str) -> Result<Arc<dyn granflow::store::jobs::Store>, ExitCode> {
     granflow::store::jobs::open(location).map_err(|e| {
-        eprintln!("cannot open the store {location}: {e}");
+        eprintln!("cannot open the store {}: {e}", redacted(location));
         ExitCode::from(1)
     })
 }
@@ -513,7 +546,12 @@ fn serve(addrs: [SocketAddr; 2], location: &str, config: service::Config, token_
         // the bound addresses (a port of 0 is chosen by the system)
         let bound = |l: &tokio::net::TcpListener, asked: SocketAddr| l.local_addr().unwrap_or(asked);
         let (http, grpc) = (bound(&http_listener, http), bound(&grpc_listener, grpc));
-        eprintln!("granflow serving HTTP on http://{http}, gRPC on {grpc} (store {})", redacted(location));
+        let auth = if token.is_some() {
+            "a bearer token is required"
+        } else {
+            "no token: loopback only, every client of this machine may call it"
+        };
+        eprintln!("granflow serving HTTP on http://{http}, gRPC on {grpc} (store {}; {auth})", redacted(location));
         let listeners =
             service::server::Listeners { http: http_listener, grpc: grpc_listener, limits: Default::default() };
         let on_signal = async {

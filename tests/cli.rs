@@ -333,3 +333,35 @@ fn a_worker_needs_a_shared_store() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--lease-seconds 0"));
 }
+
+/// What an operator gets wrong is named at once, with the limit or the cause: a
+/// thousand times too many workers (it panicked "failed to spawn thread"), a
+/// PostgreSQL database that does not exist (it said "timed out waiting for
+/// connection" after 10 s), a diameter whose volume underflows (it blamed
+/// `scene.particles`).
+#[test]
+fn operator_mistakes_are_named_with_their_cause() {
+    let out = granflow()
+        .args(["serve", "--workers", "100000", "--http", "localhost:0", "--grpc", "localhost:0", "--data"])
+        .arg(temp_dir("workers"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("at most 1024"), "{}", String::from_utf8_lossy(&out.stderr));
+    let start = std::time::Instant::now();
+    let out = granflow()
+        .args(["worker", "--store", "postgres://root@127.0.0.1:5432/granflow_no_such_database"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("granflow_no_such_database"), "{err}");
+    assert!(start.elapsed() < std::time::Duration::from_secs(8), "it waited out the pool: {err}");
+    let dir = temp_dir("diameter");
+    let tiny = dir.join("tiny.json");
+    std::fs::write(&tiny, r#"{"scene": {"kind": "box", "particles": 1000, "diameter": 1e-200}}"#).unwrap();
+    let out = granflow().arg("validate").arg(&tiny).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(err.contains("scene.diameter") && !err.contains("scene.particles"), "{err}");
+}

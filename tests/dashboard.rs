@@ -117,3 +117,69 @@ async fn a_page_of_another_origin_cannot_submit_or_cancel() {
     assert_eq!(seen["jobs_listed"], 0, "a page of another origin queued a job: {seen}");
     assert_eq!(seen["answers"], serde_json::json!([403, 403]), "{seen}");
 }
+
+/// The job list of a server with many jobs: queued and running jobs come first
+/// (they were never shown once 50 older jobs filled the list), then the newest
+/// finished 50, and "older" pages back to the rest; a page without the token a
+/// server wants is pointed at the token box.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_job_list_shows_the_active_jobs_first_and_pages_back() {
+    let e2e = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/e2e");
+    if let Err(why) = browser_ready(&e2e) {
+        assert!(std::env::var("GRANFLOW_E2E").is_err(), "GRANFLOW_E2E is set but {why}");
+        eprintln!("SKIPPED job list browser test: {why}");
+        return;
+    }
+    let data = std::env::temp_dir().join(format!("granflow-e2e-list-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    let service: Arc<Service> = Service::start(&data, Config { workers: 1, ..Config::default() }).unwrap();
+    let tiny = r#"{"scene": {"kind": "box", "particles": 100, "solid_fraction": 0.2, "diameter": 1.0},
+                   "run": {"until": {"collisions_per_particle": 1}}}"#;
+    let mut last = String::new();
+    for _ in 0..55 {
+        last = service.submit(tiny, None).unwrap().id;
+    }
+    while !service.get(&last).unwrap().status.finished() {
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+    // one that runs for a while, and two behind it
+    let long = r#"{"scene": {"kind": "box", "particles": 2000, "solid_fraction": 0.3, "diameter": 1.0},
+                   "run": {"until": {"collisions_per_particle": 100000}}}"#;
+    let running = service.submit(long, None).unwrap().id;
+    service.submit(tiny, None).unwrap();
+    service.submit(tiny, None).unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let url = format!("http://{}/", listener.local_addr().unwrap());
+    let access = http::Access { loopback: true, ..Default::default() };
+    let served = service.clone();
+    tokio::spawn(async move { axum::serve(listener, http::router(served, access)).await.unwrap() });
+    let guarded_listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let guarded_url = format!("http://{}/", guarded_listener.local_addr().unwrap());
+    let access = http::Access { loopback: true, token: Some("s3cret".into()) };
+    let guarded = service.clone();
+    tokio::spawn(async move { axum::serve(guarded_listener, http::router(guarded, access)).await.unwrap() });
+    let output = tokio::process::Command::new("node")
+        .arg(e2e.join("job_list.mjs"))
+        .arg(&url)
+        .arg(&guarded_url)
+        .output()
+        .await
+        .expect("node runs");
+    service.cancel(&running).unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let seen: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|_| {
+        panic!("browser script: {stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+    });
+    eprintln!("browser saw: {seen}");
+    assert!(seen.get("failure").is_none(), "{seen}");
+    assert_eq!(seen["page_errors"], serde_json::json!([]));
+    let first: Vec<&str> = seen["first_page"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
+    assert_eq!(first.len(), 53, "{first:?}");
+    assert!(first[..3].iter().all(|s| *s == "queued" || *s == "running"), "{first:?}");
+    assert!(first[3..].iter().all(|s| *s == "succeeded"), "{first:?}");
+    assert_eq!(seen["older_enabled"], true);
+    let second: Vec<&str> = seen["second_page"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
+    assert_eq!(second.len(), 3 + 5, "{second:?}");
+    assert_eq!(seen["newer_enabled"], true);
+    assert!(seen["token_note"].as_str().unwrap().contains("token box"), "{seen}");
+}

@@ -137,6 +137,9 @@ async fn submit_watch_resume_and_fetch_results() {
     assert_eq!(bytes.len() as u64, chunks[0].total_size);
     let summary: Value = serde_json::from_slice(&bytes).unwrap();
     assert_eq!(summary["status"], "succeeded");
+    let listed = c.list_result_files(proto::GetJobRequest { id: job.id.clone() }).await.unwrap().into_inner();
+    let summary_file = listed.files.iter().find(|f| f.name == "summary.json").expect("summary.json listed");
+    assert_eq!((summary_file.kind.as_str(), summary_file.media_type.as_str()), ("summary", "application/json"));
     let stress = c.get_result(proto::GetResultRequest { id: job.id.clone(), file: "stress.csv".into() }).await;
     let first_chunk = stress.unwrap().into_inner().next().await.unwrap().unwrap();
     assert_eq!(first_chunk.content_type, "text/csv");
@@ -146,7 +149,7 @@ async fn submit_watch_resume_and_fetch_results() {
         .list_jobs(proto::ListJobsRequest {
             statuses: vec![proto::JobStatus::Succeeded.into()],
             limit: 10,
-            from: "".into(),
+            after: "".into(),
         })
         .await
         .unwrap()
@@ -248,7 +251,7 @@ async fn a_token_guards_simulations_and_reflection_but_not_health() {
     let mut anonymous = ServerReflectionClient::new(channel.clone());
     let refused = anonymous.server_reflection_info(tokio_stream::iter([request()])).await.unwrap_err();
     assert_eq!(refused.code(), Code::Unauthenticated);
-    let mut reflection = ServerReflectionClient::with_interceptor(channel, with("s3cret"));
+    let mut reflection = ServerReflectionClient::with_interceptor(channel.clone(), with("s3cret"));
     let mut responses = reflection.server_reflection_info(tokio_stream::iter([request()])).await.unwrap().into_inner();
     let Some(MessageResponse::ListServicesResponse(list)) = responses.next().await.unwrap().unwrap().message_response
     else {
@@ -259,6 +262,19 @@ async fn a_token_guards_simulations_and_reflection_but_not_health() {
         names.contains(&"granflow.v1.Simulations".to_string()) && names.contains(&"grpc.health.v1.Health".to_string()),
         "{names:?}"
     );
+    // and v1alpha, which older clients (grpcurl builds among them) ask for
+    use tonic_reflection::pb::v1alpha as alpha;
+    let request = alpha::ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(alpha::server_reflection_request::MessageRequest::ListServices(String::new())),
+    };
+    let mut old = alpha::server_reflection_client::ServerReflectionClient::with_interceptor(channel, with("s3cret"));
+    let mut responses = old.server_reflection_info(tokio_stream::iter([request])).await.unwrap().into_inner();
+    let answer = responses.next().await.unwrap().unwrap().message_response;
+    let Some(alpha::server_reflection_response::MessageResponse::ListServicesResponse(list)) = answer else {
+        panic!("no service list over v1alpha")
+    };
+    assert!(list.service.iter().any(|s| s.name == "granflow.v1.Simulations"));
 }
 
 /// The server as a library (`service::server::serve`): both doors on ports the
@@ -336,7 +352,11 @@ async fn half_open_connections_are_closed_and_the_server_stays_healthy() {
     let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let (addr, grpc_addr) = (http.local_addr().unwrap(), grpc.local_addr().unwrap());
-    let limits = ConnectionLimits { max_connections: 64, header_timeout: Duration::from_millis(500) };
+    let limits = ConnectionLimits {
+        max_connections: 64,
+        header_timeout: Duration::from_millis(500),
+        ..ConnectionLimits::default()
+    };
     tokio::spawn(serve(Listeners { http, grpc, limits }, service, None, std::future::pending()));
     let mut loris = Vec::new();
     for _ in 0..100 {
@@ -370,6 +390,62 @@ async fn half_open_connections_are_closed_and_the_server_stays_healthy() {
     let _ = std::fs::remove_dir_all(&data);
 }
 
+/// Idle peers holding every place of both doors do not shut out a health check: a
+/// connection beyond the limit gets a place in the reserve, for one short exchange,
+/// and one that idles there is closed at the reserve's timeout.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_reserve_lets_health_checks_in_past_idle_connections() {
+    use granflow::service::server::{serve, Listeners};
+    let data = std::env::temp_dir().join(format!("granflow-grpc-{}-reserve", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    let service = Service::start(&data, one_worker()).expect("store opens");
+    let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let (addr, grpc_addr) = (http.local_addr().unwrap(), grpc.local_addr().unwrap());
+    let limits = ConnectionLimits {
+        max_connections: 16,
+        header_timeout: Duration::from_secs(30),
+        reserve: 4,
+        reserve_timeout: Duration::from_millis(300),
+    };
+    tokio::spawn(serve(Listeners { http, grpc, limits }, service, None, std::future::pending()));
+    // idle peers take the 16 places and the 4 of the reserve on both doors
+    let mut idle = Vec::new();
+    for door in [addr, grpc_addr] {
+        for _ in 0..20 {
+            idle.push(tokio::net::TcpStream::connect(door).await.unwrap());
+        }
+    }
+    // the reserve's idlers are closed at its timeout, the pool's are not
+    let closed = closed_count(&mut idle, Duration::from_secs(2)).await;
+    assert_eq!(closed, 8, "{closed} of 40 idle connections closed within 2 s");
+    let started = std::time::Instant::now();
+    let health = reqwest::get(format!("http://{addr}/healthz")).await.unwrap();
+    assert_eq!(health.status(), 200);
+    // a reserve place serves one request
+    assert_eq!(health.headers().get("connection").map(|v| v.to_str().unwrap()), Some("close"));
+    use tonic_health::pb::{health_check_response::ServingStatus, health_client::HealthClient, HealthCheckRequest};
+    let channel = Channel::from_shared(format!("http://{grpc_addr}")).unwrap().connect().await.unwrap();
+    let answer = HealthClient::new(channel).check(HealthCheckRequest { service: String::new() }).await.unwrap();
+    assert_eq!(answer.into_inner().status(), ServingStatus::Serving);
+    assert!(started.elapsed() < Duration::from_secs(2), "health took {:?}", started.elapsed());
+    drop(idle);
+    let _ = std::fs::remove_dir_all(&data);
+}
+
+/// How many of `cs` the server closes within `limit`.
+async fn closed_count(cs: &mut [tokio::net::TcpStream], limit: Duration) -> usize {
+    let mut closed = 0;
+    let deadline = tokio::time::Instant::now() + limit;
+    for c in cs.iter_mut() {
+        let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+        if closed_within(c, left.max(Duration::from_millis(1))).await {
+            closed += 1;
+        }
+    }
+    closed
+}
+
 /// Whether the server closes `c` within `limit` (reading what it sends until then).
 async fn closed_within(c: &mut tokio::net::TcpStream, limit: Duration) -> bool {
     use tokio::io::AsyncReadExt;
@@ -397,9 +473,9 @@ async fn list_pages_stay_under_four_mebibytes() {
     for _ in 0..6 {
         ids.push(c.submit_job(submit_request(&spec)).await.unwrap().into_inner().id);
     }
-    let (mut listed, mut from, mut pages) = (Vec::new(), String::new(), 0);
+    let (mut listed, mut after, mut pages) = (Vec::new(), String::new(), 0);
     loop {
-        let page = c.list_jobs(proto::ListJobsRequest { from: from.clone(), ..Default::default() }).await.unwrap();
+        let page = c.list_jobs(proto::ListJobsRequest { after: after.clone(), ..Default::default() }).await.unwrap();
         let page = page.into_inner();
         pages += 1;
         assert!(prost::Message::encoded_len(&page) < 4 << 20);
@@ -407,8 +483,10 @@ async fn list_pages_stay_under_four_mebibytes() {
         if page.next.is_empty() {
             break;
         }
-        from = page.next;
+        after = page.next;
     }
+    // newest first
+    ids.reverse();
     assert_eq!(listed, ids);
     assert!(pages >= 2, "{pages} page");
     for id in ids {

@@ -96,7 +96,24 @@ async fn submit_run_and_fetch_results() {
     assert_eq!(csv.headers()["content-type"], "text/csv");
     assert!(csv.text().await.unwrap().starts_with("t,translational"));
     assert_eq!(client.get(format!("{url}/results/../secret")).send().await.unwrap().status(), 404);
-    assert_eq!(client.get(format!("{url}/results/nothing.csv")).send().await.unwrap().status(), 409);
+    // a file a finished job does not have is not found (it answered 409)
+    let missing = client.get(format!("{url}/results/nothing.csv")).send().await.unwrap();
+    assert_eq!(missing.status(), 404);
+    assert_eq!(missing.json::<Value>().await.unwrap()["error"], "not_found");
+    // the listing: every file with its size, kind and media type; the sizes are the
+    // files' own
+    let files: Value = client.get(format!("{url}/files")).send().await.unwrap().json().await.unwrap();
+    let files = files["files"].as_array().unwrap();
+    let find = |name: &str| files.iter().find(|f| f["name"] == name).unwrap_or_else(|| panic!("no {name}: {files:?}"));
+    assert_eq!(
+        (find("summary.json")["kind"].as_str(), find("summary.json")["media_type"].as_str()),
+        (Some("summary"), Some("application/json"))
+    );
+    assert_eq!(find("energy.parquet")["kind"], "series");
+    assert_eq!(find("final_state.xyz")["kind"], "state");
+    let energy = client.get(format!("{url}/results/energy.csv")).send().await.unwrap().bytes().await.unwrap();
+    assert_eq!(find("energy.csv")["bytes"], energy.len());
+    assert!(files.windows(2).all(|w| w[0]["name"].as_str() < w[1]["name"].as_str()), "by name");
 
     let list: Value = client
         .get(format!("{}/v1/jobs?status=succeeded&limit=10", server.base))
@@ -139,10 +156,31 @@ async fn bad_input_is_named_and_never_queued() {
         let body: Value = r.json().await.unwrap();
         assert!(body["path"].as_str().unwrap().starts_with(path), "{text}: {body}");
     }
-    // over 1 MiB
+    // the position of a parse error is said once
+    let r = client.post(&jobs).body("{not json").send().await.unwrap();
+    let message = r.json::<Value>().await.unwrap()["message"].as_str().unwrap().to_string();
+    assert_eq!(message.matches("line 1 column").count(), 1, "{message}");
+    // a name with a byte that is not UTF-8 is refused, not stored as U+FFFD
+    let mut latin = br#"{"name": "caf"#.to_vec();
+    latin.extend([0xe9]);
+    latin.extend(br#"", "scene": {"kind": "box"}}"#);
+    let r = client.post(&jobs).body(latin).send().await.unwrap();
+    assert_eq!(r.status(), 400);
+    assert_eq!(r.json::<Value>().await.unwrap()["path"], "body");
+    // over 1 MiB, a query string that does not parse, a route that is not there:
+    // the JSON error too
     let big = format!(r#"{{"name": "{}", "scene": {{"kind": "box"}}}}"#, "x".repeat(1 << 21));
     // (its own connection: the server answers before reading the body, then closes it)
-    assert_eq!(reqwest::Client::new().post(&jobs).body(big).send().await.unwrap().status(), 413);
+    let r = reqwest::Client::new().post(&jobs).body(big).send().await.unwrap();
+    assert_eq!(r.status(), 413);
+    assert_eq!(r.json::<Value>().await.unwrap()["error"], "too_large");
+    let r = client.get(format!("{jobs}?limit=many")).send().await.unwrap();
+    assert_eq!(r.status(), 400);
+    let body: Value = r.json().await.unwrap();
+    assert_eq!((body["error"].as_str(), body["path"].as_str()), (Some("malformed"), Some("query")), "{body}");
+    let r = client.get(format!("{}/v1/nothing", server.base)).send().await.unwrap();
+    assert_eq!(r.status(), 404);
+    assert_eq!(r.json::<Value>().await.unwrap()["error"], "not_found");
     // unknown ids
     assert_eq!(client.get(format!("{jobs}/job-99999999")).send().await.unwrap().status(), 404);
     assert_eq!(client.post(format!("{jobs}/job-99999999/cancel")).send().await.unwrap().status(), 404);
@@ -265,6 +303,13 @@ async fn event_stream_replays_and_resumes_without_gaps() {
     assert_eq!(stress_rows, 80, "every stress bin streamed once");
     assert!(live.iter().filter(|e| e.event == "q6").count() >= 8);
     assert!(live.iter().any(|e| e.event == "status" && e.data["status"] == "succeeded"));
+    // the job's clock never goes back (it did after the packing), and a sheared job
+    // has a t* from its first progress on
+    let progress: Vec<&Value> = live.iter().filter(|e| e.event == "progress").map(|e| &e.data).collect();
+    assert!(progress.len() >= 2, "{progress:?}");
+    let walls: Vec<f64> = progress.iter().map(|p| p["wall_seconds"].as_f64().unwrap()).collect();
+    assert!(walls.windows(2).all(|w| w[1] >= w[0]), "wall seconds went back: {walls:?}");
+    assert!(progress.iter().all(|p| p["t_star"].is_number()), "{progress:?}");
     // a client that reconnects after event k gets exactly the rest, replayed
     let k = live[live.len() / 2].id;
     let resumed = read_events(&client, &events_url, Some(k)).await;
@@ -435,7 +480,10 @@ async fn a_token_guards_everything_but_health() {
     let client = reqwest::Client::new();
     assert_eq!(client.get(format!("{}/healthz", server.base)).send().await.unwrap().status(), 200);
     let jobs = format!("{}/v1/jobs", server.base);
-    assert_eq!(client.get(&jobs).send().await.unwrap().status(), 401);
+    let refused = client.get(&jobs).send().await.unwrap();
+    assert_eq!(refused.status(), 401);
+    // the answer says what it wants (RFC 6750)
+    assert_eq!(refused.headers()["www-authenticate"], "Bearer realm=\"granflow\"");
     assert_eq!(client.get(&jobs).bearer_auth("wrong").send().await.unwrap().status(), 401);
     assert_eq!(client.get(&jobs).bearer_auth("s3cret").send().await.unwrap().status(), 200);
     assert_eq!(client.post(&jobs).json(&small_box(1.0)).send().await.unwrap().status(), 401);
@@ -544,7 +592,9 @@ async fn a_link_among_the_results_is_not_served() {
     let dir = data.join("jobs").join(id);
     std::os::unix::fs::symlink(dir.join("energy.csv"), dir.join("link.csv")).unwrap();
     assert_eq!(client.get(format!("{url}/results/energy.csv")).send().await.unwrap().status(), 200);
-    assert_eq!(client.get(format!("{url}/results/link.csv")).send().await.unwrap().status(), 409);
+    assert_eq!(client.get(format!("{url}/results/link.csv")).send().await.unwrap().status(), 404);
+    let files: Value = client.get(format!("{url}/files")).send().await.unwrap().json().await.unwrap();
+    assert!(files["files"].as_array().unwrap().iter().all(|f| f["name"] != "link.csv"), "the link is not listed");
 }
 
 /// The queue's bound counts the jobs waiting: cancelling queued jobs frees their

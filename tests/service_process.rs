@@ -11,7 +11,7 @@ use serde_json::{json, Value};
 /// URL, read from the address it prints (no port is guessed, so none is raced for).
 async fn serve_up(client: &reqwest::Client, data: &std::path::Path) -> (Child, String) {
     let mut server = Command::new(env!("CARGO_BIN_EXE_granflow"))
-        .args(["serve", "--workers", "1", "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0", "--data"])
+        .args(["serve", "--workers", "1", "--http", "localhost:0", "--grpc", "localhost:0", "--data"])
         .arg(data)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -27,6 +27,8 @@ async fn serve_up(client: &reqwest::Client, data: &std::path::Path) -> (Child, S
         }
     });
     let line = rx.recv_timeout(Duration::from_secs(20)).expect("the server prints its addresses");
+    // and whether it wants a token
+    assert!(line.contains("no token: loopback only"), "{line}");
     let base = line
         .split_whitespace()
         .find(|w| w.starts_with("http://"))

@@ -56,12 +56,15 @@ fn counts_and_lists(store: &dyn Store) {
     let count = |status| counts.iter().find(|(s, _)| *s == status).map_or(0, |(_, n)| *n);
     assert_eq!([count(JobStatus::Queued), count(JobStatus::Running), count(JobStatus::Succeeded)], [1, 2, 1]);
     assert_eq!(rate, 4.0e5);
+    // newest first, a page older than its `after`
     let running = store.list(&[JobStatus::Running], 10, None).unwrap();
-    assert_eq!(running.iter().map(|r| r.id.as_str()).collect::<Vec<_>>(), [&ids[0], &ids[1]]);
-    assert_eq!(store.list(&[], 2, Some(&ids[1])).unwrap()[0].id, ids[2]);
+    assert_eq!(running.iter().map(|r| r.id.as_str()).collect::<Vec<_>>(), [&ids[1], &ids[0]]);
+    let page: Vec<String> = store.list(&[], 2, Some(&ids[2])).unwrap().into_iter().map(|r| r.id).collect();
+    assert_eq!(page, [ids[1].clone(), ids[0].clone()]);
+    assert_eq!(store.list(&[], 1, None).unwrap()[0].id, ids[3]);
     let queued = store.list(&[JobStatus::Queued], 10, None).unwrap();
     assert_eq!(queued.iter().map(|r| r.id.as_str()).collect::<Vec<_>>(), [&ids[3]]);
-    assert_eq!(running[0].progress.unwrap().events_per_second, 1.5e5);
+    assert_eq!(running[1].progress.unwrap().events_per_second, 1.5e5);
 }
 
 /// A claim starts an attempt; a cancel stops a queued job at once and reaches a
@@ -185,9 +188,10 @@ fn sweeps_are_stored_whole(store: &dyn Store) {
     assert_eq!(listed.iter().map(|(_, j)| j.id.clone()).collect::<Vec<_>>(), jobs);
     let (other, _) = store.insert_sweep(&json!({}), &points[..1]).unwrap();
     assert!(other > id);
-    assert_eq!(store.sweeps(10, None).unwrap(), vec![id.clone(), other.clone()]);
-    assert_eq!(store.sweeps(10, Some(&id)).unwrap(), vec![other.clone()]);
-    assert_eq!(store.sweeps(1, None).unwrap(), vec![id.clone()]);
+    // newest first
+    assert_eq!(store.sweeps(10, None).unwrap(), vec![other.clone(), id.clone()]);
+    assert_eq!(store.sweeps(10, Some(&other)).unwrap(), vec![id.clone()]);
+    assert_eq!(store.sweeps(1, None).unwrap(), vec![other.clone()]);
     store.delete_sweep(&id).unwrap();
     assert!(store.sweep(&id).unwrap().is_none());
     assert!(store.get(&jobs[0]).unwrap().is_none());

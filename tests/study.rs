@@ -61,6 +61,12 @@ fn quick_paper_study_runs_reports_and_resumes() {
     // a second run finds every case complete for the same spec
     let again = study::run(&cases, &runs, 2, &|_| {}).unwrap();
     assert!(again.iter().all(|r| r.as_ref().is_ok_and(|f| f.kept)));
+    // as in a clone: a run with its summary but not its series would drop from the report
+    assert!(study::without_series(&cases, &runs, &study::ended_before(&cases, &runs)).is_empty());
+    let leaf = cases.iter().rev().find(|c| !cases.iter().any(|d| d.starts_from().as_deref() == Some(&c.name))).unwrap();
+    std::fs::remove_file(runs.join(&leaf.name).join("final_state.xyz")).unwrap();
+    let ended = study::ended_before(&cases, &runs);
+    assert_eq!(study::without_series(&cases, &runs, &ended), std::slice::from_ref(&leaf.name));
     let _ = std::fs::remove_dir_all(&out);
 }
 

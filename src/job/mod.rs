@@ -33,9 +33,16 @@ pub fn run(
 ) -> Result<Outcome, SceneError> {
     // setup (a packing) answers cancel and shutdown too
     let setup = Instant::now();
-    let mut stop = || on_progress(&Update::setup(setup.elapsed().as_secs_f64())) == Control::Cancel;
+    let sheared = spec.scene.sheared();
+    let mut stop = || on_progress(&Update::setup(setup.elapsed().as_secs_f64(), sheared)) == Control::Cancel;
     let scene = scene::build_stoppable(spec, capacity, restart, &mut stop)?;
-    let outcome = match &scene.geometry {
+    // the run's clock goes on from the setup's: a job's wall time never goes back
+    let built = setup.elapsed().as_secs_f64();
+    let on_progress = &mut |u: &Update| {
+        let progress = Progress { wall_seconds: u.progress.wall_seconds + built, ..u.progress };
+        on_progress(&Update { progress, ..*u })
+    };
+    let mut outcome = match &scene.geometry {
         Geometry::Periodic { lengths } => searched(spec, &scene, Periodic::new(*lengths), NoGravity, on_progress),
         Geometry::LeesEdwards { lengths, shear_rate } => {
             let boundary = LeesEdwards::new(*lengths, *shear_rate);
@@ -46,6 +53,7 @@ pub fn run(
         }
         Geometry::Couette { walls, .. } => searched(spec, &scene, (**walls).clone(), NoGravity, on_progress),
     };
+    outcome.summary.wall_seconds += built;
     Ok(outcome)
 }
 

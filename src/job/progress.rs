@@ -81,11 +81,12 @@ pub struct Update<'a> {
 }
 
 impl Update<'_> {
-    /// While the scene is built, before the run: nothing done yet.
-    pub fn setup(wall_seconds: f64) -> Self {
+    /// While the scene is built, before the run: nothing done yet (t* = 0 for a
+    /// sheared scene, as its run starts there).
+    pub fn setup(wall_seconds: f64, sheared: bool) -> Self {
         let progress = Progress {
             t: 0.0,
-            t_star: None,
+            t_star: sheared.then_some(0.0),
             events: 0,
             events_per_second: 0.0,
             fraction: 0.0,

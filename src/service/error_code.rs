@@ -41,6 +41,7 @@ error_codes! {
     Invalid => "invalid", UNPROCESSABLE_ENTITY, InvalidArgument;
     Unauthorized => "unauthorized", UNAUTHORIZED, Unauthenticated;
     Forbidden => "forbidden", FORBIDDEN, PermissionDenied;
+    TooLarge => "too_large", PAYLOAD_TOO_LARGE, OutOfRange;
     NotFound => "not_found", NOT_FOUND, NotFound;
     QueueFull => "queue_full", TOO_MANY_REQUESTS, ResourceExhausted;
     Conflict => "conflict", CONFLICT, FailedPrecondition;

@@ -27,16 +27,38 @@ use proto::simulations_server::{Simulations, SimulationsServer};
 /// Largest piece of a result file in one message (clients accept 4 MiB by default).
 const CHUNK: usize = 1 << 20;
 
+/// The longest status message, in bytes: a header, percent-encoded (up to 3 bytes
+/// each) within the 16 KiB that h2 clients take.
+const MAX_STATUS_MESSAGE: usize = 4096;
+
 impl From<ServiceError> for Status {
     fn from(e: ServiceError) -> Self {
-        let message = match &e {
+        let mut message = match &e {
             ServiceError::Malformed(p) => format!("{e} (at {})", p.path),
             ServiceError::Invalid(errors) => {
-                let each: Vec<String> = errors.iter().map(ToString::to_string).collect();
-                format!("{e}: {}", each.join("; "))
+                let mut message = format!("{e}:");
+                for (k, error) in errors.iter().enumerate() {
+                    let each = error.to_string();
+                    if message.len() + each.len() > MAX_STATUS_MESSAGE {
+                        message += &format!(" … and {} more (HTTP's answer lists every one)", errors.len() - k);
+                        break;
+                    }
+                    message += if k == 0 { " " } else { "; " };
+                    message += &each;
+                }
+                message
             }
             _ => e.to_string(),
         };
+        // the message travels in a header, whose size the client bounds (16 KiB in h2)
+        if message.len() > MAX_STATUS_MESSAGE + 100 {
+            let mut end = MAX_STATUS_MESSAGE;
+            while !message.is_char_boundary(end) {
+                end -= 1;
+            }
+            message.truncate(end);
+            message += " …";
+        }
         tracing::info!(code = e.code().as_str(), grpc = ?e.code().grpc_code(), %message, "refused");
         Status::new(e.code().grpc_code(), message)
     }
@@ -48,11 +70,15 @@ impl From<ServiceError> for Status {
 pub async fn routes(service: Arc<Service>, token: Option<String>) -> Result<tonic::service::Routes, ServiceError> {
     let (reporter, health) = tonic_health::server::health_reporter();
     reporter.set_service_status("granflow.v1.Simulations", tonic_health::ServingStatus::Serving).await;
-    let reflection = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(proto::FILE_DESCRIPTOR_SET)
-        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-        .build_v1()
-        .map_err(|e| ServiceError::Internal(format!("reflection: {e}")))?;
+    let reflection = || {
+        tonic_reflection::server::Builder::configure()
+            .register_encoded_file_descriptor_set(proto::FILE_DESCRIPTOR_SET)
+            .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+    };
+    let failed = |e: tonic_reflection::server::Error| ServiceError::Internal(format!("reflection: {e}"));
+    // v1, and v1alpha for the older clients (grpcurl builds among them) that ask only it
+    let reflection_v1 = reflection().build_v1().map_err(failed)?;
+    let reflection_v1alpha = reflection().build_v1alpha().map_err(failed)?;
     // health stays open, as /healthz does; reflection lists the services, so it
     // needs the token as the simulations do
     let guard = move |request: Request<()>| {
@@ -67,9 +93,10 @@ pub async fn routes(service: Arc<Service>, token: Option<String>) -> Result<toni
     // the same body limit as HTTP's
     let simulations = SimulationsServer::new(Grpc(service)).max_decoding_message_size(MAX_REQUEST_BYTES);
     let simulations = InterceptedService::new(simulations, guard.clone());
-    let reflection = InterceptedService::new(reflection, guard);
+    let reflection_v1 = InterceptedService::new(reflection_v1, guard.clone());
+    let reflection_v1alpha = InterceptedService::new(reflection_v1alpha, guard);
     let mut routes = tonic::service::RoutesBuilder::default();
-    routes.add_service(health).add_service(reflection).add_service(simulations);
+    routes.add_service(health).add_service(reflection_v1).add_service(reflection_v1alpha).add_service(simulations);
     Ok(routes.routes())
 }
 
@@ -105,9 +132,9 @@ impl Simulations for Grpc {
             }
         }
         let limit = if request.limit == 0 { 50 } else { request.limit.clamp(1, 1000) as usize };
-        let from = (!request.from.is_empty()).then_some(request.from);
+        let after = (!request.after.is_empty()).then_some(request.after);
         let s = self.0.clone();
-        let records = blocking(move || s.list(&statuses, limit, from.as_deref())).await?;
+        let records = blocking(move || s.list(&statuses, limit, after.as_deref())).await?;
         // a page stays under a default client's 4 MiB: it ends early, with `next`
         let (mut jobs, mut bytes) = (Vec::new(), 0);
         for record in &records {
@@ -137,6 +164,26 @@ impl Simulations for Grpc {
         let request = request.into_inner();
         let events = self.0.watch(&request.id, request.after_seq).await?;
         Ok(Response::new(Box::pin(events.filter_map(|e| event(&e).map(Ok)))))
+    }
+
+    async fn list_result_files(
+        &self,
+        request: Request<proto::GetJobRequest>,
+    ) -> Result<Response<proto::ResultFiles>, Status> {
+        let id = request.into_inner().id;
+        let s = self.0.clone();
+        let files = blocking(move || s.result_files(&id)).await?;
+        Ok(Response::new(proto::ResultFiles {
+            files: files
+                .into_iter()
+                .map(|f| proto::ResultFile {
+                    name: f.name,
+                    bytes: f.bytes,
+                    kind: f.kind.into(),
+                    media_type: f.media_type.into(),
+                })
+                .collect(),
+        }))
     }
 
     type GetResultStream = Streamed<proto::ResultChunk>;

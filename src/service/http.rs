@@ -100,6 +100,7 @@ pub fn router(service: Arc<Service>, access: Access) -> Router {
         .route("/v1/jobs/{id}/events", get(events))
         .route("/v1/jobs/{id}/results", get(summary))
         .route("/v1/jobs/{id}/results/{file}", get(result_file))
+        .route("/v1/jobs/{id}/files", get(result_files))
         .route("/v1/sweeps", post(submit_sweep).get(list_sweeps))
         .route("/v1/sweeps/{id}", get(sweep_status).delete(remove_sweep))
         .route("/v1/sweeps/{id}/cancel", post(cancel_sweep))
@@ -114,27 +115,75 @@ pub fn router(service: Arc<Service>, access: Access) -> Router {
                     if !bearer_matches(given, expected) {
                         let code = ErrorCode::Unauthorized;
                         let body = Json(json!({"error": code.as_str(), "message": "a bearer token is required"}));
-                        return (code.http_status(), body).into_response();
+                        let challenge = [(header::WWW_AUTHENTICATE, "Bearer realm=\"granflow\"")];
+                        return (code.http_status(), challenge, body).into_response();
                     }
                 }
                 next.run(request).await
             }
         }))
         .with_state(service);
-    Router::new().route("/healthz", get(|| async { "ok" })).merge(super::dashboard::router()).merge(api).layer(
-        axum::middleware::from_fn(move |request: axum::extract::Request, next: axum::middleware::Next| async move {
-            if let Some(reason) = cross_origin(request.headers(), request.method(), loopback) {
-                let code = ErrorCode::Forbidden;
-                tracing::info!(code = code.as_str(), reason, "refused");
-                return (code.http_status(), Json(json!({"error": code.as_str(), "message": reason}))).into_response();
-            }
-            next.run(request).await
-        }),
-    )
+    Router::new()
+        .route("/healthz", get(|| async { "ok" }))
+        .merge(super::dashboard::router())
+        .merge(api)
+        .layer(axum::middleware::from_fn(json_errors))
+        .layer(axum::middleware::from_fn(
+            move |request: axum::extract::Request, next: axum::middleware::Next| async move {
+                if let Some(reason) = cross_origin(request.headers(), request.method(), loopback) {
+                    let code = ErrorCode::Forbidden;
+                    tracing::info!(code = code.as_str(), reason, "refused");
+                    return (code.http_status(), Json(json!({"error": code.as_str(), "message": reason})))
+                        .into_response();
+                }
+                next.run(request).await
+            },
+        ))
+}
+
+/// The answers axum makes itself (a body over the limit, a query string that does
+/// not parse, a path no route has) in the JSON of every other error.
+async fn json_errors(request: axum::extract::Request, next: axum::middleware::Next) -> Response {
+    let response = next.run(request).await;
+    let status = response.status();
+    let plain = response.headers().get(header::CONTENT_TYPE).map_or(true, |v| v.as_bytes().starts_with(b"text/plain"));
+    let code = match status {
+        StatusCode::PAYLOAD_TOO_LARGE => ErrorCode::TooLarge,
+        StatusCode::BAD_REQUEST | StatusCode::UNPROCESSABLE_ENTITY => ErrorCode::Malformed,
+        StatusCode::NOT_FOUND => ErrorCode::NotFound,
+        _ => return response,
+    };
+    if !plain {
+        return response;
+    }
+    let bytes = axum::body::to_bytes(response.into_body(), 64 << 10).await.unwrap_or_default();
+    let said = String::from_utf8_lossy(&bytes).trim().to_string();
+    let message = match code {
+        ErrorCode::TooLarge => format!("the body is over {} bytes", crate::bounds::MAX_REQUEST_BYTES),
+        ErrorCode::NotFound if said.is_empty() => "no such route".to_string(),
+        _ => said.clone(),
+    };
+    let mut body = json!({"error": code.as_str(), "message": message});
+    if code == ErrorCode::Malformed {
+        body["path"] = json!(if said.contains("query string") { "query" } else { "request" });
+    }
+    (status, Json(body)).into_response()
+}
+
+/// A request body as text: UTF-8, as JSON must be (a byte that is not is refused,
+/// never stored as U+FFFD).
+fn text(body: &Bytes) -> Result<String, ServiceError> {
+    String::from_utf8(body.to_vec()).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        ServiceError::Malformed(crate::spec::ParseError {
+            path: "body".into(),
+            message: format!("not UTF-8: the byte at offset {at} starts no character"),
+        })
+    })
 }
 
 async fn submit(State(s): Shared, headers: HeaderMap, body: Bytes) -> Result<Response, ServiceError> {
-    let text = String::from_utf8_lossy(&body).into_owned();
+    let text = text(&body)?;
     let key = headers.get("idempotency-key").and_then(|v| v.to_str().ok()).map(str::to_owned);
     let record = blocking(move || s.submit(&text, key.as_deref())).await?;
     Ok(accepted(format!("/v1/jobs/{}", record.id), record))
@@ -149,15 +198,15 @@ fn accepted(location: String, body: impl serde::Serialize) -> Response {
     r
 }
 
-/// A page of a list: `{results, limit, next}`, `next` the `from` of the page after
-/// (null on the last).
+/// A page of a list, newest first: `{results, limit, next}`, `next` the `after` of
+/// the page after (null on the last).
 fn page<T: serde::Serialize>(results: Vec<T>, limit: usize, id: impl Fn(&T) -> &str) -> Response {
     let next = (results.len() == limit).then(|| results.last().map(|r| id(r).to_owned())).flatten();
     Json(json!({"results": results, "limit": limit, "next": next})).into_response()
 }
 
 async fn validate(State(s): Shared, body: Bytes) -> Result<Response, ServiceError> {
-    let text = String::from_utf8_lossy(&body).into_owned();
+    let text = text(&body)?;
     Ok(Json(blocking(move || s.validate(&text)).await?).into_response())
 }
 
@@ -165,7 +214,8 @@ async fn validate(State(s): Shared, body: Bytes) -> Result<Response, ServiceErro
 struct ListQuery {
     status: Option<String>,
     limit: Option<usize>,
-    from: Option<String>,
+    /// the last id of the page before: the page holds older ones
+    after: Option<String>,
 }
 
 async fn list(State(s): Shared, Query(q): Query<ListQuery>) -> Result<Response, ServiceError> {
@@ -176,8 +226,8 @@ async fn list(State(s): Shared, Query(q): Query<ListQuery>) -> Result<Response, 
             ServiceError::Invalid(vec![FieldError { path: "status".into(), value: json!(n), allowed }])
         })?;
     let limit = q.limit.unwrap_or(50).clamp(1, 1000);
-    let from = q.from.clone();
-    let results = blocking(move || s.list(&statuses, limit, from.as_deref())).await?;
+    let after = q.after.clone();
+    let results = blocking(move || s.list(&statuses, limit, after.as_deref())).await?;
     Ok(page(results, limit, |r| &r.id))
 }
 
@@ -231,8 +281,14 @@ async fn result_file(State(s): Shared, Path((id, file)): Path<(String, String)>)
     Ok((headers, bytes).into_response())
 }
 
+/// The result files of a finished job, each with its size, kind and media type.
+async fn result_files(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
+    let files = blocking(move || s.result_files(&id)).await?;
+    Ok(Json(json!({"files": files})).into_response())
+}
+
 async fn submit_sweep(State(s): Shared, body: Bytes) -> Result<Response, ServiceError> {
-    let text = String::from_utf8_lossy(&body).into_owned();
+    let text = text(&body)?;
     let record = blocking(move || s.submit_sweep(&text)).await?;
     Ok(accepted(format!("/v1/sweeps/{}", record.id), record))
 }
@@ -240,8 +296,8 @@ async fn submit_sweep(State(s): Shared, body: Bytes) -> Result<Response, Service
 /// A page of sweeps, as the jobs' list.
 async fn list_sweeps(State(s): Shared, Query(q): Query<ListQuery>) -> Result<Response, ServiceError> {
     let limit = q.limit.unwrap_or(50).clamp(1, 1000);
-    let from = q.from.clone();
-    let results = blocking(move || s.list_sweeps(limit, from.as_deref())).await?;
+    let after = q.after.clone();
+    let results = blocking(move || s.list_sweeps(limit, after.as_deref())).await?;
     Ok(page(results, limit, |r| &r.id))
 }
 

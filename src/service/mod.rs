@@ -105,6 +105,17 @@ const POLL: Duration = Duration::from_secs(1);
 /// The pause before a job whose start the store could not record is tried again.
 const RETRY_START: Duration = Duration::from_secs(1);
 
+/// The longest pause between two tries to write a finished run's results or end
+/// (a full disk, a lost database): the run is not lost while they fail.
+const RETRY_MAX: Duration = Duration::from_secs(30);
+
+/// Whether an I/O error is a full disk or quota (ENOSPC, EDQUOT), which room made
+/// later cures; the writers' errors keep the OS's text when they wrap it.
+fn out_of_room(e: &std::io::Error) -> bool {
+    matches!(e.raw_os_error(), Some(28 | 122))
+        || ["os error 28)", "os error 122)"].iter().any(|t| e.to_string().contains(t))
+}
+
 /// Events a stream reads at once.
 const BATCH: usize = 500;
 
@@ -239,13 +250,14 @@ impl Service {
         self.store.get(id)?.ok_or_else(|| ServiceError::NotFound(format!("job {id}")))
     }
 
+    /// Jobs newest first, older than `after`.
     pub fn list(
         &self,
         statuses: &[JobStatus],
         limit: usize,
-        from: Option<&str>,
+        after: Option<&str>,
     ) -> Result<Vec<JobRecord>, ServiceError> {
-        Ok(self.store.list(statuses, limit, from)?)
+        Ok(self.store.list(statuses, limit, after)?)
     }
 
     /// Asks a job to stop (idempotent); a queued job is canceled at once.
@@ -275,10 +287,24 @@ impl Service {
         let known = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.') && !name.starts_with('.');
         // files of a run cut short by a crash are never served: only a finished job's
         let file = if record.status.finished() && known { self.store.result(id, name)? } else { None };
-        file.ok_or_else(|| {
-            let reason = if record.status.finished() { "no such result file" } else { "results come when it finishes" };
-            ServiceError::Conflict(id.into(), record.status.as_str(), reason)
-        })
+        match file {
+            Some(bytes) => Ok(bytes),
+            None if record.status.finished() => Err(ServiceError::NotFound(format!("result file {name} of job {id}"))),
+            None => Err(ServiceError::Conflict(id.into(), record.status.as_str(), "results come when it finishes")),
+        }
+    }
+
+    /// The result files of a finished job: name, size, kind and media type.
+    pub fn result_files(&self, id: &str) -> Result<Vec<ResultFile>, ServiceError> {
+        let record = self.get(id)?;
+        if !record.status.finished() {
+            return Err(ServiceError::Conflict(id.into(), record.status.as_str(), "results come when it finishes"));
+        }
+        let files = self.store.result_files(id)?;
+        Ok(files
+            .into_iter()
+            .map(|(name, bytes)| ResultFile { kind: file_kind(&name), media_type: content_type(&name), name, bytes })
+            .collect())
     }
 
     /// The events of a job after `after`: those stored, then new ones as the job stores
@@ -397,6 +423,27 @@ pub(crate) fn bearer_matches(authorization: Option<&str>, expected: &str) -> boo
     given.len() == expected.len() && given.iter().zip(expected.as_bytes()).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
+/// One result file of a job, as the listing shows it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ResultFile {
+    pub name: String,
+    pub bytes: u64,
+    /// `summary`, `series` (CSV or Parquet tables), `state` (the final state and
+    /// its exports) or `figure`
+    pub kind: &'static str,
+    pub media_type: &'static str,
+}
+
+/// What a result file holds, by its name.
+fn file_kind(name: &str) -> &'static str {
+    match name.rsplit('.').next() {
+        _ if name == "summary.json" => "summary",
+        _ if name.starts_with("final_state") => "state",
+        Some("png") => "figure",
+        _ => "series",
+    }
+}
+
 /// The media type of a result file, by its extension.
 pub(crate) fn content_type(file: &str) -> &'static str {
     match file.rsplit('.').next() {
@@ -451,7 +498,8 @@ impl Pool {
                 scope.spawn(|| self.keep_lease(&id, &flag, &lost, ending));
                 // whatever an interrupted earlier attempt wrote here goes first
                 let _ = std::fs::remove_dir_all(self.store.scratch(&id));
-                let job = Job { store: self.store.as_ref(), worker: &self.name, record: &record };
+                let job =
+                    Job { store: self.store.as_ref(), worker: &self.name, record: &record, stopping: &self.stopping };
                 let run = || job.run(&flag, &lost, &self.stopping, self.capacity);
                 if let Err(panic) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
                     job.fail_panicked(panic.as_ref());
@@ -488,6 +536,8 @@ struct Job<'a> {
     store: &'a dyn Store,
     worker: &'a str,
     record: &'a JobRecord,
+    /// the server is stopping: a write that keeps failing is left to the next start
+    stopping: &'a AtomicBool,
 }
 
 /// A store write while a job runs has no request to fail (it is long answered):
@@ -517,9 +567,35 @@ impl Job<'_> {
         self.finish(JobStatus::Failed, Some(&error), &[]);
     }
 
+    /// Writes the run's end until the store takes it, so that a full disk or a lost
+    /// database does not leave a finished job `running` and then run it again as
+    /// crashed: its stream ends once the end is written.
     fn finish(&self, status: JobStatus, error: Option<&ErrorReport>, last_events: &[JobEvent]) {
         let id = &self.record.id;
-        logged(id, "finish", self.store.finish(id, self.worker, status, error, last_events));
+        let retry = |e: &StoreError| !matches!(e, StoreError::LeaseLost(_));
+        let _ = self.until_written("finish", retry, || self.store.finish(id, self.worker, status, error, last_events));
+    }
+
+    /// Tries `write` with growing pauses while its error is one to `retry` and the
+    /// server is not stopping (then the job runs again at the next start); each
+    /// failure is logged.
+    fn until_written<E: std::fmt::Display>(
+        &self,
+        what: &str,
+        retry: impl Fn(&E) -> bool,
+        mut write: impl FnMut() -> Result<(), E>,
+    ) -> Result<(), E> {
+        let mut pause = RETRY_START;
+        loop {
+            let Err(e) = write() else { return Ok(()) };
+            let again = retry(&e) && !self.stopping.load(Ordering::Relaxed);
+            tracing::warn!(job = %self.record.id, what, error = %e, again, "store write failed");
+            if !again {
+                return Err(e);
+            }
+            std::thread::sleep(pause);
+            pause = (pause * 2).min(RETRY_MAX);
+        }
     }
 
     fn run(&self, cancel: &AtomicBool, lost: &AtomicBool, stopping: &AtomicBool, capacity: Capacity) {
@@ -589,8 +665,14 @@ impl Job<'_> {
         if interrupted() && outcome.summary.status == job::Status::Canceled {
             return requeue();
         }
+        // a full disk: the run waits in memory for room; a half-written try leaves nothing
         let dir = store.scratch(id);
-        if let Err(e) = results::write_run(&dir, &mut outcome) {
+        let write = || {
+            results::write_run(&dir, &mut outcome).inspect_err(|_| {
+                let _ = std::fs::remove_dir_all(&dir);
+            })
+        };
+        if let Err(e) = self.until_written("results", out_of_room, write) {
             return self.fail("store", format!("cannot write the results to {}: {e}", dir.display()));
         }
         if let Err(e) = store.keep_results(id, worker) {
@@ -628,7 +710,8 @@ mod tests {
         let record = store.claim("w", Duration::from_secs(10)).unwrap().unwrap();
         let id = record.id.clone();
         let panic = std::panic::catch_unwind(|| panic!("bins of {} s", 0.0)).unwrap_err();
-        Job { store: &store, worker: "w", record: &record }.fail_panicked(panic.as_ref());
+        Job { store: &store, worker: "w", record: &record, stopping: &AtomicBool::new(false) }
+            .fail_panicked(panic.as_ref());
         let record = store.get(&id).unwrap().unwrap();
         assert_eq!(record.status, JobStatus::Failed);
         let error = record.error.unwrap();

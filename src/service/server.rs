@@ -24,11 +24,22 @@ pub struct ConnectionLimits {
     /// time a connection has to send its first request's headers (HTTP/1) or the
     /// HTTP/2 preface (gRPC)
     pub header_timeout: Duration,
+    /// places beyond `max_connections`, so that a health check or a client still
+    /// gets in when idle peers hold every place: a connection in the reserve has
+    /// `reserve_timeout` to show its protocol and to finish, and HTTP/1 serves it
+    /// one request
+    pub reserve: usize,
+    pub reserve_timeout: Duration,
 }
 
 impl Default for ConnectionLimits {
     fn default() -> Self {
-        ConnectionLimits { max_connections: 512, header_timeout: Duration::from_secs(10) }
+        ConnectionLimits {
+            max_connections: 512,
+            header_timeout: Duration::from_secs(10),
+            reserve: 32,
+            reserve_timeout: Duration::from_secs(2),
+        }
     }
 }
 
@@ -88,14 +99,19 @@ pub async fn serve_router(
     stopped: impl Future<Output = ()>,
 ) {
     let open = Arc::new(Semaphore::new(limits.max_connections));
+    let reserve = Arc::new(Semaphore::new(limits.reserve));
     let graceful = GracefulShutdown::new();
-    let mut builder = Builder::new(TokioExecutor::new());
-    builder.http1().timer(TokioTimer::new()).header_read_timeout(limits.header_timeout);
-    builder
-        .http2()
-        .timer(TokioTimer::new())
-        .keep_alive_interval(Some(Duration::from_secs(20)))
-        .keep_alive_timeout(limits.header_timeout);
+    let builder = |header_timeout: Duration, keep_alive: bool| {
+        let mut builder = Builder::new(TokioExecutor::new());
+        builder.http1().timer(TokioTimer::new()).header_read_timeout(header_timeout).keep_alive(keep_alive);
+        builder
+            .http2()
+            .timer(TokioTimer::new())
+            .keep_alive_interval(Some(Duration::from_secs(20)))
+            .keep_alive_timeout(header_timeout);
+        builder
+    };
+    let (pooled, reserved) = (builder(limits.header_timeout, true), builder(limits.reserve_timeout, false));
     tokio::pin!(stopped);
     loop {
         let stream = tokio::select! {
@@ -109,15 +125,31 @@ pub async fn serve_router(
             },
             () = &mut stopped => break,
         };
-        let Ok(permit) = open.clone().try_acquire_owned() else { continue };
-        let (builder, router, watcher) = (builder.clone(), router.clone(), graceful.watcher());
+        // a place in the pool, else in the reserve, else the connection is closed
+        let (permit, builder, lifetime) = match open.clone().try_acquire_owned() {
+            Ok(permit) => (permit, pooled.clone(), None),
+            Err(_) => match reserve.clone().try_acquire_owned() {
+                Ok(permit) => (permit, reserved.clone(), Some(limits.reserve_timeout)),
+                Err(_) => continue,
+            },
+        };
+        let (router, watcher) = (router.clone(), graceful.watcher());
+        let shown_within = lifetime.unwrap_or(limits.header_timeout);
         tokio::spawn(async move {
-            if !protocol_shown(&stream, limits.header_timeout).await {
+            if !protocol_shown(&stream, shown_within).await {
                 return;
             }
             let connection =
                 builder.serve_connection_with_upgrades(TokioIo::new(stream), TowerToHyperService::new(router));
-            let _ = watcher.watch(connection.into_owned()).await;
+            let served = watcher.watch(connection.into_owned());
+            match lifetime {
+                Some(lifetime) => {
+                    let _ = tokio::time::timeout(lifetime, served).await;
+                }
+                None => {
+                    let _ = served.await;
+                }
+            }
             drop(permit);
         });
     }

@@ -84,9 +84,9 @@ impl Service {
         })
     }
 
-    /// The sweeps after `from` (exclusive), oldest first, at most `limit`.
-    pub fn list_sweeps(&self, limit: usize, from: Option<&str>) -> Result<Vec<SweepRecord>, ServiceError> {
-        self.store.sweeps(limit, from)?.iter().map(|id| self.get_sweep(id)).collect()
+    /// The sweeps newest first, older than `after`, at most `limit`.
+    pub fn list_sweeps(&self, limit: usize, after: Option<&str>) -> Result<Vec<SweepRecord>, ServiceError> {
+        self.store.sweeps(limit, after)?.iter().map(|id| self.get_sweep(id)).collect()
     }
 
     /// One row per point: its axes' values and the summary fields asked for.

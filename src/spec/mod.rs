@@ -596,9 +596,14 @@ impl JobSpec {
 /// reached none (the top level, or between fields), at its line and column.
 fn parse_error(path: &str, inner: &serde_json::Error) -> ParseError {
     let known: Vec<&str> = path.split('.').take_while(|s| !s.is_empty() && *s != "?").collect();
-    let path =
-        if known.is_empty() { format!("line {} column {}", inner.line(), inner.column()) } else { known.join(".") };
-    ParseError { path, message: inner.to_string() }
+    if !known.is_empty() {
+        return ParseError { path: known.join("."), message: inner.to_string() };
+    }
+    // the position is the path: serde's message need not say it again
+    let at = format!("line {} column {}", inner.line(), inner.column());
+    let message = inner.to_string();
+    let message = message.strip_suffix(&format!(" at {at}")).unwrap_or(&message).to_string();
+    ParseError { path: at, message }
 }
 
 /// Limits of the installation, not of the physics (`serve --max-particles`,
@@ -752,7 +757,9 @@ impl JobSpec {
         if s.particles == 0 || s.particles > capacity.max_particles {
             c.fail("scene.particles", s.particles, format!("1 to {}", capacity.max_particles));
         }
-        c.range("scene.diameter", s.diameter, 0.0, 10.0, true);
+        // from a nanometre: far below it a sphere's volume σ³ loses its digits (at
+        // 1e-200 it is 0, and the box's size with it)
+        c.range("scene.diameter", s.diameter, 1e-9, 10.0, false);
         c.range("scene.density", s.density, 0.0, 1e5, true);
         c.range("scene.temperature", s.temperature, 0.0, 1e6, true);
         match s.initial {

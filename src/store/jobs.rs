@@ -27,6 +27,9 @@ pub enum StoreError {
     LeaseLost(String),
     #[error("store location {0:?}: a directory, or postgres://…")]
     Location(String),
+    /// the first connection of a PostgreSQL store failed: where to, and why
+    #[error("cannot connect to PostgreSQL database {database:?} at {host}: {cause}")]
+    Connect { database: String, host: String, cause: String },
     /// the embedded store belongs to one process, and another holds it
     #[error("another process holds the store in {0}: the embedded store belongs to one server")]
     Busy(PathBuf),
@@ -123,8 +126,9 @@ pub trait Store: Send + Sync {
     fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError>;
     /// How many jobs each status has, and the events per second of the running ones.
     fn counts(&self) -> Result<(Vec<(JobStatus, u64)>, f64), StoreError>;
-    /// Jobs in id order after `from` (exclusive), with one of `statuses` (all if empty).
-    fn list(&self, statuses: &[JobStatus], limit: usize, from: Option<&str>) -> Result<Vec<JobRecord>, StoreError>;
+    /// Jobs newest first, older than `after` (the last id of the page before), with
+    /// one of `statuses` (all if empty).
+    fn list(&self, statuses: &[JobStatus], limit: usize, after: Option<&str>) -> Result<Vec<JobRecord>, StoreError>;
     /// Removes a job, its log and its result files (the files first: that frees
     /// space even where the database cannot record the delete).
     fn delete(&self, id: &str) -> Result<(), StoreError>;
@@ -138,8 +142,8 @@ pub trait Store: Send + Sync {
     ) -> Result<(String, Vec<String>), StoreError>;
     /// A sweep's spec as submitted.
     fn sweep(&self, id: &str) -> Result<Option<serde_json::Value>, StoreError>;
-    /// Ids of the sweeps after `from` (exclusive), oldest first, at most `limit`.
-    fn sweeps(&self, limit: usize, from: Option<&str>) -> Result<Vec<String>, StoreError>;
+    /// Ids of the sweeps newest first, older than `after`, at most `limit`.
+    fn sweeps(&self, limit: usize, after: Option<&str>) -> Result<Vec<String>, StoreError>;
     /// A sweep's jobs with their points' numbers, in the points' order.
     fn sweep_jobs(&self, id: &str) -> Result<Vec<(usize, JobRecord)>, StoreError>;
     /// Removes a sweep and its jobs.
@@ -201,6 +205,8 @@ pub trait Store: Send + Sync {
     /// A result file of a job, if it has one by that name (a regular file, never a
     /// link placed among them).
     fn result(&self, id: &str, name: &str) -> Result<Option<Vec<u8>>, StoreError>;
+    /// The names and sizes (bytes) of a job's kept result files, by name.
+    fn result_files(&self, id: &str) -> Result<Vec<(String, u64)>, StoreError>;
 }
 
 /// Whether the last event of an attempt says the job was put back on the queue (a

@@ -87,6 +87,22 @@ impl PostgresStore {
     /// async runtime's threads.
     pub fn open(dsn: &str) -> Result<Self, StoreError> {
         let config: postgres::Config = dsn.parse()?;
+        // one connection first, for the server's own reason when it refuses (the
+        // pool would only say it timed out, after 10 s)
+        if let Err(e) = config.connect(NoTls) {
+            let host = config
+                .get_hosts()
+                .iter()
+                .map(|h| match h {
+                    postgres::config::Host::Tcp(name) => name.clone(),
+                    postgres::config::Host::Unix(path) => path.display().to_string(),
+                })
+                .collect::<Vec<_>>()
+                .join(", ");
+            let cause = std::error::Error::source(&e).map_or_else(|| e.to_string(), |s| s.to_string());
+            let database = config.get_dbname().unwrap_or("(the user's)").to_string();
+            return Err(StoreError::Connect { database, host, cause });
+        }
         let manager = PostgresConnectionManager::new(config.clone(), NoTls);
         let pool = r2d2::Pool::builder().max_size(16).connection_timeout(Duration::from_secs(10)).build(manager)?;
         migrate(&mut *pool.get()?)?;
@@ -323,13 +339,14 @@ impl Store for PostgresStore {
         Ok((counts, rate.unwrap_or(0.0)))
     }
 
-    fn list(&self, statuses: &[JobStatus], limit: usize, from: Option<&str>) -> Result<Vec<JobRecord>, StoreError> {
+    fn list(&self, statuses: &[JobStatus], limit: usize, after: Option<&str>) -> Result<Vec<JobRecord>, StoreError> {
         let names: Vec<&str> = statuses.iter().map(|s| s.as_str()).collect();
         let rows = self.client()?.query(
             &format!(
-                "{RECORD} WHERE id > $1 AND (cardinality($2::text[]) = 0 OR status = ANY($2)) ORDER BY id LIMIT $3"
+                "{RECORD} WHERE ($1 = '' OR id < $1) AND (cardinality($2::text[]) = 0 OR status = ANY($2))
+                 ORDER BY id DESC LIMIT $3"
             ),
-            &[&from.unwrap_or(""), &names, &(limit as i64)],
+            &[&after.unwrap_or(""), &names, &(limit as i64)],
         )?;
         Ok(rows.iter().map(record).collect())
     }
@@ -368,10 +385,10 @@ impl Store for PostgresStore {
         Ok(row.and_then(|r| serde_json::from_str(r.get(0)).ok()))
     }
 
-    fn sweeps(&self, limit: usize, from: Option<&str>) -> Result<Vec<String>, StoreError> {
+    fn sweeps(&self, limit: usize, after: Option<&str>) -> Result<Vec<String>, StoreError> {
         let rows = self.client()?.query(
-            "SELECT id FROM sweeps WHERE id > $1 ORDER BY id LIMIT $2",
-            &[&from.unwrap_or(""), &(limit as i64)],
+            "SELECT id FROM sweeps WHERE $1 = '' OR id < $1 ORDER BY id DESC LIMIT $2",
+            &[&after.unwrap_or(""), &(limit as i64)],
         )?;
         Ok(rows.iter().map(|r| r.get(0)).collect())
     }
@@ -544,5 +561,12 @@ impl Store for PostgresStore {
     fn result(&self, id: &str, name: &str) -> Result<Option<Vec<u8>>, StoreError> {
         let row = self.client()?.query_opt("SELECT data FROM files WHERE job = $1 AND name = $2", &[&id, &name])?;
         Ok(row.map(|r| r.get(0)))
+    }
+
+    fn result_files(&self, id: &str) -> Result<Vec<(String, u64)>, StoreError> {
+        let rows = self
+            .client()?
+            .query("SELECT name, octet_length(data)::BIGINT FROM files WHERE job = $1 ORDER BY name", &[&id])?;
+        Ok(rows.iter().map(|r| (r.get::<_, String>(0), r.get::<_, i64>(1) as u64)).collect())
     }
 }

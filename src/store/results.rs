@@ -18,10 +18,14 @@ use crate::spec::SceneKind;
 pub fn write_atomic(dir: &Path, name: &str, contents: &[u8]) -> io::Result<()> {
     use std::io::Write;
     let tmp = dir.join(format!(".{name}.tmp"));
-    let mut f = fs::File::create(&tmp)?;
-    f.write_all(contents)?;
-    f.sync_all()?;
-    fs::rename(&tmp, dir.join(name))
+    let written = fs::File::create(&tmp).and_then(|mut f| {
+        f.write_all(contents)?;
+        f.sync_all()
+    });
+    // a failed write (a full disk, say) leaves no temporary file behind
+    written.and_then(|()| fs::rename(&tmp, dir.join(name))).inspect_err(|_| {
+        let _ = fs::remove_file(&tmp);
+    })
 }
 
 /// One cell of a table.

@@ -205,10 +205,10 @@ impl Store for SqliteStore {
         Ok((counts, rate.unwrap_or(0.0)))
     }
 
-    fn list(&self, statuses: &[JobStatus], limit: usize, from: Option<&str>) -> Result<Vec<JobRecord>, StoreError> {
+    fn list(&self, statuses: &[JobStatus], limit: usize, after: Option<&str>) -> Result<Vec<JobRecord>, StoreError> {
         let conn = self.conn();
-        let mut stmt = conn.prepare(&format!("{RECORD} WHERE id > ?1 ORDER BY id"))?;
-        let rows = stmt.query_map([from.unwrap_or("")], record)?;
+        let mut stmt = conn.prepare(&format!("{RECORD} WHERE ?1 = '' OR id < ?1 ORDER BY id DESC"))?;
+        let rows = stmt.query_map([after.unwrap_or("")], record)?;
         let mut out = Vec::new();
         for r in rows {
             let r = r?;
@@ -266,10 +266,10 @@ impl Store for SqliteStore {
         Ok(spec.and_then(|s| serde_json::from_str(&s).ok()))
     }
 
-    fn sweeps(&self, limit: usize, from: Option<&str>) -> Result<Vec<String>, StoreError> {
+    fn sweeps(&self, limit: usize, after: Option<&str>) -> Result<Vec<String>, StoreError> {
         let conn = self.conn();
-        let mut stmt = conn.prepare("SELECT id FROM sweeps WHERE id > ?1 ORDER BY id LIMIT ?2")?;
-        let ids = stmt.query_map(params![from.unwrap_or(""), limit as i64], |r| r.get(0))?;
+        let mut stmt = conn.prepare("SELECT id FROM sweeps WHERE ?1 = '' OR id < ?1 ORDER BY id DESC LIMIT ?2")?;
+        let ids = stmt.query_map(params![after.unwrap_or(""), limit as i64], |r| r.get(0))?;
         Ok(ids.collect::<Result<Vec<String>, _>>()?)
     }
 
@@ -446,6 +446,26 @@ impl Store for SqliteStore {
             return Ok(None);
         }
         Ok(Some(std::fs::read(path)?))
+    }
+
+    fn result_files(&self, id: &str) -> Result<Vec<(String, u64)>, StoreError> {
+        let mut files = Vec::new();
+        let entries = match std::fs::read_dir(self.scratch(id)) {
+            Ok(entries) => entries,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(files),
+            Err(e) => return Err(e.into()),
+        };
+        for entry in entries {
+            let entry = entry?;
+            // regular files only (no links), and none half-written
+            let meta = std::fs::symlink_metadata(entry.path())?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if meta.file_type().is_file() && !name.starts_with('.') && !name.ends_with(".tmp") {
+                files.push((name, meta.len()));
+            }
+        }
+        files.sort();
+        Ok(files)
     }
 }
 

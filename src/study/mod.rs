@@ -139,6 +139,18 @@ pub fn ended_before(cases: &[Case], runs: &Path) -> Ended {
         .collect()
 }
 
+/// The cases that have a summary in `runs` but did not end there with this spec's
+/// series: a clone keeps only the summaries (the series stay on the machine that ran
+/// them), and a report written without them would lose those cases' rows.
+pub fn without_series(cases: &[Case], runs: &Path, ended: &Ended) -> Vec<String> {
+    cases
+        .iter()
+        .zip(ended)
+        .filter(|(case, ended)| ended.is_err() && runs.join(&case.name).join("summary.json").exists())
+        .map(|(case, _)| case.name.clone())
+        .collect()
+}
+
 /// The final state a case starts from: another case's of this study, or a file
 /// outside it (a restart path that names no case, read as given).
 fn start_of(case: &Case, cases: &[Case], runs: &Path) -> Option<PathBuf> {

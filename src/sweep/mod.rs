@@ -279,17 +279,15 @@ impl Table {
 /// The columns a user asks for (`q6.final,stress.top.mean`), or the defaults; at
 /// most `MAX_COLUMNS`, each a path within the bounds.
 pub fn columns(asked: Option<&str>) -> Result<Vec<String>, FieldError> {
-    match asked.map(str::trim).filter(|s| !s.is_empty()) {
-        Some(list) => checked_columns(list.split(',').map(str::trim).filter(|c| !c.is_empty()).map(String::from)),
-        None => Ok(DEFAULT_COLUMNS.iter().map(|c| c.to_string()).collect()),
-    }
+    checked_columns(asked.unwrap_or_default().split(',').map(String::from))
 }
 
-/// Columns given one by one (gRPC), checked as `columns` checks them; none given
-/// are the defaults.
+/// Columns given one by one (gRPC), checked as `columns` checks them: blank names
+/// are skipped, and none given are the defaults.
 pub fn checked_columns(asked: impl IntoIterator<Item = String>) -> Result<Vec<String>, FieldError> {
     let mut columns = Vec::new();
-    for (k, column) in asked.into_iter().enumerate() {
+    let named = asked.into_iter().map(|c| c.trim().to_string()).filter(|c| !c.is_empty());
+    for (k, column) in named.enumerate() {
         if k == MAX_COLUMNS {
             let allowed = format!("at most {MAX_COLUMNS} columns");
             return Err(FieldError { path: "columns".into(), value: Value::Null, allowed });

@@ -14,6 +14,8 @@ const state = {
   done: false,
   sweep: null,
   sweepTable: null,
+  // the finished jobs' pages back: the `after` of each page shown after the first
+  older: [],
 };
 const plots = {};
 window.granflow = { state, plots };
@@ -105,6 +107,7 @@ function showErrors(errors) {
 }
 
 function errorsOf(response) {
+  if (response.status === 401) return [{ path: "token", allowed: refusal(response) }];
   const b = response.body || {};
   if (b.errors) return b.errors;
   if (b.error === "malformed") return [{ path: b.path, allowed: b.message }];
@@ -124,11 +127,29 @@ async function loadPresets() {
   if (select.options.length) choose();
 }
 
-// ---- jobs
+// a refused request's message, pointing at the token box when a token is wanted
+function refusal(r) {
+  if (r.status === 401) return "this server wants a token: paste it in the token box at the top right";
+  return r.body ? r.body.message : r.text;
+}
+
+// ---- jobs: the queued and running ones first, then the finished, newest first,
+// one page of 50 at a time with "older" to page back
 async function refreshJobs() {
-  const r = await api("v1/jobs?limit=50");
-  if (!r.ok) { $("spec-errors").textContent = r.body ? r.body.message : r.text; return; }
-  const rows = r.body.results.map((job) => {
+  const finishedPage = state.older.length ? `&after=${state.older[state.older.length - 1]}` : "";
+  const [active, finished] = await Promise.all([
+    api("v1/jobs?status=queued,running&limit=50"),
+    api("v1/jobs?status=succeeded,failed,canceled&limit=50" + finishedPage),
+  ]);
+  for (const r of [active, finished]) {
+    if (!r.ok) { $("jobs-note").textContent = refusal(r); return; }
+  }
+  $("jobs-note").textContent = "";
+  $("older").disabled = !finished.body.next;
+  $("newer").disabled = !state.older.length;
+  $("older").onclick = () => { state.older.push(finished.body.next); refreshJobs(); };
+  $("newer").onclick = () => { state.older.pop(); refreshJobs(); };
+  const rows = active.body.results.concat(finished.body.results).map((job) => {
     const tr = document.createElement("tr");
     const progress = job.progress ? (100 * job.progress.fraction).toFixed(1) + " %" : "";
     for (const text of [job.id, job.spec.name || "", job.status, progress]) {
@@ -141,6 +162,25 @@ async function refreshJobs() {
     return tr;
   });
   $("jobs").tBodies[0].replaceChildren(...rows);
+  refreshSweeps();
+}
+
+// the newest sweeps, each opening its table and heat map
+async function refreshSweeps() {
+  const r = await api("v1/sweeps?limit=20");
+  if (!r.ok) return;
+  const rows = r.body.results.map((s) => {
+    const tr = document.createElement("tr");
+    for (const text of [s.id, s.points, s.finished ? "finished" : "running", (100 * s.fraction).toFixed(1) + " %"]) {
+      const td = document.createElement("td");
+      td.textContent = text;
+      tr.append(td);
+    }
+    tr.classList.toggle("selected", s.id === state.sweep);
+    tr.addEventListener("click", () => watchSweep(s.id));
+    return tr;
+  });
+  $("sweeps").tBodies[0].replaceChildren(...rows);
 }
 
 async function submit() {
@@ -246,7 +286,7 @@ async function showFinal(id) {
       { label: "solid fraction", stroke: "#2a9d8f", scale: "phi" },
       { label: "Vx*", stroke: "#e76f51", scale: "v" },
       { label: "Q6", stroke: "#264653", scale: "phi" },
-    ], [{ scale: "phi", label: "φ, Q6" }, { scale: "v", side: 1, label: "Vx*" }]);
+    ], [{ label: "Z* = z/Lx" }, { scale: "phi", label: "φ, Q6" }, { scale: "v", side: 1, label: "Vx*" }]);
     plots.profiles.setData([0, 1, 2, 3].map((k) => lines.map((l) => l[k])));
   }
   const png = await fetch(`v1/jobs/${id}/results/wavelet.png`, { headers: authHeaders() });
@@ -265,7 +305,7 @@ function ensurePlot(name, element, series, axes) {
     height: 220,
     scales: { x: { time: false } },
     series,
-    axes: [{}].concat((axes || [{}]).map((a) => Object.assign({ size: 60 }, a))),
+    axes: axes.map((a) => Object.assign({ size: 60, labelSize: 20 }, a)),
   };
   plots[name] = new uPlot(opts, series.map(() => []), el);
   return plots[name];
@@ -291,11 +331,12 @@ function draw() {
   state.dirty = false;
   ensurePlot("stress", "plot-stress", [
     { label: "t*" }, { label: "P* top", stroke: "#d62828" }, { label: "P* bottom", stroke: "#1d3557" },
-  ]).setData(state.stress);
-  ensurePlot("q6", "plot-q6", [{ label: "t*" }, { label: "Q6", stroke: "#6a4c93", points: { show: true } }]).setData(state.q6);
+  ], [{ label: "t* = tγ/2" }, { label: "P* = P/(ρσ²γ²)" }]).setData(state.stress);
+  ensurePlot("q6", "plot-q6", [{ label: "t*" }, { label: "Q6", stroke: "#6a4c93", points: { show: true } }],
+    [{ label: "t* = tγ/2" }, { label: "Q6" }]).setData(state.q6);
   ensurePlot("pdf", "plot-pdf", [
     { label: "P*" }, { label: "top", stroke: "#d62828" }, { label: "bottom", stroke: "#1d3557" },
-  ]).setData(pdf(state.stress[1], state.stress[2], 60));
+  ], [{ label: "P*" }, { label: "probability density" }]).setData(pdf(state.stress[1], state.stress[2], 60));
   $("stress-count").textContent = state.stress[0].length;
   $("q6-count").textContent = state.q6[0].length;
 }
