@@ -31,6 +31,11 @@ pub const MAX_PATH_BYTES: usize = 128;
 /// table made a body of 100 MB.
 pub const MAX_COLUMNS: usize = 64;
 
+/// A gRPC status message, bytes: it travels in a header, percent-encoded (up to 3
+/// bytes each), and h2 clients take 16 KiB of headers; 50 refused points of a sweep
+/// made a message that broke the stream. Longer lists end with how many are left.
+pub const MAX_STATUS_MESSAGE: usize = 4096;
+
 /// Checks a dotted field path against the bounds: the reason it is refused, if it is.
 pub fn path_error(path: &str) -> Option<String> {
     if path.len() > MAX_PATH_BYTES {

@@ -27,10 +27,6 @@ use proto::simulations_server::{Simulations, SimulationsServer};
 /// Largest piece of a result file in one message (clients accept 4 MiB by default).
 const CHUNK: usize = 1 << 20;
 
-/// The longest status message, in bytes: a header, percent-encoded (up to 3 bytes
-/// each) within the 16 KiB that h2 clients take.
-const MAX_STATUS_MESSAGE: usize = 4096;
-
 impl From<ServiceError> for Status {
     fn from(e: ServiceError) -> Self {
         let mut message = match &e {
@@ -39,7 +35,7 @@ impl From<ServiceError> for Status {
                 let mut message = format!("{e}:");
                 for (k, error) in errors.iter().enumerate() {
                     let each = error.to_string();
-                    if message.len() + each.len() > MAX_STATUS_MESSAGE {
+                    if message.len() + each.len() > crate::bounds::MAX_STATUS_MESSAGE {
                         message += &format!(" … and {} more (HTTP's answer lists every one)", errors.len() - k);
                         break;
                     }
@@ -51,8 +47,8 @@ impl From<ServiceError> for Status {
             _ => e.to_string(),
         };
         // the message travels in a header, whose size the client bounds (16 KiB in h2)
-        if message.len() > MAX_STATUS_MESSAGE + 100 {
-            let mut end = MAX_STATUS_MESSAGE;
+        if message.len() > crate::bounds::MAX_STATUS_MESSAGE + 100 {
+            let mut end = crate::bounds::MAX_STATUS_MESSAGE;
             while !message.is_char_boundary(end) {
                 end -= 1;
             }
