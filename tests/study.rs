@@ -61,10 +61,29 @@ fn quick_paper_study_runs_reports_and_resumes() {
     // a second run finds every case complete for the same spec
     let again = study::run(&cases, &runs, 2, &|_| {}).unwrap();
     assert!(again.iter().all(|r| r.as_ref().is_ok_and(|f| f.kept)));
-    // as in a clone: a run with its summary but not its series would drop from the report
-    assert!(study::without_series(&cases, &runs, &study::ended_before(&cases, &runs)).is_empty());
+    // as in a clone: only the files .gitignore lets in are left, and the report made
+    // from them is the report made from every file
+    let kept = committed_patterns();
+    for case in &cases {
+        for entry in std::fs::read_dir(runs.join(&case.name)).unwrap() {
+            let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+            if !kept.iter().any(|(c, f)| wildcard(c, &case.name) && wildcard(f, &name)) {
+                std::fs::remove_file(runs.join(&case.name).join(&name)).unwrap();
+            }
+        }
+    }
+    let ended = study::ended_before(&cases, &runs);
+    assert!(study::without_series(&cases, &runs, &ended).is_empty());
+    let clone = out.join("clone");
+    paper::report(&runs, &clone, &ended, true).unwrap();
+    assert_eq!(std::fs::read_to_string(clone.join("README.md")).unwrap().replace("/clone", ""), readme);
+    assert_eq!(
+        std::fs::read(clone.join("statements.json")).unwrap(),
+        std::fs::read(out.join("statements.json")).unwrap()
+    );
+    // a run with its summary but not its series would drop from the report
     let leaf = cases.iter().rev().find(|c| !cases.iter().any(|d| d.starts_from().as_deref() == Some(&c.name))).unwrap();
-    std::fs::remove_file(runs.join(&leaf.name).join("final_state.xyz")).unwrap();
+    std::fs::remove_file(runs.join(&leaf.name).join("final_state.xyz.gz")).unwrap();
     let ended = study::ended_before(&cases, &runs);
     assert_eq!(study::without_series(&cases, &runs, &ended), std::slice::from_ref(&leaf.name));
     let _ = std::fs::remove_dir_all(&out);
@@ -125,4 +144,29 @@ fn the_order_melt_rule_calls_a_melting_crystal_melted() {
     assert!(solid[0].1 > 0.95, "the slab starts solid-like: {:?}", solid[0]);
     assert_eq!(classify(&solid).map(|c| c.1), Some(Phase::Melted), "{solid:?}");
     assert_eq!(classify(&solid[..2]).map(|c| c.1), Some(Phase::Ordered), "{:?}", &solid[..2]);
+}
+
+/// The (case, file) patterns of the paper study's runs that .gitignore lets in.
+fn committed_patterns() -> Vec<(String, String)> {
+    let gitignore = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/.gitignore")).unwrap();
+    let patterns: Vec<(String, String)> = gitignore
+        .lines()
+        .filter_map(|l| l.strip_prefix("!/docs/paper/runs/"))
+        .filter_map(|p| p.split_once('/'))
+        .map(|(c, f)| (c.to_string(), f.to_string()))
+        .collect();
+    assert!(patterns.len() >= 5, "{patterns:?}");
+    patterns
+}
+
+/// Whether `name` matches `pattern`, whose `*`s stand for any run of characters.
+fn wildcard(pattern: &str, name: &str) -> bool {
+    match pattern.split_once('*') {
+        None => pattern == name,
+        Some((head, tail)) => {
+            name.starts_with(head)
+                && (0..=name.len() - head.len())
+                    .any(|k| name.is_char_boundary(head.len() + k) && wildcard(tail, &name[head.len() + k..]))
+        }
+    }
 }

@@ -99,14 +99,54 @@ pub struct Finished {
     pub kept: bool,
 }
 
+/// The series a report reads beside a run's summary. Each is also kept gzipped
+/// (`NAME.gz`, a third of the size), which is what a clone of the repository has.
+pub const SERIES: [&str; 6] =
+    ["stress.csv", "stress_transducer.csv", "profiles.csv", "energy.csv", "free_times.csv", "final_state.xyz"];
+
+/// A series file as text: `path`, or else its gzipped copy `path.gz`.
+pub fn read_series(path: &Path) -> std::io::Result<String> {
+    use std::io::Read;
+    match std::fs::read_to_string(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let mut gz = path.as_os_str().to_owned();
+            gz.push(".gz");
+            let mut text = String::new();
+            flate2::read::GzDecoder::new(std::fs::File::open(gz)?).read_to_string(&mut text)?;
+            Ok(text)
+        }
+        read => read,
+    }
+}
+
+/// Writes the gzipped copy of each series of the run in `dir` that has none yet.
+fn pack(dir: &Path) -> Result<(), StudyError> {
+    use std::io::Write;
+    for name in SERIES {
+        let (path, packed) = (dir.join(name), format!("{name}.gz"));
+        if !path.exists() || dir.join(&packed).exists() {
+            continue;
+        }
+        let text = std::fs::read(&path).map_err(io(&path))?;
+        let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+        let bytes = gz.write_all(&text).and_then(|()| gz.finish()).map_err(io(&path))?;
+        results::write_atomic(dir, &packed, &bytes).map_err(io(dir))?;
+    }
+    Ok(())
+}
+
+/// Whether a series is in `dir`, as itself or gzipped.
+fn has_series(dir: &Path, name: &str) -> bool {
+    dir.join(name).exists() || dir.join(format!("{name}.gz")).exists()
+}
+
 /// The cases' files are there, complete (the summary is written last) and for the
 /// same spec: the case need not run again.
 fn kept(case: &Case, spec: &JobSpec, dir: &Path) -> Option<Finished> {
     let stored = JobSpec::from_json(&std::fs::read_to_string(dir.join("spec.json")).ok()?).ok()?;
-    // a fresh clone has the committed summaries but not the series
     let couette = case.spec.scene.kind == crate::spec::SceneKind::Couette;
     let series: &[&str] = if couette { &["stress.csv", "final_state.xyz"] } else { &["final_state.xyz"] };
-    let complete = series.iter().all(|f| dir.join(f).exists());
+    let complete = series.iter().all(|f| has_series(dir, f));
     if &stored != spec || !complete {
         return None;
     }
@@ -130,11 +170,14 @@ pub fn ended_before(cases: &[Case], runs: &Path) -> Ended {
     cases
         .iter()
         .map(|case| {
-            let start = start_of(case, cases, runs).and_then(|path| results::read_state(&path).ok());
-            kept(case, &case.spec_from(start.as_ref()), &runs.join(&case.name)).ok_or_else(|| StudyError::Case {
+            let start = start_of(case, cases, runs).and_then(|path| read_state(&path).ok());
+            let dir = runs.join(&case.name);
+            let done = kept(case, &case.spec_from(start.as_ref()), &dir).ok_or_else(|| StudyError::Case {
                 case: case.name.clone(),
                 message: "has not run with this spec".into(),
-            })
+            })?;
+            pack(&dir)?;
+            Ok(done)
         })
         .collect()
 }
@@ -149,6 +192,12 @@ pub fn without_series(cases: &[Case], runs: &Path, ended: &Ended) -> Vec<String>
         .filter(|(case, ended)| ended.is_err() && runs.join(&case.name).join("summary.json").exists())
         .map(|(case, _)| case.name.clone())
         .collect()
+}
+
+/// A state to restart from, from its file or the file's gzipped copy.
+fn read_state(path: &Path) -> Result<crate::scene::Snapshot, String> {
+    let text = read_series(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    results::read_extended_xyz(&text).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// The final state a case starts from: another case's of this study, or a file
@@ -170,11 +219,12 @@ fn run_case(
 ) -> Result<Finished, StudyError> {
     let dir = runs.join(&case.name);
     let restart = match start {
-        Some(path) => Some(results::read_state(&path).map_err(|message| StudyError::Files { path, message })?),
+        Some(path) => Some(read_state(&path).map_err(|message| StudyError::Files { path, message })?),
         None => None,
     };
     let spec = case.spec_from(restart.as_ref());
     if let Some(done) = kept(case, &spec, &dir) {
+        pack(&dir)?;
         return Ok(done);
     }
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
@@ -199,6 +249,7 @@ fn run_case(
     let mut outcome = job::run(&spec, Capacity::default(), restart.as_ref(), &mut progress)
         .map_err(|e| StudyError::Case { case: case.name.clone(), message: e.to_string() })?;
     results::write_run(&dir, &mut outcome).map_err(io(&dir))?;
+    pack(&dir)?;
     let s = &outcome.summary;
     Ok(Finished {
         name: case.name.clone(),

@@ -124,7 +124,7 @@ impl Table {
 
 fn read(dir: &Path, name: &str) -> Result<String, StudyError> {
     let path = dir.join(name);
-    std::fs::read_to_string(&path).map_err(|source| StudyError::Io { path, source })
+    super::read_series(&path).map_err(|source| StudyError::Io { path, source })
 }
 
 /// Reads the result files of the Couette run in `dir`.
@@ -151,8 +151,11 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
             .collect())
     };
     let stress = stress_rows("stress.csv")?;
-    let transducer =
-        if dir.join("stress_transducer.csv").exists() { stress_rows("stress_transducer.csv")? } else { Vec::new() };
+    let transducer = if super::has_series(dir, "stress_transducer.csv") {
+        stress_rows("stress_transducer.csv")?
+    } else {
+        Vec::new()
+    };
     let q6 = table("q6.csv")?
         .select(["t_star", "q6", "bonds", "random_reference", "solid_like"])
         .map_err(|m| bad("q6.csv", m))?
