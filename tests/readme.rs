@@ -18,7 +18,7 @@ fn the_readme_walkthrough_runs_as_written_with_a_token() {
     let root = env!("CARGO_MANIFEST_DIR");
     let readme = std::fs::read_to_string(format!("{root}/README.md")).unwrap();
     let mut lines = block(&readme, "H=\"Authorization: Bearer ${GRANFLOW_TOKEN:-}\"");
-    lines.extend(block(&readme, "curl -s -H \"$H\" -XPOST localhost:8080/v1/sweeps"));
+    lines.extend(block(&readme, "S=$(curl -s -H \"$H\" -XPOST localhost:8080/v1/sweeps"));
     assert!(lines.len() >= 20, "{lines:?}");
     let dir = std::env::temp_dir().join(format!("granflow-readme-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -38,7 +38,8 @@ fn the_readme_walkthrough_runs_as_written_with_a_token() {
     std::thread::spawn(move || logged.map_while(Result::ok).for_each(drop));
     let address = first.split_whitespace().find_map(|w| w.strip_prefix("http://")).unwrap().trim_end_matches(',');
     // each line's comment goes; a curl that fails stops the walk and says where
-    let mut script = String::from("set -e\ncurl() { command curl --fail-with-body --max-time 300 \"$@\"; }\n");
+    let mut script =
+        String::from("set -eo pipefail\ncurl() { command curl --fail-with-body --max-time 300 \"$@\"; }\n");
     for line in &lines {
         let command = line.replace("localhost:8080", address);
         let head: String = line.replace('\'', "").chars().take(60).collect();
