@@ -92,14 +92,28 @@ pub fn figure(name: &str, columns: usize, panels: &[Panel]) -> Result<Vec<u8>, S
     .map_err(|e| StudyError::Figure { figure: e.figure, message: e.message })
 }
 
+/// The share of a panel's height that its legend takes, one line per labelled
+/// series: the y range gets this much room above the data, so the legend (upper
+/// right) covers none of it.
+fn legend_room(series: &[Series]) -> f64 {
+    match series.iter().filter(|s| !s.label.is_empty()).count() {
+        0 | 1 => 0.0,
+        n => 0.07 * n as f64 + 0.04,
+    }
+}
+
 fn plot(area: &Area, caption: &str, x: &str, y: &str, series: &[Series], log_y: bool) -> Drawn {
     let all = || series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
     let x_range = span(all().map(|p| p.0));
+    // the data fill the panel below the legend's share of it
+    let room = legend_room(series);
     if log_y {
         let positive = || all().map(|p| p.1).filter(|y| *y > 0.0);
         let hi = positive().fold(f64::MIN_POSITIVE, f64::max);
         let lo = positive().fold(hi, f64::min);
-        let mut chart = frame(area, caption, 18).build_cartesian_2d(x_range, (0.5 * lo..2.0 * hi).log_scale())?;
+        let (lo, hi) = (0.5 * lo, 2.0 * hi);
+        let top = hi * (hi / lo).powf(room / (1.0 - room));
+        let mut chart = frame(area, caption, 18).build_cartesian_2d(x_range, (lo..top).log_scale())?;
         mesh(&mut chart, x, y)?;
         for s in series {
             let points: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
@@ -107,7 +121,9 @@ fn plot(area: &Area, caption: &str, x: &str, y: &str, series: &[Series], log_y: 
         }
         return labels(&mut chart, series);
     }
-    let mut chart = frame(area, caption, 18).build_cartesian_2d(x_range, span(all().map(|p| p.1)))?;
+    let y_range = span(all().map(|p| p.1));
+    let top = y_range.end + (y_range.end - y_range.start) * room / (1.0 - room);
+    let mut chart = frame(area, caption, 18).build_cartesian_2d(x_range, y_range.start..top)?;
     mesh(&mut chart, x, y)?;
     for s in series {
         draw_series(&mut chart, s, s.points.clone())?;

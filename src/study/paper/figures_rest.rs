@@ -159,33 +159,37 @@ pub(super) fn periodicity(r: &mut Report) -> Result<(), StudyError> {
         saw_panel,
     ];
     let mut spectra = Vec::new();
-    let mut spectrum_row =
-        |run: &Run, top: bool, label: &str, panel: &str, claims: (&'static str, &'static str, bool)| {
-            let dt = run.spec.observe.stress_bin_t_star;
-            let (t_star, signal) = window_signal(run, top);
-            let m = signal.len() / 2;
-            // white noise: the periodogram is exponential, so its largest of m values
-            // over its median is about ln m / ln 2
-            let white = (m as f64).ln() / std::f64::consts::LN_2;
-            let spectrum = dominant_frequency(&signal, dt);
-            if let Some(Spectrum { power, .. }) = &spectrum {
-                spectra.push(Panel::log_plot(
-                    format!("{panel} Fourier spectrum of P* beside the crystal, {label}"),
-                    "f* (cycles per unit t*)",
-                    "power",
-                    vec![Series::new("", PALETTE[1], Mark::Line, power.clone())],
-                ));
-            }
-            let prominence = spectrum.as_ref().map(|s| (s.prominence / white, s.dominant));
-            let (figure, paper, periodic) = claims;
-            let (scal, ridge) =
-                scalogram(&t_star, &signal, dt, &format!("|C(a, b)| of P* beside the crystal, {label}"));
-            scalograms.push(scal);
-            (prominence, ridge_persistence(&ridge), figure, paper, periodic)
-        };
+    let mut spectrum_row = |run: &Run,
+                            top: bool,
+                            label: &str,
+                            panels: [&str; 2],
+                            claims: (&'static str, &'static str, bool)| {
+        let [panel, scalogram_panel] = panels;
+        let dt = run.spec.observe.stress_bin_t_star;
+        let (t_star, signal) = window_signal(run, top);
+        let m = signal.len() / 2;
+        // white noise: the periodogram is exponential, so its largest of m values
+        // over its median is about ln m / ln 2
+        let white = (m as f64).ln() / std::f64::consts::LN_2;
+        let spectrum = dominant_frequency(&signal, dt);
+        if let Some(Spectrum { power, .. }) = &spectrum {
+            spectra.push(Panel::log_plot(
+                format!("{panel} Fourier spectrum of P* beside the crystal, {label}"),
+                "f* (cycles per unit t*)",
+                "power",
+                vec![Series::new("", PALETTE[1], Mark::Line, power.clone())],
+            ));
+        }
+        let prominence = spectrum.as_ref().map(|s| (s.prominence / white, s.dominant));
+        let (figure, paper, periodic) = claims;
+        let (scal, ridge) =
+            scalogram(&t_star, &signal, dt, &format!("{scalogram_panel} |C(a, b)| of P* beside the crystal, {label}"));
+        scalograms.push(scal);
+        (prominence, ridge_persistence(&ridge), figure, paper, periodic)
+    };
     let rows = [
-        spectrum_row(smooth, smooth_top, "smooth e0 0.93", "(a)", ("figs. 8a, 9b", "periodic", true)),
-        spectrum_row(steel, steel_top, "rough steel", "(b)", ("figs. 8b, 9c", "white noise", false)),
+        spectrum_row(smooth, smooth_top, "smooth e0 0.93", ["(a)", "(c)"], ("figs. 8a, 9b", "periodic", true)),
+        spectrum_row(steel, steel_top, "rough steel", ["(b)", "(d)"], ("figs. 8b, 9c", "white noise", false)),
     ];
     for (prominence, ridge, figure, paper, periodic) in rows {
         let what = if periodic { "smooth e0 0.93" } else { "rough steel" };
@@ -278,10 +282,10 @@ pub(super) fn gravity(r: &mut Report) -> Result<(), StudyError> {
             number(Some(run), |_| peak_over_mean(&bottom)),
             format!("{measured}, the second half, whole plate, largest over mean in each fifth"),
         ));
-        let [series, pdf] = stress_panels(run, false, "(c)");
+        let [series, pdf] = stress_panels(run, false, ["(c)", "(d)"]);
         r.figure(
             &format!("fig{fig}.png"),
-            format!("Fig. {fig}: gravity, bottom plate fixed, top plate at γ = 13 s⁻¹, {label}, from the first replica's crystal: (a) Y*–Z* projection at the end, (b) V*x by layer over the second half, (c) bottom-plate P* and its PDF"),
+            format!("Fig. {fig}: gravity, bottom plate fixed, top plate at γ = 13 s⁻¹, {label}, from the first replica's crystal: (a) Y*–Z* projection at the end, (b) V*x by layer over the second half, (c) bottom-plate P* and (d) its PDF"),
             2,
             &[
                 projection_panel(&run.final_state, "(a) projection at the end"),
@@ -317,14 +321,16 @@ pub(super) fn load(r: &mut Report) -> Result<(), StudyError> {
         format!("one run from r1's crystal, t* = {}", fixed(run.number(&["t_star"]).unwrap_or(f64::NAN), 2)),
     ));
     let mut panels = Vec::new();
-    for (name, title) in [("fig12-load-400N", "(a) 400 N"), ("probe-load-0.1N", "(b) 0.1 N")] {
+    for (name, titles) in
+        [("fig12-load-400N", ["(a) 400 N", "(b) 400 N"]), ("probe-load-0.1N", ["(c) 0.1 N", "(d) 0.1 N"])]
+    {
         if let Some(run) = r.run(name) {
-            panels.extend(stress_panels(run, false, title));
+            panels.extend(stress_panels(run, false, titles));
         }
     }
     r.figure(
         "fig12.png",
-        format!("Fig. 12: top plate under a constant load on a spring, bottom plate fixed, smooth e0 0.84, γ = 4 s⁻¹, from the first replica's crystal: bottom-plate P* and its PDF (a) under the paper's 400 N ({samples} samples in the second half), (b) under 0.1 N"),
+        format!("Fig. 12: top plate under a constant load on a spring, bottom plate fixed, smooth e0 0.84, γ = 4 s⁻¹, from the first replica's crystal: bottom-plate P* and its PDF (a, b) under the paper's 400 N ({samples} samples in the second half), (c, d) under 0.1 N"),
         2,
         &panels,
     )

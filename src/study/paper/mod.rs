@@ -168,19 +168,20 @@ fn shrink(spec: &mut JobSpec) {
 }
 
 /// The stress series of one plate, and its histogram with the two fits.
-fn stress_panels(run: &Run, top: bool, title: &str) -> [Panel; 2] {
+/// A plate's P* against t* and its PDF, captioned `titles` (each panel its own).
+fn stress_panels(run: &Run, top: bool, titles: [&str; 2]) -> [Panel; 2] {
     let plate = if top { "top" } else { "bottom" };
     let series: Vec<(f64, f64)> =
         run.stress.iter().map(|r| (r.t_star, if top { r.p_star_top } else { r.p_star_bottom })).collect();
     let (_, window) = window_signal(run, top);
     [
         Panel::plot(
-            format!("{title}: P* on the {plate} plate"),
+            format!("{}: P* on the {plate} plate", titles[0]),
             "t*",
             "P*",
             vec![Series::new("", PALETTE[1], Mark::Line, series)],
         ),
-        pdf_panel(&window, &format!("{title}: PDF of {plate} P*, t* > {}", tick(&run_half_t_star(run)))),
+        pdf_panel(&window, &format!("{}: PDF of {plate} P*, t* > {}", titles[1], tick(&run_half_t_star(run)))),
     ]
 }
 
