@@ -1,4 +1,4 @@
-//! The README's walk-through of the service, run as written: every `curl` line of
+//! The service's walk-through (docs/service.md), run as written: every `curl` line of
 //! its job and sweep blocks against a real `granflow serve` that wants a token, in
 //! order, with `GRANFLOW_TOKEN` set as a user would have it (only `localhost:8080`
 //! is changed, to the port the system gave the server). Each line must succeed
@@ -16,7 +16,7 @@ fn block(readme: &str, first: &str) -> Vec<String> {
 #[test]
 fn the_readme_walkthrough_runs_as_written_with_a_token() {
     let root = env!("CARGO_MANIFEST_DIR");
-    let readme = std::fs::read_to_string(format!("{root}/README.md")).unwrap();
+    let readme = std::fs::read_to_string(format!("{root}/docs/service.md")).unwrap();
     let mut lines = block(&readme, "H=\"Authorization: Bearer ${GRANFLOW_TOKEN:-}\"");
     lines.extend(block(&readme, "S=$(curl -s -H \"$H\" -XPOST localhost:8080/v1/sweeps"));
     assert!(lines.len() >= 20, "{lines:?}");
@@ -56,6 +56,6 @@ fn the_readme_walkthrough_runs_as_written_with_a_token() {
     let _ = server.kill();
     let _ = server.wait();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "a README line failed:\n{stderr}");
+    assert!(out.status.success(), "a line of docs/service.md failed:\n{stderr}");
     assert_eq!(stderr.matches(">>>").count(), lines.len(), "{stderr}");
 }

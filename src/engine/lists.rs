@@ -45,7 +45,7 @@ impl Search for Lists {
 
 impl Lists {
     /// Below this solid fraction the cells are faster (elastic box, N = 4000, the
-    /// README's performance table): a particle leaves a shell thin enough to pay
+    /// docs/performance.md's table): a particle leaves a shell thin enough to pay
     /// more often than its list saves.
     pub const PAYS_FROM: f64 = 0.43;
 

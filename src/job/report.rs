@@ -17,7 +17,7 @@ pub enum Status {
     Canceled,
 }
 
-/// Why a job failed: a stable code (README's error codes) and a message.
+/// Why a job failed: a stable code (the error codes of docs/service.md) and a message.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct ErrorReport {
     pub code: String,

@@ -21,7 +21,7 @@ const ASSETS: &[(&str, &str, &str)] = &[
 const PRESETS: &[(&str, &str)] = &[
     ("quick-couette", include_str!("../../examples/quick-couette.json")),
     ("fig3-layered", include_str!("../../examples/fig3-layered.json")),
-    // the paper's start: the figures' runs restart from this job (README, "The paper")
+    // the paper's start: the figures' runs restart from this job (README, "The paper's cases")
     ("paper-order", include_str!("../../examples/paper/order.json")),
     ("box-elastic", include_str!("../../examples/box-elastic.json")),
     ("box-cooling", include_str!("../../examples/box-cooling.json")),

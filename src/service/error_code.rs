@@ -1,6 +1,6 @@
 //! The one table of request errors: each code with its HTTP status and gRPC code.
 //! Both doors answer a `ServiceError` through it (`ServiceError::code`), and the
-//! README's table is checked against it.
+//! table of docs/service.md is checked against it.
 
 /// One row per code: `Variant => "code", HTTP status, gRPC code;`.
 macro_rules! error_codes {
@@ -53,14 +53,14 @@ error_codes! {
 mod tests {
     use super::*;
 
-    /// The README's table lists every code with its HTTP status and gRPC code.
+    /// The table of docs/service.md lists every code with its HTTP status and gRPC code.
     #[test]
     fn the_readme_table_matches_the_codes() {
-        let readme = include_str!("../../README.md");
+        let readme = include_str!("../../docs/service.md");
         for code in ErrorCode::ALL {
             let grpc = format!("{:?}", code.grpc_code());
             let row = format!("| `{}` | {} | {grpc} |", code.as_str(), code.http_status().as_u16());
-            assert!(readme.contains(&row), "README has no row {row}");
+            assert!(readme.contains(&row), "docs/service.md has no row {row}");
         }
     }
 }

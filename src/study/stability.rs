@@ -254,7 +254,7 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
          Couette cell (1000 smooth spheres, φ = 0.5, e0 = 0.84 velocity-dependent, γ = 10 s⁻¹, \
          t* = 10), of the paper's cell from its ordered state (`{ORDERED_START}`, t* = 3) or of \
          an elastic box (4000 spheres, φ = 0.45), each with a wall-time limit of {CASE_SECONDS} s. \
-         Columns: how it ended (finished, or the typed failure of README.md's error codes); \
+         Columns: how it ended (finished, or the typed failure of docs/service.md's error codes); \
          what it reached; the events per particle per unit t*; the largest overlap at a \
          collision; the energy residual (energy in − out − stored, over the initial energy); \
          hop kicks (resting particles lifted off a floor); the free times shorter than the \
