@@ -5,11 +5,10 @@
 //! the same fields on both doors. What is accepted is canceled at once. Sweeps and
 //! their tables the same way: long axis paths, many axes and columns, huge counts.
 
-use std::sync::Arc;
+mod common;
 
 use granflow::service::grpc::proto::{self, simulations_client::SimulationsClient};
-use granflow::service::server::{serve, ConnectionLimits, Listeners};
-use granflow::service::{Config, Service};
+use granflow::service::Config;
 use proptest::prelude::*;
 use proptest::test_runner::{Config as ProptestConfig, RngSeed, TestRunner};
 use serde_json::{json, Value};
@@ -91,18 +90,9 @@ fn http_paths(body: &Value) -> Vec<String> {
 #[test]
 fn both_doors_agree_on_generated_bad_input() {
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
-    let data = std::env::temp_dir().join(format!("granflow-doors-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
-    let (http_base, grpc_addr, service) = runtime.block_on(async {
-        let service: Arc<Service> = Service::start(&data, Config { workers: 1, ..Config::default() }).unwrap();
-        let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-        let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-        let addrs =
-            (format!("http://{}", http.local_addr().unwrap()), format!("http://{}", grpc.local_addr().unwrap()));
-        let listeners = Listeners { http, grpc, limits: ConnectionLimits::default() };
-        tokio::spawn(serve(listeners, service.clone(), None, std::future::pending()));
-        (addrs.0, addrs.1, service)
-    });
+    let data = common::server::data_dir("doors", "jobs");
+    let server = runtime.block_on(common::server::start(&data, Config { workers: 1, ..Config::default() }, None));
+    let (http_base, grpc_addr, service) = (server.http, server.grpc, server.service);
     let http = reqwest::Client::new();
     let grpc = runtime.block_on(SimulationsClient::connect(grpc_addr)).unwrap();
     let config = ProptestConfig {
@@ -207,19 +197,10 @@ fn table_columns() -> impl Strategy<Value = Vec<String>> {
 #[test]
 fn both_doors_agree_on_generated_sweeps_and_tables() {
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
-    let data = std::env::temp_dir().join(format!("granflow-doors-sweeps-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
-    let (http_base, grpc_addr, service) = runtime.block_on(async {
-        // no workers: accepted sweeps wait, and are canceled
-        let service: Arc<Service> = Service::start(&data, Config { workers: 0, ..Config::default() }).unwrap();
-        let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-        let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-        let addrs =
-            (format!("http://{}", http.local_addr().unwrap()), format!("http://{}", grpc.local_addr().unwrap()));
-        let listeners = Listeners { http, grpc, limits: ConnectionLimits::default() };
-        tokio::spawn(serve(listeners, service.clone(), None, std::future::pending()));
-        (addrs.0, addrs.1, service)
-    });
+    let data = common::server::data_dir("doors", "sweeps");
+    // no workers: accepted sweeps wait, and are canceled
+    let server = runtime.block_on(common::server::start(&data, Config { workers: 0, ..Config::default() }, None));
+    let (http_base, grpc_addr, service) = (server.http, server.grpc, server.service);
     let table_of = service.submit_sweep(&json!({"base": base(), "axes": {"run.seed": [1, 2]}}).to_string()).unwrap().id;
     let http = reqwest::Client::new();
     let grpc = runtime.block_on(SimulationsClient::connect(grpc_addr)).unwrap();

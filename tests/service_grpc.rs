@@ -6,24 +6,19 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use granflow::service::grpc::proto::{self, job_event::Payload, simulations_client::SimulationsClient};
-use granflow::service::server::{serve_router, ConnectionLimits};
-use granflow::service::{grpc, Config, Service};
+use granflow::service::server::ConnectionLimits;
+use granflow::service::{Config, Service};
 use serde_json::{json, Value};
 use tokio_stream::StreamExt;
 use tonic::transport::Channel;
 use tonic::Code;
 
-/// Starts the gRPC server on a fresh store; returns its address and the service.
+mod common;
+
+/// Starts the real server on a fresh store; returns its gRPC address and the service.
 async fn start(name: &str, config: Config, token: Option<&str>) -> (String, Arc<Service>) {
-    let data = std::env::temp_dir().join(format!("granflow-grpc-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
-    let service: Arc<Service> = Service::start(&data, config).expect("store opens");
-    let routes = grpc::routes(service.clone(), token.map(str::to_owned)).await.expect("services build");
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let addr = format!("http://{}", listener.local_addr().unwrap());
-    let (router, limits) = (routes.into_axum_router(), ConnectionLimits::default());
-    tokio::spawn(serve_router(listener, router, limits, std::future::pending()));
-    (addr, service)
+    let server = common::server::start(&common::server::data_dir("grpc", name), config, token).await;
+    (server.grpc, server.service)
 }
 
 async fn client(addr: &str) -> SimulationsClient<Channel> {
@@ -344,20 +339,14 @@ async fn watching_past_the_end_ends_and_bad_filters_are_refused() {
 /// once, and the server answers again as soon as they are gone.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn half_open_connections_are_closed_and_the_server_stays_healthy() {
-    use granflow::service::server::{serve, Listeners};
     use tokio::io::AsyncWriteExt;
-    let data = std::env::temp_dir().join(format!("granflow-grpc-{}-loris", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
-    let service = Service::start(&data, one_worker()).expect("store opens");
-    let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let (addr, grpc_addr) = (http.local_addr().unwrap(), grpc.local_addr().unwrap());
+    let data = common::server::data_dir("grpc", "loris");
     let limits = ConnectionLimits {
         max_connections: 64,
         header_timeout: Duration::from_millis(500),
         ..ConnectionLimits::default()
     };
-    tokio::spawn(serve(Listeners { http, grpc, limits }, service, None, std::future::pending()));
+    let (addr, grpc_addr) = addresses(&common::server::start_limited(&data, one_worker(), None, limits).await);
     let mut loris = Vec::new();
     for _ in 0..100 {
         let mut c = tokio::net::TcpStream::connect(addr).await.unwrap();
@@ -395,20 +384,14 @@ async fn half_open_connections_are_closed_and_the_server_stays_healthy() {
 /// and one that idles there is closed at the reserve's timeout.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_reserve_lets_health_checks_in_past_idle_connections() {
-    use granflow::service::server::{serve, Listeners};
-    let data = std::env::temp_dir().join(format!("granflow-grpc-{}-reserve", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
-    let service = Service::start(&data, one_worker()).expect("store opens");
-    let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let (addr, grpc_addr) = (http.local_addr().unwrap(), grpc.local_addr().unwrap());
+    let data = common::server::data_dir("grpc", "reserve");
     let limits = ConnectionLimits {
         max_connections: 16,
         header_timeout: Duration::from_secs(30),
         reserve: 4,
         reserve_timeout: Duration::from_millis(300),
     };
-    tokio::spawn(serve(Listeners { http, grpc, limits }, service, None, std::future::pending()));
+    let (addr, grpc_addr) = addresses(&common::server::start_limited(&data, one_worker(), None, limits).await);
     // idle peers take the 16 places and the 4 of the reserve on both doors
     let mut idle = Vec::new();
     for door in [addr, grpc_addr] {
@@ -444,6 +427,12 @@ async fn closed_count(cs: &mut [tokio::net::TcpStream], limit: Duration) -> usiz
         }
     }
     closed
+}
+
+/// The socket addresses of both doors, for raw TCP connections.
+fn addresses(server: &common::server::TestServer) -> (std::net::SocketAddr, std::net::SocketAddr) {
+    let addr = |url: &str| url.trim_start_matches("http://").parse().unwrap();
+    (addr(&server.http), addr(&server.grpc))
 }
 
 /// Whether the server closes `c` within `limit` (reading what it sends until then).

@@ -2,17 +2,15 @@
 //! poll to the end → results; invalid specs; unknown ids; cancel; restart of the
 //! store with queued work.
 
-use std::sync::Arc;
 use std::time::Duration;
 
-use granflow::service::{http, Config, Service};
+use granflow::service::Config;
 use serde_json::{json, Value};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
-struct Server {
-    base: String,
-    _runtime_guard: tokio::task::JoinHandle<()>,
-}
+mod common;
+
+use common::server::TestServer as Server;
 
 async fn start(data: &std::path::Path, workers: usize) -> Server {
     start_with(data, workers, None).await
@@ -23,23 +21,11 @@ async fn start_with(data: &std::path::Path, workers: usize, token: Option<&str>)
 }
 
 async fn start_config(data: &std::path::Path, config: Config, token: Option<&str>) -> Server {
-    let service: Arc<Service> = Service::start(data, config).expect("store opens");
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let base = format!("http://{}", listener.local_addr().unwrap());
-    let token = token.map(str::to_owned);
-    let handle = tokio::spawn(async move {
-        let token = token.as_deref();
-        axum::serve(listener, http::router(service, http::Access { token: token.map(str::to_owned), loopback: true }))
-            .await
-            .unwrap();
-    });
-    Server { base, _runtime_guard: handle }
+    common::server::start(data, config, token).await
 }
 
 fn data_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("granflow-http-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    common::server::data_dir("http", name)
 }
 
 fn small_box(collisions_per_particle: f64) -> Value {
@@ -77,16 +63,16 @@ async fn wait_for(client: &reqwest::Client, url: &str, done: impl Fn(&str) -> bo
 async fn submit_run_and_fetch_results() {
     let server = start(&data_dir("run"), 1).await;
     let client = reqwest::Client::new();
-    assert_eq!(client.get(format!("{}/healthz", server.base)).send().await.unwrap().status(), 200);
+    assert_eq!(client.get(format!("{}/healthz", server.http)).send().await.unwrap().status(), 200);
 
-    let r = client.post(format!("{}/v1/jobs", server.base)).json(&small_box(20.0)).send().await.unwrap();
+    let r = client.post(format!("{}/v1/jobs", server.http)).json(&small_box(20.0)).send().await.unwrap();
     assert_eq!(r.status(), 202);
     let location = r.headers()["location"].to_str().unwrap().to_string();
     let job: Value = r.json().await.unwrap();
     assert_eq!(job["status"], "queued");
     assert_eq!(location, format!("/v1/jobs/{}", job["id"].as_str().unwrap()));
 
-    let url = format!("{}{location}", server.base);
+    let url = format!("{}{location}", server.http);
     let job = wait_for(&client, &url, |s| s == "succeeded" || s == "failed").await;
     assert_eq!(job["status"], "succeeded", "{job}");
     let summary: Value = client.get(format!("{url}/results")).send().await.unwrap().json().await.unwrap();
@@ -116,7 +102,7 @@ async fn submit_run_and_fetch_results() {
     assert!(files.windows(2).all(|w| w[0]["name"].as_str() < w[1]["name"].as_str()), "by name");
 
     let list: Value = client
-        .get(format!("{}/v1/jobs?status=succeeded&limit=10", server.base))
+        .get(format!("{}/v1/jobs?status=succeeded&limit=10", server.http))
         .send()
         .await
         .unwrap()
@@ -124,7 +110,7 @@ async fn submit_run_and_fetch_results() {
         .await
         .unwrap();
     assert_eq!(list["results"].as_array().unwrap().len(), 1);
-    let metrics = client.get(format!("{}/metrics", server.base)).send().await.unwrap().text().await.unwrap();
+    let metrics = client.get(format!("{}/metrics", server.http)).send().await.unwrap().text().await.unwrap();
     assert!(metrics.contains("granflow_jobs{status=\"succeeded\"} 1"), "{metrics}");
     assert!(metrics.contains("granflow_queue_length 0") && metrics.contains("granflow_stream_subscribers 0"));
     assert_eq!(client.delete(&url).send().await.unwrap().status(), 204);
@@ -135,7 +121,7 @@ async fn submit_run_and_fetch_results() {
 async fn bad_input_is_named_and_never_queued() {
     let server = start(&data_dir("bad"), 1).await;
     let client = reqwest::Client::new();
-    let jobs = format!("{}/v1/jobs", server.base);
+    let jobs = format!("{}/v1/jobs", server.http);
     // out of range: every field with its path
     let mut spec = small_box(1.0);
     spec["scene"]["solid_fraction"] = json!(0.9);
@@ -178,14 +164,14 @@ async fn bad_input_is_named_and_never_queued() {
     assert_eq!(r.status(), 400);
     let body: Value = r.json().await.unwrap();
     assert_eq!((body["error"].as_str(), body["path"].as_str()), (Some("malformed"), Some("query")), "{body}");
-    let r = client.get(format!("{}/v1/nothing", server.base)).send().await.unwrap();
+    let r = client.get(format!("{}/v1/nothing", server.http)).send().await.unwrap();
     assert_eq!(r.status(), 404);
     assert_eq!(r.json::<Value>().await.unwrap()["error"], "not_found");
     // unknown ids
     assert_eq!(client.get(format!("{jobs}/job-99999999")).send().await.unwrap().status(), 404);
     assert_eq!(client.post(format!("{jobs}/job-99999999/cancel")).send().await.unwrap().status(), 404);
     // validate without queueing
-    let r = client.post(format!("{}/v1/jobs:validate", server.base)).json(&small_box(1.0)).send().await.unwrap();
+    let r = client.post(format!("{}/v1/jobs:validate", server.http)).json(&small_box(1.0)).send().await.unwrap();
     assert_eq!(r.status(), 200);
     assert!(r.json::<Value>().await.unwrap()["lx"].as_f64().unwrap() > 0.0);
     let list: Value = client.get(&jobs).send().await.unwrap().json().await.unwrap();
@@ -205,7 +191,7 @@ async fn cancel_reaches_a_running_solver_and_a_second_server_is_refused() {
     let client = reqwest::Client::new();
     {
         let server = start(&data, 1).await;
-        let jobs = format!("{}/v1/jobs", server.base);
+        let jobs = format!("{}/v1/jobs", server.http);
         let long: Value = client.post(&jobs).json(&small_box(1e6)).send().await.unwrap().json().await.unwrap();
         let url = format!("{jobs}/{}", long["id"].as_str().unwrap());
         wait_for(&client, &url, |s| s == "running").await;
@@ -290,8 +276,8 @@ async fn event_stream_replays_and_resumes_without_gaps() {
     let client = reqwest::Client::new();
     let spec = small_couette(4.0, json!({"q6": {"every_t_star": 0.5}}));
     let job: Value =
-        client.post(format!("{}/v1/jobs", server.base)).json(&spec).send().await.unwrap().json().await.unwrap();
-    let events_url = format!("{}/v1/jobs/{}/events", server.base, job["id"].as_str().unwrap());
+        client.post(format!("{}/v1/jobs", server.http)).json(&spec).send().await.unwrap().json().await.unwrap();
+    let events_url = format!("{}/v1/jobs/{}/events", server.http, job["id"].as_str().unwrap());
     // live, from the start
     let live = read_events(&client, &events_url, None).await;
     let ids: Vec<u64> = live.iter().map(|e| e.id).collect();
@@ -321,23 +307,23 @@ async fn event_stream_replays_and_resumes_without_gaps() {
     let mut restart = spec.clone();
     restart["scene"]["initial"] = json!({"kind": "restart", "job": job["id"]});
     restart["run"]["until"] = json!({"t_star": 1.0});
-    let r = client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap();
+    let r = client.post(format!("{}/v1/jobs", server.http)).json(&restart).send().await.unwrap();
     assert_eq!(r.status(), 202);
     let next: Value = r.json().await.unwrap();
-    let url = format!("{}/v1/jobs/{}", server.base, next["id"].as_str().unwrap());
+    let url = format!("{}/v1/jobs/{}", server.http, next["id"].as_str().unwrap());
     let done = wait_for(&client, &url, |s| s == "succeeded" || s == "failed").await;
     assert_eq!(done["status"], "succeeded", "{done}");
     restart["scene"]["initial"] = json!({"kind": "restart", "path": "/etc/passwd"});
-    assert_eq!(client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap().status(), 422);
+    assert_eq!(client.post(format!("{}/v1/jobs", server.http)).json(&restart).send().await.unwrap().status(), 422);
     restart["scene"]["initial"] = json!({"kind": "restart", "job": "job-99999999"});
-    assert_eq!(client.post(format!("{}/v1/jobs", server.base)).json(&restart).send().await.unwrap().status(), 422);
+    assert_eq!(client.post(format!("{}/v1/jobs", server.http)).json(&restart).send().await.unwrap().status(), 422);
     // a finished job whose state does not fit the spec is refused at submit and at
     // validation, the reason named (it was accepted, then failed with `scene`)
     let mut other = restart.clone();
     other["scene"]["initial"] = json!({"kind": "restart", "job": job["id"]});
     other["scene"]["particles"] = json!(400);
     for route in ["/v1/jobs", "/v1/jobs:validate"] {
-        let r = client.post(format!("{}{route}", server.base)).json(&other).send().await.unwrap();
+        let r = client.post(format!("{}{route}", server.http)).json(&other).send().await.unwrap();
         assert_eq!(r.status(), 422, "{route}");
         let body: Value = r.json().await.unwrap();
         assert_eq!(body["errors"][0]["path"], "scene.initial", "{body}");
@@ -355,7 +341,7 @@ async fn event_stream_replays_and_resumes_without_gaps() {
 async fn requests_from_another_origin_are_refused() {
     let server = start(&data_dir("origin"), 0).await;
     let client = reqwest::Client::new();
-    let jobs = format!("{}/v1/jobs", server.base);
+    let jobs = format!("{}/v1/jobs", server.http);
     let spec = small_box(1.0).to_string();
     let evil = client
         .post(&jobs)
@@ -378,12 +364,12 @@ async fn requests_from_another_origin_are_refused() {
     assert_eq!(form.status(), 403);
     let null = client.post(&jobs).header("origin", "null").body(spec.clone()).send().await.unwrap();
     assert_eq!(null.status(), 403);
-    let port = server.base.rsplit(':').next().unwrap();
+    let port = server.http.rsplit(':').next().unwrap();
     let rebound = client.get(&jobs).header("host", format!("evil.example:{port}")).send().await.unwrap();
     assert_eq!(rebound.status(), 403);
     let listed: Value = client.get(&jobs).send().await.unwrap().json().await.unwrap();
     assert_eq!(listed["results"], json!([]), "nothing was queued");
-    let own = client.post(&jobs).header("origin", &server.base).body(spec.clone()).send().await.unwrap();
+    let own = client.post(&jobs).header("origin", &server.http).body(spec.clone()).send().await.unwrap();
     assert_eq!(own.status(), 202);
     let local = client.get(&jobs).header("host", format!("localhost:{port}")).send().await.unwrap();
     assert_eq!(local.status(), 200);
@@ -399,14 +385,14 @@ async fn a_stalled_subscriber_slows_neither_the_solver_nor_other_subscribers() {
     // from the solver would stop here
     let spec = small_couette(150.0, json!({"stress_bin_t_star": 0.0005}));
     let job: Value =
-        client.post(format!("{}/v1/jobs", server.base)).json(&spec).send().await.unwrap().json().await.unwrap();
-    let url = format!("{}/v1/jobs/{}", server.base, job["id"].as_str().unwrap());
+        client.post(format!("{}/v1/jobs", server.http)).json(&spec).send().await.unwrap().json().await.unwrap();
+    let url = format!("{}/v1/jobs/{}", server.http, job["id"].as_str().unwrap());
     // a raw connection with a small receive buffer (no autotuning), so what it does
     // not read stays on the server
     let socket = tokio::net::TcpSocket::new_v4().unwrap();
     socket.set_recv_buffer_size(4096).unwrap();
-    let mut stalled = socket.connect(server.base.trim_start_matches("http://").parse().unwrap()).await.unwrap();
-    let path = url.trim_start_matches(&server.base);
+    let mut stalled = socket.connect(server.http.trim_start_matches("http://").parse().unwrap()).await.unwrap();
+    let path = url.trim_start_matches(&server.http);
     let request = format!("GET {path}/events HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n");
     stalled.write_all(request.as_bytes()).await.unwrap();
 
@@ -420,7 +406,7 @@ async fn a_stalled_subscriber_slows_neither_the_solver_nor_other_subscribers() {
     // and that subscriber's stream is really held back (not all in socket buffers):
     // it is still open, waiting for its reader
     tokio::time::sleep(Duration::from_millis(300)).await;
-    let metrics = client.get(format!("{}/metrics", server.base)).send().await.unwrap().text().await.unwrap();
+    let metrics = client.get(format!("{}/metrics", server.http)).send().await.unwrap().text().await.unwrap();
     assert!(metrics.contains("granflow_stream_subscribers 1"), "{metrics}");
 
     // the stalled one, read at last, catches up from the store: the same events
@@ -452,7 +438,7 @@ fn dechunk(raw: &[u8]) -> String {
 async fn a_hundred_concurrent_submissions() {
     let server = start(&data_dir("many"), 2).await;
     let client = reqwest::Client::new();
-    let jobs = format!("{}/v1/jobs", server.base);
+    let jobs = format!("{}/v1/jobs", server.http);
     let posts = (0..100).map(|_| {
         let (client, jobs) = (client.clone(), jobs.clone());
         tokio::spawn(async move {
@@ -478,8 +464,8 @@ async fn a_hundred_concurrent_submissions() {
 async fn a_token_guards_everything_but_health() {
     let server = start_with(&data_dir("auth"), 1, Some("s3cret")).await;
     let client = reqwest::Client::new();
-    assert_eq!(client.get(format!("{}/healthz", server.base)).send().await.unwrap().status(), 200);
-    let jobs = format!("{}/v1/jobs", server.base);
+    assert_eq!(client.get(format!("{}/healthz", server.http)).send().await.unwrap().status(), 200);
+    let jobs = format!("{}/v1/jobs", server.http);
     let refused = client.get(&jobs).send().await.unwrap();
     assert_eq!(refused.status(), 401);
     // the answer says what it wants (RFC 6750)
@@ -498,7 +484,7 @@ async fn a_token_guards_everything_but_health() {
 async fn both_doors_refuse_the_same_specs_with_the_same_errors() {
     let server = start(&data_dir("doors"), 1).await;
     let client = reqwest::Client::new();
-    let (jobs, validate) = (format!("{}/v1/jobs", server.base), format!("{}/v1/jobs:validate", server.base));
+    let (jobs, validate) = (format!("{}/v1/jobs", server.http), format!("{}/v1/jobs:validate", server.http));
     let couette = |extra: Value| {
         let mut spec = json!({"scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
                                         "wall_spheres_per_side": 8, "shear_rate": 10.0},
@@ -554,7 +540,7 @@ async fn operator_limits_are_named_at_submit_and_applied() {
     let capacity = granflow::spec::Capacity { max_particles: 1000, max_job_seconds: Some(5.0) };
     let server = start_config(&data_dir("limits"), Config { workers: 1, capacity, ..Config::default() }, None).await;
     let client = reqwest::Client::new();
-    let jobs = format!("{}/v1/jobs", server.base);
+    let jobs = format!("{}/v1/jobs", server.http);
     let mut big = small_box(1.0);
     big["scene"]["particles"] = json!(2000);
     big["run"]["max_wall_seconds"] = json!(60.0);
@@ -578,7 +564,7 @@ async fn a_link_among_the_results_is_not_served() {
     let server = start(&data, 1).await;
     let client = reqwest::Client::new();
     let job: Value = client
-        .post(format!("{}/v1/jobs", server.base))
+        .post(format!("{}/v1/jobs", server.http))
         .json(&small_box(1.0))
         .send()
         .await
@@ -587,7 +573,7 @@ async fn a_link_among_the_results_is_not_served() {
         .await
         .unwrap();
     let id = job["id"].as_str().unwrap();
-    let url = format!("{}/v1/jobs/{id}", server.base);
+    let url = format!("{}/v1/jobs/{id}", server.http);
     wait_for(&client, &url, |s| s == "succeeded").await;
     let dir = data.join("jobs").join(id);
     std::os::unix::fs::symlink(dir.join("energy.csv"), dir.join("link.csv")).unwrap();
@@ -604,7 +590,7 @@ async fn cancelled_jobs_free_their_places_in_the_queue() {
     let config = Config { workers: 1, queue: 2, ..Config::default() };
     let server = start_config(&data_dir("queue"), config, None).await;
     let client = reqwest::Client::new();
-    let jobs = format!("{}/v1/jobs", server.base);
+    let jobs = format!("{}/v1/jobs", server.http);
     let submit = || client.post(&jobs).json(&small_box(1e6)).send();
     let running: Value = submit().await.unwrap().json().await.unwrap();
     wait_for(&client, &format!("{jobs}/{}", running["id"].as_str().unwrap()), |s| s == "running").await;
@@ -630,7 +616,7 @@ async fn a_result_write_that_fails_fails_its_job_and_the_server_goes_on() {
     let data = data_dir("unwritable");
     let server = start(&data, 1).await;
     let client = reqwest::Client::new();
-    let jobs = format!("{}/v1/jobs", server.base);
+    let jobs = format!("{}/v1/jobs", server.http);
     let submit = |spec: Value| {
         let request = client.post(&jobs).json(&spec);
         async move { request.send().await.unwrap().json::<Value>().await.unwrap()["id"].as_str().unwrap().to_string() }
@@ -660,7 +646,7 @@ async fn a_result_write_that_fails_fails_its_job_and_the_server_goes_on() {
 async fn the_openapi_document_covers_every_route() {
     let server = start(&data_dir("openapi"), 1).await;
     let client = reqwest::Client::new();
-    let r = client.get(format!("{}/v1/openapi.json", server.base)).send().await.unwrap();
+    let r = client.get(format!("{}/v1/openapi.json", server.http)).send().await.unwrap();
     assert_eq!(r.status(), 200);
     let doc: Value = r.json().await.unwrap();
     assert_eq!(doc["openapi"], "3.1.0");
@@ -679,7 +665,7 @@ async fn the_openapi_document_covers_every_route() {
     }
     assert!(routes >= 11, "{routes} routes read from http.rs");
     for (path, operations) in paths {
-        let url = format!("{}{}", server.base, path.replace("{id}", "job-nope").replace("{file}", "x.csv"));
+        let url = format!("{}{}", server.http, path.replace("{id}", "job-nope").replace("{file}", "x.csv"));
         for (method, _) in operations.as_object().unwrap() {
             let request = match method.as_str() {
                 "get" => client.get(&url),
@@ -697,7 +683,7 @@ async fn the_openapi_document_covers_every_route() {
         }
     }
     // the list's status filter names a status it does not know
-    let r = client.get(format!("{}/v1/jobs?status=running,bogus", server.base)).send().await.unwrap();
+    let r = client.get(format!("{}/v1/jobs?status=running,bogus", server.http)).send().await.unwrap();
     assert_eq!(r.status(), 422);
     let body: Value = r.json().await.unwrap();
     assert_eq!(

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod server;
+
 use granflow::job::{self, Control, Outcome};
 use granflow::spec::{Capacity, JobSpec};
 
