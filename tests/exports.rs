@@ -77,3 +77,38 @@ fn independent_readers_see_exactly_what_the_run_wrote() {
     assert_eq!(&omega[..grains], &spins[..]);
     assert!(spins.iter().any(|w| w.iter().any(|x| *x != 0.0)), "rough spheres spin");
 }
+
+/// `summary.json` is typed both ways: a run's summary reads back as the `Summary` it
+/// was written from, to the bit, and every summary committed under `docs/` (the
+/// paper study's, the other studies') reads as one, so a renamed field fails here.
+#[test]
+fn summaries_read_back_typed() {
+    let dir = std::env::temp_dir().join(format!("granflow-summary-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let spec = common::spec(serde_json::json!({
+        "scene": {"kind": "couette", "particles": 300, "solid_fraction": 0.4, "gap": 0.024,
+                  "wall_spheres_per_side": 8, "shear_rate": 10.0, "temperature": 1e-3},
+        "material": {"friction": 0.2},
+        "run": {"until": {"t_star": 1.0}}
+    }));
+    let mut outcome =
+        granflow::job::run(&spec, granflow::spec::Capacity::default(), None, &mut |_| granflow::job::Control::Continue)
+            .unwrap();
+    granflow::store::results::write_run(&dir, &mut outcome).unwrap();
+    let read = granflow::store::results::read_summary(&dir).unwrap();
+    assert_eq!(serde_json::to_string(&read).unwrap(), serde_json::to_string(&outcome.summary).unwrap());
+    assert_eq!(read.stress.as_ref().map(|s| s.top.mean), outcome.summary.stress.as_ref().map(|s| s.top.mean));
+    let _ = std::fs::remove_dir_all(&dir);
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs");
+    let mut read = 0;
+    for runs in ["paper/runs", "studies/stability-runs", "studies/order-melt-runs"] {
+        for entry in std::fs::read_dir(root.join(runs)).unwrap() {
+            let run = entry.unwrap().path();
+            if run.join("summary.json").exists() {
+                granflow::store::results::read_summary(&run).unwrap_or_else(|e| panic!("{e}"));
+                read += 1;
+            }
+        }
+    }
+    assert!(read >= 100, "{read} committed summaries");
+}

@@ -24,7 +24,7 @@ pub struct ErrorReport {
     pub message: String,
 }
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct EnergyReport {
     /// at the end, J
     pub translational: f64,
@@ -44,7 +44,7 @@ pub struct EnergyReport {
     pub residual: f64,
 }
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct OverlapReport {
     pub corrections: u64,
     pub max_relative: f64,
@@ -54,7 +54,7 @@ pub struct OverlapReport {
     pub hop_kicks: u64,
 }
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct AveragingWindow {
     pub from_t: f64,
     pub to_t: f64,
@@ -63,7 +63,7 @@ pub struct AveragingWindow {
 }
 
 /// `summary.json` (DESIGN.md section 8).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Summary {
     pub name: Option<String>,
     pub status: Status,
@@ -73,9 +73,12 @@ pub struct Summary {
     pub collisions: u64,
     pub wall_collisions: u64,
     pub cell_crossings: u64,
-    /// shell exits, each a rebuild of a neighbour list
+    /// shell exits, each a rebuild of a neighbour list (0 in summaries written
+    /// before the lists were)
+    #[serde(default)]
     pub list_rebuilds: u64,
     /// the neighbour lists' shell width s in σ (none: the cells were searched)
+    #[serde(default)]
     pub neighbour_shell: Option<f64>,
     pub stale_predictions: u64,
     /// rescans of the particles beside sliding faces or moving plates
@@ -123,13 +126,13 @@ pub struct Summary {
     pub progress: ProgressReport,
 }
 
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct ProgressReport {
     pub windows: Vec<Window>,
     pub cluster: Option<Cluster>,
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct TransducerSummary {
     /// m
     pub diameter: f64,
@@ -139,7 +142,7 @@ pub struct TransducerSummary {
     pub bottom: PlateStress,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct LoadSummary {
     /// W/A, the stress the load imposes, Pa; and in P*
     pub imposed_stress: f64,
@@ -156,7 +159,7 @@ pub struct LoadSummary {
     pub delayed_displacement: f64,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct FreeTimeSummary {
     /// s
     pub mean: f64,
@@ -164,7 +167,7 @@ pub struct FreeTimeSummary {
     pub shorter_than_contact: f64,
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct StressSummary {
     pub top: PlateStress,
     pub bottom: PlateStress,
@@ -172,7 +175,7 @@ pub struct StressSummary {
     pub weight_star: f64,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Q6Summary {
     pub initial: Option<f64>,
     #[serde(rename = "final")]
@@ -225,7 +228,7 @@ impl Summary {
 }
 
 /// One row of `energy.csv` and `temperature.csv`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct SeriesRow {
     pub t: f64,
     /// pair collisions so far
@@ -253,7 +256,7 @@ pub struct Q6Row {
 }
 
 /// One row of `profiles.csv`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct ProfileRow {
     pub t_star: f64,
     pub z_star: f64,

@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct GaussianFit {
     pub mean: f64,
     pub std: f64,
@@ -14,7 +14,7 @@ pub struct GaussianFit {
 }
 
 /// p(x) = exp(−(x − shift)/scale)/scale for x ≥ shift.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct ExponentialFit {
     pub shift: f64,
     pub scale: f64,
@@ -22,7 +22,7 @@ pub struct ExponentialFit {
     pub ks: f64,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Family {
     Gaussian,

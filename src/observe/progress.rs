@@ -31,7 +31,7 @@ pub const BUDGET_JUDGED_AFTER: f64 = 0.25;
 pub const BUDGET_OVERRUN: f64 = 2.0;
 
 /// One completed window.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Window {
     /// time at its end, s
     pub t_end: f64,
@@ -46,7 +46,7 @@ pub struct Window {
 
 /// Where the collisions of the last window gather: the fewest particles that took
 /// part in half of them, their count, centre and extent in z.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Cluster {
     pub particles: usize,
     pub fraction_of_particles: f64,

@@ -93,7 +93,7 @@ impl WallStress {
 }
 
 /// Statistics of one plate's P* signal.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct PlateStress {
     pub mean: f64,
     pub std: f64,

@@ -16,7 +16,7 @@ use crate::spec::{
 };
 
 /// What `granflow validate` prints and `summary.json` keeps under `scene`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Derived {
     pub kind: SceneKind,
     pub particles: u64,

@@ -97,6 +97,13 @@ pub fn write_run(dir: &Path, outcome: &mut Outcome) -> io::Result<()> {
     write(dir, outcome)
 }
 
+/// The `summary.json` of the run in `dir`, typed: what `write_run` wrote, read back.
+pub fn read_summary(dir: &Path) -> Result<crate::job::Summary, String> {
+    let file = dir.join("summary.json");
+    let text = fs::read_to_string(&file).map_err(|e| format!("cannot read {}: {e}", file.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))
+}
+
 /// A state to restart from: a `final_state.xyz`, its errors naming the file.
 pub fn read_state(file: &Path) -> Result<Snapshot, String> {
     let text = fs::read_to_string(file).map_err(|e| format!("cannot read {}: {e}", file.display()))?;
