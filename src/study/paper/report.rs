@@ -78,7 +78,7 @@ pub(super) fn markdown(r: &Report, ended: &Ended, quick: bool, out: &Path) -> St
     let (cpu, runs) = ended.iter().flatten().fold((0.0, 0), |(s, n), f| (s + f.wall_seconds, n + 1));
     let _ = writeln!(
         md,
-        "Regenerate with `cargo run --release -- study paper --out {}` (on this 2-core machine the {runs} runs took {:.0} CPU-minutes, run two at a time; finished runs are kept and not rerun, and `--only PREFIX` runs some of them). Each figure's case restarts from the crystal of an ordering run, as the paper's section 3.1 does. The base specs are in `examples/paper/`; each run's spec, summary, Q6 series and mean profile are in `runs/`, the stress series of the central test as Parquet, and the table below as data in `statements.json`.\n",
+        "Regenerate with `cargo run --release -- study paper --out {}` (on this 2-core machine the {runs} runs took {:.0} CPU-minutes, run two at a time; finished runs are kept and not rerun, and `--only PREFIX` runs some of them). Each figure's case restarts from the crystal of an ordering run, as the paper's section 3.1 does. The base specs are in `examples/paper/`; each run's spec, summary, Q6 series and mean profile are in `runs/` with the series this report reads, gzipped (`*.csv.gz`, `final_state.xyz.gz`: a clone regenerates the report from them with `--report-only`), and the table below as data in `statements.json`.\n",
         out.display(),
         cpu / 60.0
     );
