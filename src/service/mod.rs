@@ -10,22 +10,20 @@ pub mod grpc;
 pub mod http;
 pub mod server;
 pub mod sweeps;
+mod worker;
 
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 pub use error_code::ErrorCode;
 
-use crate::job::{self, Control, ErrorReport, Progress};
-use crate::scene::init::PackingError;
-use crate::scene::SceneError;
 use crate::spec::{Capacity, FieldError, InitialSpec, JobSpec, ParseError};
-use crate::store::events::{Done, JobEvent, StressBatch};
-use crate::store::jobs::{Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent};
+use crate::store::events::{Done, JobEvent};
+use crate::store::jobs::{JobRecord, JobStatus, Store, StoreError, StoredEvent};
 use crate::store::results;
 
 /// Every way a request can fail; each has one code of `ErrorCode`'s table.
@@ -98,24 +96,6 @@ pub struct Service {
     workers: Mutex<Vec<JoinHandle<()>>>,
 }
 
-/// The longest a worker waits for work before it looks again (submits here ring it
-/// at once, and on a shared store so do other servers' NOTIFYs).
-const POLL: Duration = Duration::from_secs(1);
-
-/// The pause before a job whose start the store could not record is tried again.
-const RETRY_START: Duration = Duration::from_secs(1);
-
-/// The longest pause between two tries to write a finished run's results or end
-/// (a full disk, a lost database): the run is not lost while they fail.
-const RETRY_MAX: Duration = Duration::from_secs(30);
-
-/// Whether an I/O error is a full disk or quota (ENOSPC, EDQUOT), which room made
-/// later cures; the writers' errors keep the OS's text when they wrap it.
-fn out_of_room(e: &std::io::Error) -> bool {
-    matches!(e.raw_os_error(), Some(28 | 122))
-        || ["os error 28)", "os error 122)"].iter().any(|t| e.to_string().contains(t))
-}
-
 /// Events a stream reads at once.
 const BATCH: usize = 500;
 
@@ -146,7 +126,7 @@ impl Service {
         let host = std::fs::read_to_string("/etc/hostname").map_or_else(|_| "host".into(), |h| h.trim().to_string());
         let handles = (0..config.workers)
             .map(|k| {
-                let pool = Pool {
+                let pool = worker::Pool {
                     name: format!("{host}:{}:{k}", std::process::id()),
                     store: service.store.clone(),
                     cancels: service.cancels.clone(),
@@ -460,264 +440,4 @@ pub(crate) async fn blocking<T: Send + 'static>(
     f: impl FnOnce() -> Result<T, ServiceError> + Send + 'static,
 ) -> Result<T, ServiceError> {
     tokio::task::spawn_blocking(f).await.unwrap_or_else(|e| Err(ServiceError::Internal(e.to_string())))
-}
-
-/// What every worker thread shares, and its own name in the store.
-struct Pool {
-    name: String,
-    store: Arc<dyn Store>,
-    cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
-    stopping: Arc<AtomicBool>,
-    capacity: Capacity,
-    lease: Duration,
-}
-
-impl Pool {
-    /// Claims jobs from the store and runs them to the end, until shutdown.
-    fn work(&self) {
-        while !self.stopping.load(Ordering::Relaxed) {
-            let record = match self.store.claim(&self.name, self.lease) {
-                Ok(Some(record)) => record,
-                Ok(None) => {
-                    self.store.wait_for_work(POLL);
-                    continue;
-                }
-                // a claim the store cannot record (a full disk, a lost database)
-                // leaves the job waiting; try again a little later
-                Err(e) => {
-                    tracing::warn!(worker = %self.name, error = %e, "cannot claim a job");
-                    std::thread::sleep(RETRY_START);
-                    continue;
-                }
-            };
-            let id = record.id.clone();
-            let flag = self.cancels.lock().unwrap_or_else(|e| e.into_inner()).entry(id.clone()).or_default().clone();
-            let lost = AtomicBool::new(false);
-            let (ended, ending) = std::sync::mpsc::channel::<()>();
-            std::thread::scope(|scope| {
-                scope.spawn(|| self.keep_lease(&id, &flag, &lost, ending));
-                // whatever an interrupted earlier attempt wrote here goes first
-                let _ = std::fs::remove_dir_all(self.store.scratch(&id));
-                let job =
-                    Job { store: self.store.as_ref(), worker: &self.name, record: &record, stopping: &self.stopping };
-                let run = || job.run(&flag, &lost, &self.stopping, self.capacity);
-                if let Err(panic) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
-                    job.fail_panicked(panic.as_ref());
-                }
-                drop(ended);
-            });
-            // a finished job needs no cancel flag: keep the map to the live jobs
-            self.cancels.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
-        }
-    }
-
-    /// Renews the job's lease until the run ends (`ending` disconnects); a cancel
-    /// asked on any server, or a lease lost, stops the run.
-    fn keep_lease(&self, id: &str, cancel: &AtomicBool, lost: &AtomicBool, ending: std::sync::mpsc::Receiver<()>) {
-        let every = (self.lease / 5).min(Duration::from_secs(1));
-        while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = ending.recv_timeout(every) {
-            match self.store.heartbeat(id, &self.name, self.lease) {
-                Ok(Heartbeat::Held { cancel: true }) => cancel.store(true, Ordering::Relaxed),
-                Ok(Heartbeat::Held { cancel: false }) => {}
-                Ok(Heartbeat::Lost) => {
-                    tracing::warn!(job = id, worker = %self.name, "lease lost: the run stops and writes nothing");
-                    lost.store(true, Ordering::Relaxed);
-                    cancel.store(true, Ordering::Relaxed);
-                    return;
-                }
-                Err(e) => tracing::warn!(job = id, error = %e, "cannot renew the lease"),
-            }
-        }
-    }
-}
-
-/// One claimed job and who holds it: every store write of its run names the worker.
-struct Job<'a> {
-    store: &'a dyn Store,
-    worker: &'a str,
-    record: &'a JobRecord,
-    /// the server is stopping: a write that keeps failing is left to the next start
-    stopping: &'a AtomicBool,
-}
-
-/// A store write while a job runs has no request to fail (it is long answered):
-/// its error is logged.
-fn logged<T>(id: &str, what: &str, result: Result<T, StoreError>) {
-    if let Err(e) = result {
-        tracing::warn!(job = id, what, error = %e, "store write failed");
-    }
-}
-
-impl Job<'_> {
-    /// A job whose run panicked (a bug) fails with `internal` and the panic's
-    /// message; its worker goes on with the next.
-    fn fail_panicked(&self, panic: &(dyn std::any::Any + Send)) {
-        let what: String = panic
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| panic.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "a panic without a message".into());
-        tracing::error!(job = %self.record.id, panic = %what, "the run panicked");
-        let message = format!("the run panicked: {what}");
-        self.fail(ErrorCode::Internal.as_str(), message);
-    }
-
-    fn fail(&self, code: &str, message: String) {
-        let error = ErrorReport { code: code.into(), message };
-        self.finish(JobStatus::Failed, Some(&error), &[]);
-    }
-
-    /// Writes the run's end until the store takes it, so that a full disk or a lost
-    /// database does not leave a finished job `running` and then run it again as
-    /// crashed: its stream ends once the end is written.
-    fn finish(&self, status: JobStatus, error: Option<&ErrorReport>, last_events: &[JobEvent]) {
-        let id = &self.record.id;
-        let retry = |e: &StoreError| !matches!(e, StoreError::LeaseLost(_));
-        let _ = self.until_written("finish", retry, || self.store.finish(id, self.worker, status, error, last_events));
-    }
-
-    /// Tries `write` with growing pauses while its error is one to `retry` and the
-    /// server is not stopping (then the job runs again at the next start); each
-    /// failure is logged.
-    fn until_written<E: std::fmt::Display>(
-        &self,
-        what: &str,
-        retry: impl Fn(&E) -> bool,
-        mut write: impl FnMut() -> Result<(), E>,
-    ) -> Result<(), E> {
-        let mut pause = RETRY_START;
-        loop {
-            let Err(e) = write() else { return Ok(()) };
-            let again = retry(&e) && !self.stopping.load(Ordering::Relaxed);
-            tracing::warn!(job = %self.record.id, what, error = %e, again, "store write failed");
-            if !again {
-                return Err(e);
-            }
-            std::thread::sleep(pause);
-            pause = (pause * 2).min(RETRY_MAX);
-        }
-    }
-
-    fn run(&self, cancel: &AtomicBool, lost: &AtomicBool, stopping: &AtomicBool, capacity: Capacity) {
-        let (store, worker, id) = (self.store, self.worker, &self.record.id);
-        let spec: JobSpec = match serde_json::from_value(self.record.spec.clone()) {
-            Ok(s) => s,
-            Err(e) => return self.fail("invalid_spec", e.to_string()),
-        };
-        tracing::info!(job = %id, worker, "running");
-        let mut last = Instant::now();
-        let mut streamed_stress = 0;
-        // the fraction reached, for the last word of a run that did not finish
-        let mut fraction_reached = 0.0;
-        let mut on_progress = |u: &job::Update| {
-            let p = &u.progress;
-            fraction_reached = p.fraction;
-            let mut events = Vec::new();
-            if !u.stress.is_empty() {
-                events.push(JobEvent::Stress(StressBatch::new(u.stress)));
-                streamed_stress += u.stress.len();
-            }
-            events.extend(u.q6.iter().map(|q| JobEvent::Q6(*q)));
-            if last.elapsed().as_secs_f64() >= 0.25 {
-                last = Instant::now();
-                logged(id, "set_progress", store.set_progress(id, worker, p));
-                events.push(JobEvent::Progress(*p));
-            }
-            logged(id, "append_events", store.append_events(id, worker, &events));
-            if cancel.load(Ordering::Relaxed) || stopping.load(Ordering::Relaxed) {
-                Control::Cancel
-            } else {
-                Control::Continue
-            }
-        };
-        // a restart continues from another job's final state
-        let restart = match &spec.scene.initial {
-            InitialSpec::Restart { job: Some(from), .. } => {
-                let file = store.result(from, "final_state.xyz");
-                let text = match file {
-                    Ok(Some(bytes)) => String::from_utf8_lossy(&bytes).into_owned(),
-                    Ok(None) => return self.fail("restart", format!("job {from} has no final_state.xyz")),
-                    Err(e) => return self.fail("restart", format!("job {from}: {e}")),
-                };
-                match results::read_extended_xyz(&text) {
-                    Ok(snapshot) => Some(snapshot),
-                    Err(e) => return self.fail("restart", format!("job {from}: final_state.xyz: {e}")),
-                }
-            }
-            _ => None,
-        };
-        // interrupted by shutdown, not by its owner: it runs again at the next start
-        let requeue = || logged(id, "requeue", store.requeue(id, worker, "server stopped"));
-        // interrupted by shutdown and not also cancelled by its owner
-        let interrupted = || stopping.load(Ordering::Relaxed) && !cancel.load(Ordering::Relaxed);
-        let outcome = job::run(&spec, capacity, restart.as_ref(), &mut on_progress);
-        // another worker holds the job now: this run's end is not its to write
-        if lost.load(Ordering::Relaxed) {
-            return;
-        }
-        let mut outcome = match outcome {
-            Ok(o) => o,
-            // stopped while it packed: no run to write
-            Err(SceneError::Packing(PackingError::Stopped)) if interrupted() => return requeue(),
-            Err(SceneError::Packing(PackingError::Stopped)) => return self.finish(JobStatus::Canceled, None, &[]),
-            Err(e) => return self.fail("scene", e.to_string()),
-        };
-        if interrupted() && outcome.summary.status == job::Status::Canceled {
-            return requeue();
-        }
-        // a full disk: the run waits in memory for room; a half-written try leaves nothing
-        let dir = store.scratch(id);
-        let write = || {
-            results::write_run(&dir, &mut outcome).inspect_err(|_| {
-                let _ = std::fs::remove_dir_all(&dir);
-            })
-        };
-        if let Err(e) = self.until_written("results", out_of_room, write) {
-            return self.fail("store", format!("cannot write the results to {}: {e}", dir.display()));
-        }
-        if let Err(e) = store.keep_results(id, worker) {
-            return self.fail("store", format!("cannot keep the results of {id}: {e}"));
-        }
-        let status = JobStatus::from(outcome.summary.status);
-        let error = outcome.summary.error.clone();
-        // the last word on progress is the run's own
-        let progress = Progress::finished(&outcome.summary, fraction_reached);
-        logged(id, "set_progress", store.set_progress(id, worker, &progress));
-        let code = error.as_ref().map_or("", |e| e.code.as_str());
-        tracing::info!(job = %id, status = status.as_str(), code, wall_seconds = progress.wall_seconds, "finished");
-        let rest = &outcome.stress[streamed_stress.min(outcome.stress.len())..];
-        let mut last_events = Vec::new();
-        if !rest.is_empty() {
-            last_events.push(JobEvent::Stress(StressBatch::new(rest)));
-        }
-        last_events.push(JobEvent::Progress(progress));
-        self.finish(status, error.as_ref(), &last_events);
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A panicking run fails its job with `internal` and the panic's message, and its
-    /// stream ends.
-    #[test]
-    fn a_panicked_run_fails_its_job_as_internal() {
-        let dir = std::env::temp_dir().join(format!("granflow-panic-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let store = crate::store::sqlite::SqliteStore::open(&dir).unwrap();
-        store.insert(&serde_json::json!({}), None).unwrap();
-        let record = store.claim("w", Duration::from_secs(10)).unwrap().unwrap();
-        let id = record.id.clone();
-        let panic = std::panic::catch_unwind(|| panic!("bins of {} s", 0.0)).unwrap_err();
-        Job { store: &store, worker: "w", record: &record, stopping: &AtomicBool::new(false) }
-            .fail_panicked(panic.as_ref());
-        let record = store.get(&id).unwrap().unwrap();
-        assert_eq!(record.status, JobStatus::Failed);
-        let error = record.error.unwrap();
-        assert_eq!((error.code.as_str(), error.message.as_str()), ("internal", "the run panicked: bins of 0 s"));
-        let events = store.events_after(&id, 0, 10).unwrap();
-        assert_eq!(events.last().map(|e| e.kind.as_str()), Some("done"));
-        let _ = std::fs::remove_dir_all(&dir);
-    }
 }
