@@ -89,5 +89,19 @@ fn a_run_that_ends_on_a_full_disk_is_written_once_there_is_room() {
     // and the next job runs as usual
     let second = service.submit(SPEC, None).unwrap().id;
     wait_for(&service, &second, JobStatus::Succeeded, Duration::from_secs(60));
+    // a shutdown while a run waits for room is not held up by the retries' pauses,
+    // and the run is not failed: it runs again at the next start
+    let third = service.submit(SPEC, None).unwrap().id;
+    wait_for(&service, &third, JobStatus::Running, Duration::from_secs(30));
+    fill(&filler);
+    std::thread::sleep(Duration::from_secs(8));
+    let stopping = Instant::now();
     service.shutdown();
+    assert!(stopping.elapsed() < Duration::from_secs(3), "shutdown took {:?}", stopping.elapsed());
+    std::fs::remove_file(&filler).unwrap();
+    drop(service);
+    drop(store);
+    let again = Service::start(&data, Config { workers: 1, ..Config::default() }).unwrap();
+    wait_for(&again, &third, JobStatus::Succeeded, Duration::from_secs(60));
+    again.shutdown();
 }

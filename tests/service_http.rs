@@ -164,6 +164,12 @@ async fn bad_input_is_named_and_never_queued() {
     assert_eq!(r.status(), 400);
     let body: Value = r.json().await.unwrap();
     assert_eq!((body["error"].as_str(), body["path"].as_str()), (Some("malformed"), Some("query")), "{body}");
+    // an old client's `from` (now `after`) is refused with the parameters named, not
+    // answered with the first page again
+    let r = client.get(format!("{jobs}?from=job-00000001")).send().await.unwrap();
+    assert_eq!(r.status(), 400);
+    let body: Value = r.json().await.unwrap();
+    assert!(body["message"].as_str().is_some_and(|m| m.contains("from") && m.contains("after")), "{body}");
     let r = client.get(format!("{}/v1/nothing", server.http)).send().await.unwrap();
     assert_eq!(r.status(), 404);
     assert_eq!(r.json::<Value>().await.unwrap()["error"], "not_found");

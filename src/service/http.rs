@@ -210,7 +210,10 @@ async fn validate(State(s): Shared, body: Bytes) -> Result<Response, ServiceErro
     Ok(Json(blocking(move || s.validate(&text)).await?).into_response())
 }
 
+/// A list's query; another parameter is refused with the allowed ones named (an old
+/// client's `from`, say, would otherwise get the first page again and again).
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct ListQuery {
     status: Option<String>,
     limit: Option<usize>,

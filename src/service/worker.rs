@@ -27,6 +27,9 @@ const RETRY_START: Duration = Duration::from_secs(1);
 /// (a full disk, a lost database): the run is not lost while they fail.
 const RETRY_MAX: Duration = Duration::from_secs(30);
 
+/// The longest a retry's pause sleeps before it looks whether to stop trying.
+const SLICE: Duration = Duration::from_millis(100);
+
 /// Whether an I/O error is a full disk or quota (ENOSPC, EDQUOT), which room made
 /// later cures; the writers' errors keep the OS's text when they wrap it.
 fn out_of_room(e: &std::io::Error) -> bool {
@@ -70,9 +73,15 @@ impl Pool {
                 scope.spawn(|| self.keep_lease(&id, &flag, &lost, ending));
                 // whatever an interrupted earlier attempt wrote here goes first
                 let _ = std::fs::remove_dir_all(self.store.scratch(&id));
-                let job =
-                    Job { store: self.store.as_ref(), worker: &self.name, record: &record, stopping: &self.stopping };
-                let run = || job.run(&flag, &lost, &self.stopping, self.capacity);
+                let job = Job {
+                    store: self.store.as_ref(),
+                    worker: &self.name,
+                    record: &record,
+                    stopping: &self.stopping,
+                    cancel: &flag,
+                    lost: &lost,
+                };
+                let run = || job.run(self.capacity);
                 if let Err(panic) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
                     job.fail_panicked(panic.as_ref());
                 }
@@ -110,6 +119,10 @@ struct Job<'a> {
     record: &'a JobRecord,
     /// the server is stopping: a write that keeps failing is left to the next start
     stopping: &'a AtomicBool,
+    /// its owner canceled it (here or on another server)
+    cancel: &'a AtomicBool,
+    /// its lease ran out and another worker may hold it: this one writes nothing more
+    lost: &'a AtomicBool,
 }
 
 /// A store write while a job runs has no request to fail (it is long answered):
@@ -148,9 +161,15 @@ impl Job<'_> {
         let _ = self.until_written("finish", retry, || self.store.finish(id, self.worker, status, error, last_events));
     }
 
-    /// Tries `write` with growing pauses while its error is one to `retry` and the
-    /// server is not stopping (then the job runs again at the next start); each
-    /// failure is logged.
+    /// Whether a retried write should stop trying: the server is stopping (the job
+    /// runs again at the next start) or the lease is lost (it is another's now).
+    fn interrupted(&self) -> bool {
+        self.stopping.load(Ordering::Relaxed) || self.lost.load(Ordering::Relaxed)
+    }
+
+    /// Tries `write` with growing pauses while its error is one to `retry` and
+    /// nothing `interrupted` it; each failure is logged. The pauses are slept in
+    /// slices, so that a shutdown is not held up by them.
     fn until_written<E: std::fmt::Display>(
         &self,
         what: &str,
@@ -160,18 +179,22 @@ impl Job<'_> {
         let mut pause = RETRY_START;
         loop {
             let Err(e) = write() else { return Ok(()) };
-            let again = retry(&e) && !self.stopping.load(Ordering::Relaxed);
+            let again = retry(&e) && !self.interrupted();
             tracing::warn!(job = %self.record.id, what, error = %e, again, "store write failed");
             if !again {
                 return Err(e);
             }
-            std::thread::sleep(pause);
+            let until = Instant::now() + pause;
+            while Instant::now() < until && !self.interrupted() {
+                std::thread::sleep(SLICE.min(until.saturating_duration_since(Instant::now())));
+            }
             pause = (pause * 2).min(RETRY_MAX);
         }
     }
 
-    fn run(&self, cancel: &AtomicBool, lost: &AtomicBool, stopping: &AtomicBool, capacity: Capacity) {
+    fn run(&self, capacity: Capacity) {
         let (store, worker, id) = (self.store, self.worker, &self.record.id);
+        let (cancel, lost, stopping) = (self.cancel, self.lost, self.stopping);
         let spec: JobSpec = match serde_json::from_value(self.record.spec.clone()) {
             Ok(s) => s,
             Err(e) => return self.fail("invalid_spec", e.to_string()),
@@ -244,10 +267,25 @@ impl Job<'_> {
                 let _ = std::fs::remove_dir_all(&dir);
             })
         };
-        if let Err(e) = self.until_written("results", out_of_room, write) {
+        let written = self.until_written("results", out_of_room, write);
+        // given up by shutdown or a lost lease: the run is the next start's, or another's
+        if lost.load(Ordering::Relaxed) {
+            return;
+        }
+        if let Err(e) = written {
+            if interrupted() {
+                return requeue();
+            }
             return self.fail("store", format!("cannot write the results to {}: {e}", dir.display()));
         }
-        if let Err(e) = store.keep_results(id, worker) {
+        let not_lost = |e: &StoreError| !matches!(e, StoreError::LeaseLost(_));
+        if let Err(e) = self.until_written("keep_results", not_lost, || store.keep_results(id, worker)) {
+            if lost.load(Ordering::Relaxed) {
+                return;
+            }
+            if interrupted() {
+                return requeue();
+            }
             return self.fail("store", format!("cannot keep the results of {id}: {e}"));
         }
         let status = JobStatus::from(outcome.summary.status);
@@ -282,7 +320,8 @@ mod tests {
         let record = store.claim("w", Duration::from_secs(10)).unwrap().unwrap();
         let id = record.id.clone();
         let panic = std::panic::catch_unwind(|| panic!("bins of {} s", 0.0)).unwrap_err();
-        Job { store: &store, worker: "w", record: &record, stopping: &AtomicBool::new(false) }
+        let (stopping, cancel, lost) = (AtomicBool::new(false), AtomicBool::new(false), AtomicBool::new(false));
+        Job { store: &store, worker: "w", record: &record, stopping: &stopping, cancel: &cancel, lost: &lost }
             .fail_panicked(panic.as_ref());
         let record = store.get(&id).unwrap().unwrap();
         assert_eq!(record.status, JobStatus::Failed);

@@ -14,10 +14,15 @@ use crate::physics::Vec3;
 use crate::scene::Snapshot;
 use crate::spec::SceneKind;
 
-/// Writes `contents` to `dir/name` atomically (temporary file, fsync, rename).
+/// Writes `contents` to `dir/name` atomically (temporary file, fsync, rename). The
+/// temporary name is this writer's own (process and count), so two writers of one
+/// name never write into each other's file; the last rename wins, whole.
 pub fn write_atomic(dir: &Path, name: &str, contents: &[u8]) -> io::Result<()> {
     use std::io::Write;
-    let tmp = dir.join(format!(".{name}.tmp"));
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static WRITES: AtomicU64 = AtomicU64::new(0);
+    let k = WRITES.fetch_add(1, Ordering::Relaxed);
+    let tmp = dir.join(format!(".{name}.{}.{k}.tmp", std::process::id()));
     let written = fs::File::create(&tmp).and_then(|mut f| {
         f.write_all(contents)?;
         f.sync_all()

@@ -457,8 +457,13 @@ impl Store for SqliteStore {
         };
         for entry in entries {
             let entry = entry?;
-            // regular files only (no links), and none half-written
-            let meta = std::fs::symlink_metadata(entry.path())?;
+            // regular files only (no links), and none half-written; a file a delete
+            // removed meanwhile is not listed
+            let meta = match std::fs::symlink_metadata(entry.path()) {
+                Ok(meta) => meta,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+                Err(e) => return Err(e.into()),
+            };
             let name = entry.file_name().to_string_lossy().into_owned();
             if meta.file_type().is_file() && !name.starts_with('.') && !name.ends_with(".tmp") {
                 files.push((name, meta.len()));

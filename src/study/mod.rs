@@ -228,10 +228,18 @@ fn run_case(
         return Ok(done);
     }
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-    // no summary until the new run has written every file
+    // no summary until the new run has written every file, and no series (nor
+    // gzipped copy) of an earlier spec's run left for the report to read
     let summary = dir.join("summary.json");
     if summary.exists() {
         std::fs::remove_file(&summary).map_err(io(&summary))?;
+    }
+    for name in SERIES {
+        for stale in [dir.join(name), dir.join(format!("{name}.gz"))] {
+            if stale.exists() {
+                std::fs::remove_file(&stale).map_err(io(&stale))?;
+            }
+        }
     }
     let spec_json = serde_json::to_vec_pretty(&spec)
         .map_err(|e| StudyError::Case { case: case.name.clone(), message: e.to_string() })?;
