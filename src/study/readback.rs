@@ -3,8 +3,6 @@
 
 use std::path::Path;
 
-use serde_json::Value;
-
 use super::StudyError;
 use crate::job::{ProfileRow, Q6Row};
 use crate::observe::wall_stress::StressRow;
@@ -16,7 +14,7 @@ use crate::store::results;
 #[derive(Clone, Debug)]
 pub struct Run {
     pub spec: JobSpec,
-    pub summary: Value,
+    pub summary: crate::job::Summary,
     pub stress: Vec<StressRow>,
     /// `stress_transducer.csv`, when the run had transducers
     pub transducer: Vec<StressRow>,
@@ -30,18 +28,9 @@ pub struct Run {
 }
 
 impl Run {
-    /// A number of `summary.json` by its path of keys, if it is there.
-    pub fn number(&self, path: &[&str]) -> Option<f64> {
-        path.iter().try_fold(&self.summary, |v, key| v.get(key))?.as_f64()
-    }
-
-    pub fn text(&self, path: &[&str]) -> Option<&str> {
-        path.iter().try_fold(&self.summary, |v, key| v.get(key))?.as_str()
-    }
-
     /// Start of the averaging window (the second half of the run), s.
     pub fn window_start(&self) -> f64 {
-        self.number(&["averaging", "from_t"]).unwrap_or(0.0)
+        self.summary.averaging.from_t
     }
 
     /// The stress rows of the averaging window.
@@ -132,8 +121,7 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
     let bad = |name: &str, message: String| StudyError::Files { path: dir.join(name), message };
     let table = |name: &str| -> Result<Table, StudyError> { Table::parse(&read(dir, name)?).map_err(|m| bad(name, m)) };
     let spec = JobSpec::from_json(&read(dir, "spec.json")?).map_err(|e| bad("spec.json", e.to_string()))?;
-    let summary: Value =
-        serde_json::from_str(&read(dir, "summary.json")?).map_err(|e| bad("summary.json", e.to_string()))?;
+    let summary = serde_json::from_str(&read(dir, "summary.json")?).map_err(|e| bad("summary.json", e.to_string()))?;
     let value = |x: Option<f64>| x.unwrap_or(f64::NAN);
     let stress_rows = |name: &str| -> Result<Vec<StressRow>, StudyError> {
         Ok(table(name)?

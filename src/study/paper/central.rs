@@ -227,7 +227,7 @@ pub(super) fn section(r: &mut Report) -> Result<(), StudyError> {
     let mut profiles = Vec::new();
     for (material, _, _) in MATERIALS {
         if let Some((run, _)) = material_runs(r, material).first() {
-            let sigma_star = run.spec.scene.diameter / run.number(&["scene", "lx"]).unwrap_or(1.0);
+            let sigma_star = run.spec.scene.diameter / run.summary.scene.lx;
             profiles.push((material, by_layers(&run.profile_mean(run_half_t_star(run)), sigma_star)));
         }
     }

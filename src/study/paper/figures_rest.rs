@@ -228,12 +228,11 @@ pub(super) fn gravity(r: &mut Report) -> Result<(), StudyError> {
     {
         let Some(run) = r.run(name) else { continue };
         let sigma = run.spec.scene.diameter;
-        let lx = run.number(&["scene", "lx"]).unwrap_or(1.0);
+        let lx = run.summary.scene.lx;
         let mean = by_layers(&run.profile_mean(run_half_t_star(run)), sigma / lx);
         // the thickness of the layers that flow (V*x above 0.05), in σ
         let flowing: f64 = mean.iter().filter(|l| l.vx_star.is_some_and(|v| v > 0.05)).count() as f64;
-        let measured =
-            format!("one run from r1's crystal, t* = {}", fixed(run.number(&["t_star"]).unwrap_or(f64::NAN), 0));
+        let measured = format!("one run from r1's crystal, t* = {}", fixed(run.summary.t_star.unwrap_or(f64::NAN), 0));
         r.claim(Claim::new(
             &format!("fig. {fig}"),
             &format!("{label}: the bed settles within t* ≈ {}", if fig == "10" { 3 } else { 2 }),
@@ -302,8 +301,8 @@ pub(super) fn gravity(r: &mut Report) -> Result<(), StudyError> {
 pub(super) fn load(r: &mut Report) -> Result<(), StudyError> {
     let Some(run) = r.run("fig12-load-400N") else { return Ok(()) };
     let samples = window_signal(run, false).1.len();
-    let free = run.number(&["free_times", "shorter_than_contact"]).unwrap_or(f64::NAN);
-    let status = run.text(&["status"]).unwrap_or("–");
+    let free = run.summary.free_times.map_or(f64::NAN, |f| f.shorter_than_contact);
+    let status = format!("{:?}", run.summary.status).to_lowercase();
     let testable = status == "succeeded" && samples >= 500 && free < 0.5;
     r.claim(Claim::new(
         "fig. 12",
@@ -318,7 +317,7 @@ pub(super) fn load(r: &mut Report) -> Result<(), StudyError> {
                 100.0 * free
             ))
         },
-        format!("one run from r1's crystal, t* = {}", fixed(run.number(&["t_star"]).unwrap_or(f64::NAN), 2)),
+        format!("one run from r1's crystal, t* = {}", fixed(run.summary.t_star.unwrap_or(f64::NAN), 2)),
     ));
     let mut panels = Vec::new();
     for (name, titles) in
@@ -339,8 +338,8 @@ pub(super) fn load(r: &mut Report) -> Result<(), StudyError> {
 /// Fig. 1: free times against the contact duration.
 pub(super) fn free_times(r: &mut Report) -> Result<(), StudyError> {
     let Some(&(run, _)) = material_runs(r, "smooth-e0.93").first() else { return Ok(()) };
-    let shorter = run.number(&["free_times", "shorter_than_contact"]).unwrap_or(f64::NAN);
-    let mean = run.number(&["free_times", "mean"]).unwrap_or(f64::NAN);
+    let shorter = run.summary.free_times.map_or(f64::NAN, |f| f.shorter_than_contact);
+    let mean = run.summary.free_times.map_or(f64::NAN, |f| f.mean);
     r.claim(Claim::new(
         "fig. 1",
         "share of free times shorter than the contact duration",
@@ -375,8 +374,8 @@ pub(super) fn free_times(r: &mut Report) -> Result<(), StudyError> {
 /// The Hertz contact duration of two of the run's spheres meeting at 2U.
 fn hertz_duration(run: &Run) -> f64 {
     let m = &run.spec.material;
-    let mass = run.number(&["scene", "particle_mass"]).unwrap_or(f64::NAN);
+    let mass = run.summary.scene.particle_mass;
     let hertz =
         crate::observe::free_times::Hertz::new(mass, run.spec.scene.diameter, m.youngs_modulus, m.poisson_ratio);
-    hertz.duration(2.0 * run.number(&["scene", "plate_speed"]).unwrap_or(f64::NAN), false)
+    hertz.duration(2.0 * run.summary.scene.plate_speed, false)
 }

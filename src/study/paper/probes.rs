@@ -18,7 +18,7 @@ fn order_cells(run: &Run) -> Vec<String> {
         fixed(first.and_then(|q| q.solid_like).unwrap_or(f64::NAN), 3),
         pm_or_dash(solid_plateau(run)),
         melts(run).unwrap_or("–").to_string(),
-        fixed(run.number(&["t_star"]).unwrap_or(f64::NAN), 0),
+        fixed(run.summary.t_star.unwrap_or(f64::NAN), 0),
     ]
 }
 

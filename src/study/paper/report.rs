@@ -121,21 +121,22 @@ fn runs_table(md: &mut String, r: &Report, ended: &Ended, quick: bool) {
     let names: Vec<String> = cases(quick).map(|c| c.into_iter().map(|c| c.name).collect()).unwrap_or_default();
     for (name, result) in names.iter().zip(ended) {
         let run = r.run(name);
-        let number = |k: &str| run.and_then(|x| x.number(&[k])).unwrap_or(f64::NAN);
+        let summary = run.map(|x| &x.summary);
         let status = match result {
             Ok(f) => format!("{:?}{}", f.status, f.error.as_ref().map_or(String::new(), |e| format!(" ({e})")))
                 .to_lowercase(),
             Err(e) => format!("not run: {e}"),
         };
-        let t_star = number("t_star");
+        let t_star = summary.and_then(|s| s.t_star).unwrap_or(f64::NAN);
+        let wall_seconds = summary.map_or(f64::NAN, |s| s.wall_seconds);
         let _ = writeln!(
             md,
             "| {name} | [spec](runs/{name}/spec.json) | {} | {status} | {} | {:.3e} | {} | {} |",
             run.map_or(0, |x| x.spec.run.seed),
             fixed(t_star, 2),
-            number("collisions"),
-            fixed(number("wall_seconds"), 0),
-            fixed(number("wall_seconds") / t_star, 2)
+            summary.map_or(f64::NAN, |s| s.collisions as f64),
+            fixed(wall_seconds, 0),
+            fixed(wall_seconds / t_star, 2)
         );
     }
 }

@@ -25,8 +25,7 @@ pub(super) fn crystal_of(run: &Run) -> Option<Crystal> {
 pub(super) fn cell(r: &mut Report) -> Result<(), StudyError> {
     let Some(run) = r.run("order-r1") else { return Ok(()) };
     let s = &run.spec.scene;
-    let number = |k: &str| run.number(&["scene", k]).unwrap_or(f64::NAN);
-    let (lx, lz, sigma) = (number("lx"), number("lz"), s.diameter);
+    let (lx, lz, sigma) = (run.summary.scene.lx, run.summary.scene.lz, s.diameter);
     let per_side = s.wall_spheres_per_side() as f64;
     let v = sphere_volume(sigma);
     let n = s.particles as f64;
@@ -50,7 +49,7 @@ pub(super) fn cell(r: &mut Report) -> Result<(), StudyError> {
             room = 1e3 * (lx / per_side - sigma),
             closest = replicas(r)
                 .iter()
-                .filter_map(|(_, run)| run.number(&["scene", "wall_min_distance"]))
+                .filter_map(|(_, run)| run.summary.scene.wall_min_distance)
                 .map(|d| fixed(1e3 * d, 5))
                 .collect::<Vec<_>>()
                 .join(", "),
@@ -60,7 +59,7 @@ pub(super) fn cell(r: &mut Report) -> Result<(), StudyError> {
         let walls = run.final_state.walls.iter().filter(|(c, _)| (c.z > 0.0) == top);
         walls.map(|(c, _)| ((c.x / lx).rem_euclid(1.0), (c.y / lx).rem_euclid(1.0))).collect()
     };
-    let closest = run.number(&["scene", "wall_min_distance"]).unwrap_or(f64::NAN);
+    let closest = run.summary.scene.wall_min_distance.unwrap_or(f64::NAN);
     r.figure(
         "fig2.png",
         format!(
@@ -100,7 +99,7 @@ pub(super) fn start(r: &mut Report) -> Result<(), StudyError> {
         .iter()
         .map(|(name, run, what)| {
             let sigma = run.spec.scene.diameter;
-            let lx = run.number(&["scene", "lx"]).unwrap_or(f64::NAN);
+            let lx = run.summary.scene.lx;
             let paper_slab = slab_q6(&run.final_state, sigma, [0.01, 0.2]).0;
             let mut row = vec![name.clone(), what.clone(), fixed(1e3 * lx, 2)];
             match crystal_of(run) {
@@ -205,7 +204,7 @@ pub(super) fn start(r: &mut Report) -> Result<(), StudyError> {
     // fig. 3 from the first replica
     let (name, order) = &runs[0];
     let state = &order.final_state;
-    let sigma_star = order.spec.scene.diameter / order.number(&["scene", "lx"]).unwrap_or(1.0);
+    let sigma_star = order.spec.scene.diameter / order.summary.scene.lx;
     let end = order.q6.last().map_or(0.0, |q| q.t_star);
     let layers = by_layers(&order.profile_at(end), sigma_star);
     let curves = [("t* = 150 (the start)", layers)];
