@@ -150,17 +150,15 @@ fn kept(case: &Case, spec: &JobSpec, dir: &Path) -> Option<Finished> {
     if &stored != spec || !complete {
         return None;
     }
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
-    let status: Status = serde_json::from_value(summary["status"].clone()).ok()?;
-    if status == Status::Canceled {
+    let summary = results::read_summary(dir).ok()?;
+    if summary.status == Status::Canceled {
         return None;
     }
     Some(Finished {
         name: case.name.clone(),
-        status,
-        error: summary["error"]["code"].as_str().map(str::to_string),
-        wall_seconds: summary["wall_seconds"].as_f64().unwrap_or(0.0),
+        status: summary.status,
+        error: summary.error.map(|e| e.code),
+        wall_seconds: summary.wall_seconds,
         kept: true,
     })
 }
