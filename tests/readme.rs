@@ -4,8 +4,9 @@
 //! is changed, to the port the system gave the server). Each line must succeed
 //! (curl's `--fail-with-body`: no 4xx or 5xx), so a line that needs a guess fails.
 
-use std::io::BufRead;
 use std::process::{Command, Stdio};
+
+mod common;
 
 /// The lines of the README's code block that starts with `first`, up to its end.
 fn block(readme: &str, first: &str) -> Vec<String> {
@@ -24,24 +25,15 @@ fn the_readme_walkthrough_runs_as_written_with_a_token() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("token"), "r3adme").unwrap();
-    let mut server = Command::new(env!("CARGO_BIN_EXE_granflow"))
-        .args(["serve", "--workers", "2", "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0", "--data"])
-        .arg(dir.join("data"))
-        .arg("--token-file")
-        .arg(dir.join("token"))
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut logged = std::io::BufReader::new(server.stderr.take().unwrap()).lines();
-    let first = logged.next().unwrap().unwrap();
-    // the rest is drained, so that the server never blocks on a full pipe
-    std::thread::spawn(move || logged.map_while(Result::ok).for_each(drop));
-    let address = first.split_whitespace().find_map(|w| w.strip_prefix("http://")).unwrap().trim_end_matches(',');
+    let served = common::process::serve("127.0.0.1", |c| {
+        c.args(["--workers", "2", "--data"]).arg(dir.join("data")).arg("--token-file").arg(dir.join("token"));
+    });
+    let (mut server, address) = (served.child, served.http.trim_start_matches("http://").to_string());
     // each line's comment goes; a curl that fails stops the walk and says where
     let mut script =
         String::from("set -eo pipefail\ncurl() { command curl --fail-with-body --max-time 300 \"$@\"; }\n");
     for line in &lines {
-        let command = line.replace("localhost:8080", address);
+        let command = line.replace("localhost:8080", &address);
         let head: String = line.replace('\'', "").chars().take(60).collect();
         script.push_str(&format!("echo '>>> {}' >&2\n{command}\n", head.trim()));
     }

@@ -2,44 +2,28 @@
 //! again on the same data directory: finished results are intact, the interrupted job
 //! runs again.
 
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
 
+mod common;
+
 /// The server on ports the system picks, over `data`, once it answers; with its base
 /// URL, read from the address it prints (no port is guessed, so none is raced for).
 async fn serve_up(client: &reqwest::Client, data: &std::path::Path) -> (Child, String) {
-    let mut server = Command::new(env!("CARGO_BIN_EXE_granflow"))
-        .args(["serve", "--workers", "1", "--http", "localhost:0", "--grpc", "localhost:0", "--data"])
-        .arg(data)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("server starts");
-    let stderr = server.stderr.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    // the first line names the addresses; the rest is drained so the server never blocks on it
-    std::thread::spawn(move || {
-        use std::io::BufRead;
-        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
+    // `localhost`, as the README's curls have it
+    let served = common::process::serve("localhost", |c| {
+        c.args(["--workers", "1", "--data"]).arg(data);
     });
-    let line = rx.recv_timeout(Duration::from_secs(20)).expect("the server prints its addresses");
     // and whether it wants a token
-    assert!(line.contains("no token: loopback only"), "{line}");
-    let base = line
-        .split_whitespace()
-        .find(|w| w.starts_with("http://"))
-        .map(|w| w.trim_end_matches(',').to_string())
-        .unwrap_or_else(|| panic!("no address in {line:?}"));
+    assert!(served.first_line.contains("no token: loopback only"), "{}", served.first_line);
     let start = Instant::now();
-    while client.get(format!("{base}/healthz")).send().await.is_err() {
+    while client.get(format!("{}/healthz", served.http)).send().await.is_err() {
         assert!(start.elapsed() < Duration::from_secs(20), "server did not come up");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    (server, base)
+    (served.child, served.http)
 }
 
 fn fresh_data(name: &str) -> std::path::PathBuf {

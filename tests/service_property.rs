@@ -3,8 +3,10 @@
 //! `granflow serve` process. None is answered with a server error, the process is
 //! alive after each batch, and its resident memory stays bounded.
 
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
+
+mod common;
 
 use granflow::service::grpc::proto::{self, simulations_client::SimulationsClient};
 use proptest::prelude::*;
@@ -39,34 +41,10 @@ impl Drop for Server {
 
 impl Server {
     fn start(data: &std::path::Path) -> Server {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_granflow"))
-            .args(["serve", "--workers", "1", "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0", "--data"])
-            .arg(data)
-            .env_remove("GRANFLOW_TOKEN")
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("server starts");
-        let stderr = child.stderr.take().unwrap();
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            use std::io::BufRead;
-            for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
-                let _ = tx.send(line);
-            }
+        let served = common::process::serve("127.0.0.1", |c| {
+            c.args(["--workers", "1", "--data"]).arg(data).env_remove("GRANFLOW_TOKEN");
         });
-        let line = rx.recv_timeout(Duration::from_secs(20)).expect("the server prints its addresses");
-        let words: Vec<&str> = line.split_whitespace().collect();
-        let after = |word: &str| {
-            let at = words.iter().position(|w| *w == word).unwrap_or_else(|| panic!("no {word} in {line}"));
-            words[at + 2].trim_end_matches(',').trim_start_matches("http://").to_string()
-        };
-        Server {
-            http: format!("http://{}", after("HTTP")),
-            grpc: format!("http://{}", after("gRPC")),
-            child,
-            peak_rss_kib: 0,
-        }
+        Server { http: served.http, grpc: served.grpc, child: served.child, peak_rss_kib: 0 }
     }
 
     /// Alive, answering /healthz, and under the memory bound.
