@@ -352,3 +352,27 @@ fn a_transducer_measures_the_plate_stress_on_its_hemispheres() {
         assert!(transducer.std > 1.5 * plate.std, "{name}: {} vs {}", transducer.std, plate.std);
     }
 }
+
+/// The plates' own μ (`material.wall_friction`): set to the spheres' μ it is the
+/// default, to the bit; smooth spheres between rough plates spin, but only from the
+/// plates (no pair collision sticks) and the energy balance still closes; with both
+/// smooth, nothing spins.
+#[test]
+fn friction_on_the_plates_alone_spins_smooth_spheres() {
+    let short = |material: Value| cell(500, 0.45, json!({"material": material, "run": {"until": {"t_star": 10.0}}}));
+    let one = run(short(json!({"friction": 0.41})));
+    let same = run(short(json!({"friction": 0.41, "wall_friction": 0.41})));
+    assert_eq!(one.final_state.positions, same.final_state.positions);
+    assert_eq!(one.final_state.spins, same.final_state.spins);
+
+    let plates = run(short(json!({"friction": 0.0, "wall_friction": 0.41})));
+    assert_eq!(plates.summary.status, Status::Succeeded, "{:?}", plates.summary.error);
+    assert_contained(&plates);
+    let spin = plates.summary.rotational_ratio.expect("rough plates make spins");
+    assert!(spin > 1e-3, "rotational over translational {spin}");
+    assert_eq!(plates.summary.sticking_fraction, Some(0.0), "a smooth pair never sticks");
+    assert_ne!(plates.final_state.positions, run(short(json!({"friction": 0.0}))).final_state.positions);
+
+    let smooth = run(short(json!({"friction": 0.0, "wall_friction": 0.0})));
+    assert!(smooth.final_state.spins.iter().all(|w| w.norm() == 0.0));
+}

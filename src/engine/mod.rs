@@ -26,7 +26,7 @@ use queue::EventQueue;
 
 use crate::physics::collision::{contact_velocity, Partner};
 use crate::physics::contact::{earliest_contact, PairBatch, LANES};
-use crate::physics::restitution::ContactLaw;
+use crate::physics::restitution::ContactLaws;
 use crate::physics::Vec3;
 
 /// Position and velocity at the particle's own time `t`; one cache line each.
@@ -297,7 +297,7 @@ pub struct Engine<B: Boundary, S: Surface, F: Field = NoGravity, N: Search = Cel
     pairs: Box<PairBatch<GATHER>>,
     boundary: B,
     field: F,
-    law: ContactLaw,
+    law: ContactLaws,
     spheres: Spheres,
     sigma2: f64,
     limits: Limits,
@@ -361,7 +361,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
         start: Start,
         boundary: B,
         field: F,
-        law: ContactLaw,
+        law: ContactLaws,
         spheres: Spheres,
         limits: Limits,
         search: N,
@@ -859,7 +859,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
         let g = p.v - wall_velocity;
         let v_contact = if S::ROUGH { contact_velocity(&k, &g, &self.spins[i], sigma) } else { g };
         let elastic = self.spheres.tc.is_some_and(|tc| self.t - self.last_collision[i] < tc);
-        let kick = self.law.kick(&k, &v_contact, sigma, Partner::Fixed, elastic);
+        let kick = self.law.walls.kick(&k, &v_contact, sigma, Partner::Fixed, elastic);
         let m = self.spheres.mass;
         self.particles[i].v += kick.dv_i;
         if F::PRESENT {
@@ -936,7 +936,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
             .spheres
             .tc
             .is_some_and(|tc| self.t - self.last_collision[i] < tc || self.t - self.last_collision[j] < tc);
-        let kick = self.law.kick(&k, &v_contact, sigma, Partner::Sphere, elastic);
+        let kick = self.law.spheres.kick(&k, &v_contact, sigma, Partner::Sphere, elastic);
         self.particles[i].v += kick.dv_i;
         self.particles[j].v -= kick.dv_i;
         if S::ROUGH {
@@ -963,7 +963,7 @@ impl<B: Boundary, S: Surface, F: Field, N: Search> Engine<B, S, F, N> {
             free_time_i: free(self.last_collision[i]),
             free_time_j: free(self.last_collision[j]),
             normal_speed: kick.vn,
-            sticks: S::ROUGH && kick.beta == self.law.beta0,
+            sticks: S::ROUGH && kick.beta == self.law.spheres.beta0,
         };
         self.last_collision[i] = self.t;
         self.last_collision[j] = self.t;

@@ -22,6 +22,26 @@ impl Restitution {
     }
 }
 
+/// The laws of a scene's two kinds of contact: sphere with sphere, and sphere with
+/// a plate (its hemispheres and the plane beneath them). They differ only in μ.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactLaws {
+    pub spheres: ContactLaw,
+    pub walls: ContactLaw,
+}
+
+impl ContactLaws {
+    /// One law for both kinds of contact.
+    pub fn uniform(law: ContactLaw) -> Self {
+        ContactLaws { spheres: law, walls: law }
+    }
+
+    /// Whether spins play no part: the one place that decides it.
+    pub fn is_smooth(&self) -> bool {
+        self.spheres.is_smooth() && self.walls.is_smooth()
+    }
+}
+
 /// Everything that decides the outcome of one contact.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactLaw {
@@ -36,7 +56,7 @@ pub struct ContactLaw {
 }
 
 impl ContactLaw {
-    /// Whether spins play no part: the one place that decides it.
+    /// Whether this contact leaves spins alone.
     pub fn is_smooth(&self) -> bool {
         self.friction == 0.0
     }

@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::engine::boundary::{Boundary, LeesEdwards};
 use crate::engine::walls::{Couette, LoadedPlate};
 use crate::engine::{Limits, Spheres, Stop};
-use crate::physics::restitution::{ContactLaw, Restitution};
+use crate::physics::restitution::{ContactLaw, ContactLaws, Restitution};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
 use crate::spec::{defaults, Capacity, Drive, FieldError, InitialSpec, JobSpec, RestitutionSpec, SceneKind, Until};
 pub use derive::{derive, list_shell, Derived, MAX_LOAD_P_STAR};
@@ -64,7 +64,7 @@ pub struct Scene {
     pub positions: Vec<Vec3>,
     pub velocities: Vec<Vec3>,
     pub spins: Vec<Vec3>,
-    pub law: ContactLaw,
+    pub law: ContactLaws,
     pub spheres: Spheres,
     pub limits: Limits,
     pub stop: Stop,
@@ -200,8 +200,12 @@ pub fn build_stoppable(
         (RestitutionSpec::VelocityDependent { e0, .. }, Some(v0)) => Restitution::VelocityDependent { e0, v0 },
         (r, _) => Restitution::Constant { e0: r.e0() },
     };
-    let law =
-        ContactLaw { restitution, friction: spec.material.friction, beta0: spec.material.beta0, k: K_SOLID_SPHERE };
+    let m = &spec.material;
+    let spheres_law = ContactLaw { restitution, friction: m.friction, beta0: m.beta0, k: K_SOLID_SPHERE };
+    let law = ContactLaws {
+        spheres: spheres_law,
+        walls: ContactLaw { friction: m.wall_friction.unwrap_or(m.friction), ..spheres_law },
+    };
     let (velocities, spins) = match restart {
         Some(snap) => {
             let (mut velocities, mut spins) =

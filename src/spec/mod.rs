@@ -223,6 +223,10 @@ pub struct MaterialSpec {
     /// the largest tangential restitution β0, in [−1, 1]
     #[serde(default)]
     pub beta0: f64,
+    /// couette: μ of a sphere's contact with a plate (its hemispheres and the plane
+    /// beneath), which the paper does not give; none: `friction`, one material
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_friction: Option<f64>,
     /// the TC model's duration t_c, s: a collision within t_c of a particle's last
     /// is elastic (Luding and McNamara), none by default
     #[serde(default)]
@@ -241,6 +245,7 @@ impl Default for MaterialSpec {
             restitution: defaults::restitution(),
             friction: 0.0,
             beta0: 0.0,
+            wall_friction: None,
             tc: None,
             youngs_modulus: defaults::youngs_modulus(),
             poisson_ratio: defaults::poisson_ratio(),
@@ -841,6 +846,13 @@ impl JobSpec {
         }
         c.range("material.friction", m.friction, 0.0, f64::MAX, false);
         c.range("material.beta0", m.beta0, -1.0, 1.0, false);
+        if let Some(mu) = m.wall_friction {
+            if s.kind == SceneKind::Couette {
+                c.range("material.wall_friction", mu, 0.0, f64::MAX, false);
+            } else {
+                c.fail("material.wall_friction", mu, "null (only the plates of kind \"couette\" have walls)");
+            }
+        }
         c.range("material.youngs_modulus", m.youngs_modulus, 0.0, 1e13, true);
         c.range("material.poisson_ratio", m.poisson_ratio, -1.0, 0.5, false);
         if let Some(tc) = m.tc {
@@ -989,5 +1001,25 @@ mod tests {
         assert_eq!(paths("box", r#"{"shell": 2.5}"#), ["run.shell"]);
         let old = JobSpec::from_json(r#"{"scene": {"kind": "box"}}"#).unwrap();
         assert_eq!((old.run.search, old.run.shell), (SearchSpec::Auto, None));
+    }
+
+    /// The plates' own μ: only where there are plates, μ ≥ 0 and finite (an
+    /// infinite one is refused as it is read, by its path); a spec
+    /// without it is written as before (no null field).
+    #[test]
+    fn the_wall_friction_is_checked() {
+        let paths = |scene: &str, mu: &str| -> Vec<String> {
+            let json = format!(r#"{{"scene": {{"kind": "{scene}"}}, "material": {{"wall_friction": {mu}}}}}"#);
+            let spec = JobSpec::from_json(&json).unwrap();
+            spec.validate(Capacity::default()).err().unwrap_or_default().into_iter().map(|e| e.path).collect()
+        };
+        assert!(paths("couette", "0.41").is_empty());
+        assert!(paths("couette", "0").is_empty());
+        assert_eq!(paths("couette", "-0.1"), ["material.wall_friction"]);
+        let huge = r#"{"scene": {"kind": "couette"}, "material": {"wall_friction": 1e400}}"#;
+        assert!(matches!(JobSpec::from_json(huge), Err(e) if e.to_string().contains("material.wall_friction")));
+        assert_eq!(paths("box", "0.41"), ["material.wall_friction"]);
+        let plain = JobSpec::from_json(r#"{"scene": {"kind": "couette"}}"#).unwrap();
+        assert!(!serde_json::to_string(&plain).unwrap().contains("wall_friction"));
     }
 }
