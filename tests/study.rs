@@ -7,6 +7,7 @@
 mod common;
 
 use granflow::job::Status;
+use granflow::store::results::read_summary;
 use granflow::study::{self, paper};
 
 #[test]
@@ -74,6 +75,10 @@ fn quick_paper_study_runs_reports_and_resumes() {
     }
     let ended = study::ended_before(&cases, &runs);
     assert!(study::without_series(&cases, &runs, &ended).is_empty());
+    // the packed stress series hold only the reduced columns (half the size)
+    let packed = std::fs::File::open(runs.join(&cases[0].name).join("stress.csv.gz")).unwrap();
+    let header = std::io::BufRead::lines(std::io::BufReader::new(flate2::read::GzDecoder::new(packed))).next();
+    assert_eq!(header.unwrap().unwrap(), study::PACKED_STRESS_COLUMNS.join(","));
     let clone = out.join("clone");
     paper::report(&runs, &clone, &ended, true).unwrap();
     assert_eq!(std::fs::read_to_string(clone.join("README.md")).unwrap().replace("/clone", ""), readme);
@@ -102,17 +107,21 @@ fn quick_stability_study_ends_every_case_typed_and_finite() {
     let ended = study::run(&cases, &runs, 2, &|_| {}).unwrap();
     for (case, result) in cases.iter().zip(&ended) {
         let finished = result.as_ref().unwrap_or_else(|e| panic!("{}: {e}", case.name));
-        let text = std::fs::read_to_string(runs.join(&case.name).join("summary.json")).unwrap();
-        let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let summary = read_summary(&runs.join(&case.name)).unwrap();
         match finished.status {
-            Status::Succeeded => assert!(summary["error"].is_null(), "{}", case.name),
+            Status::Succeeded => assert!(summary.error.is_none(), "{}", case.name),
             _ => assert!(finished.error.is_some(), "{}: {:?} without a code", case.name, finished.status),
         }
-        for path in ["/t", "/events", "/wall_seconds", "/energy/residual", "/overlap/max_relative"] {
-            let x = summary.pointer(path).and_then(|v| v.as_f64());
-            assert!(x.is_some_and(f64::is_finite), "{}: {path} = {:?}", case.name, summary.pointer(path));
+        let values = [
+            ("t", summary.t),
+            ("wall_seconds", summary.wall_seconds),
+            ("energy.residual", summary.energy.residual),
+            ("overlap.max_relative", summary.overlap.max_relative),
+        ];
+        for (field, x) in values {
+            assert!(x.is_finite(), "{}: {field} = {x}", case.name);
         }
-        assert!(summary["energy"]["residual"].as_f64().unwrap().abs() < 1e-9, "{}", case.name);
+        assert!(summary.energy.residual.abs() < 1e-9, "{}", case.name);
     }
     stability::report(&runs, &out, &ended, true).unwrap();
     let report = std::fs::read_to_string(out.join("stability.md")).unwrap();

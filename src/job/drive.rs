@@ -87,7 +87,7 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             gravity: field.g(),
         };
         let t_star_scale = 0.5 * derived.shear_rate;
-        let p_star_scale = 1.0 / (spec.scene.density * sigma * sigma * derived.shear_rate.powi(2));
+        let p_star_scale = 1.0 / derived.stress_unit(spec.scene.density);
         let start = Start { positions: &scene.positions, velocities: &scene.velocities, spins: &scene.spins };
         let engine = Engine::new(start, boundary, field, scene.law, scene.spheres, scene.limits, search)?;
         let mut snapshots = Snapshots::new(spec, derived);

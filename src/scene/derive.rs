@@ -59,6 +59,16 @@ impl Derived {
     pub fn t_star(&self, t: f64) -> f64 {
         0.5 * t * self.shear_rate
     }
+
+    /// The simulated time of a t*, s.
+    pub fn t_of_star(&self, t_star: f64) -> f64 {
+        t_star / (0.5 * self.shear_rate)
+    }
+
+    /// ρσ²γ², the unit of P*, Pa, for particles of density `density`.
+    pub fn stress_unit(&self, density: f64) -> f64 {
+        density * self.diameter * self.diameter * self.shear_rate.powi(2)
+    }
 }
 
 /// Largest load a Couette run takes, as P* = (W/A)/(ρ σ² γ²): far beyond it the plate

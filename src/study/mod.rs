@@ -106,31 +106,66 @@ pub const SERIES: [&str; 6] =
 
 /// A series file as text: `path`, or else its gzipped copy `path.gz`.
 pub fn read_series(path: &Path) -> std::io::Result<String> {
-    use std::io::Read;
     match std::fs::read_to_string(path) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             let mut gz = path.as_os_str().to_owned();
             gz.push(".gz");
-            let mut text = String::new();
-            flate2::read::GzDecoder::new(std::fs::File::open(gz)?).read_to_string(&mut text)?;
-            Ok(text)
+            read_gz(Path::new(&gz))
         }
         read => read,
     }
 }
 
-/// Writes the gzipped copy of each series of the run in `dir` that has none yet.
+/// The columns of a stress series (`stress*.csv`) that its gzipped copy keeps: its
+/// time and stresses in seconds and pascals follow from these and the run's units
+/// (`readback`), and would double the committed size.
+pub const PACKED_STRESS_COLUMNS: [&str; 3] = ["t_star", "p_star_top", "p_star_bottom"];
+
+/// A series as its gzipped copy holds it: a stress series in its reduced columns.
+fn packed_text(name: &str, text: &str) -> String {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let keep: Vec<usize> = PACKED_STRESS_COLUMNS.iter().filter_map(|c| header.iter().position(|h| h == c)).collect();
+    if !name.starts_with("stress") || keep.len() != PACKED_STRESS_COLUMNS.len() {
+        return text.to_string();
+    }
+    let mut out = String::with_capacity(text.len() / 2);
+    for line in std::iter::once(header.join(",").as_str()).chain(lines) {
+        let cells: Vec<&str> = line.split(',').collect();
+        let row: Vec<&str> = keep.iter().map(|&k| cells.get(k).copied().unwrap_or_default()).collect();
+        out.push_str(&row.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+fn read_gz(path: &Path) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(std::fs::File::open(path)?).read_to_string(&mut text)?;
+    Ok(text)
+}
+
+/// Writes the gzipped copy of each series of the run in `dir` that has none, or one
+/// in another form (an earlier version's stress series kept every column).
 fn pack(dir: &Path) -> Result<(), StudyError> {
     use std::io::Write;
     for name in SERIES {
-        let (path, packed) = (dir.join(name), format!("{name}.gz"));
-        if !path.exists() || dir.join(&packed).exists() {
+        let (path, packed) = (dir.join(name), dir.join(format!("{name}.gz")));
+        let raw = match std::fs::read_to_string(&path) {
+            Ok(text) => Some(text),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => return Err(StudyError::Io { path, source: e }),
+        };
+        let held = if packed.exists() { Some(read_gz(&packed).map_err(io(&packed))?) } else { None };
+        let Some(text) = raw.as_ref().or(held.as_ref()) else { continue };
+        let want = packed_text(name, text);
+        if held.as_ref() == Some(&want) {
             continue;
         }
-        let text = std::fs::read(&path).map_err(io(&path))?;
         let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
-        let bytes = gz.write_all(&text).and_then(|()| gz.finish()).map_err(io(&path))?;
-        results::write_atomic(dir, &packed, &bytes).map_err(io(dir))?;
+        let bytes = gz.write_all(want.as_bytes()).and_then(|()| gz.finish()).map_err(io(&path))?;
+        results::write_atomic(dir, &format!("{name}.gz"), &bytes).map_err(io(dir))?;
     }
     Ok(())
 }

@@ -116,25 +116,51 @@ fn read(dir: &Path, name: &str) -> Result<String, StudyError> {
     super::read_series(&path).map_err(|source| StudyError::Io { path, source })
 }
 
+/// The Q6 series of the run in `dir` (`q6.csv`, or its gzipped copy).
+pub fn read_q6(dir: &Path) -> Result<Vec<Q6Row>, StudyError> {
+    let bad = |message: String| StudyError::Files { path: dir.join("q6.csv"), message };
+    Ok(Table::parse(&read(dir, "q6.csv")?)
+        .and_then(|t| t.select(["t_star", "q6", "bonds", "random_reference", "solid_like"]))
+        .map_err(bad)?
+        .into_iter()
+        .map(|[t_star, q6, bonds, random_reference, solid_like]| Q6Row {
+            t_star: t_star.unwrap_or(f64::NAN),
+            q6,
+            bonds: bonds.unwrap_or(0.0) as u64,
+            random_reference,
+            solid_like,
+        })
+        .collect())
+}
+
 /// Reads the result files of the Couette run in `dir`.
 pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
     let bad = |name: &str, message: String| StudyError::Files { path: dir.join(name), message };
     let table = |name: &str| -> Result<Table, StudyError> { Table::parse(&read(dir, name)?).map_err(|m| bad(name, m)) };
     let spec = JobSpec::from_json(&read(dir, "spec.json")?).map_err(|e| bad("spec.json", e.to_string()))?;
-    let summary = serde_json::from_str(&read(dir, "summary.json")?).map_err(|e| bad("summary.json", e.to_string()))?;
+    let summary: crate::job::Summary =
+        serde_json::from_str(&read(dir, "summary.json")?).map_err(|e| bad("summary.json", e.to_string()))?;
     let value = |x: Option<f64>| x.unwrap_or(f64::NAN);
+    // from the reduced columns only, which the packed copy keeps
+    // (study::PACKED_STRESS_COLUMNS), so that a run reads the same from either: the
+    // time and stresses follow from the run's units, to within a rounding
+    let units = &summary.scene;
+    let stress_unit = units.stress_unit(spec.scene.density);
     let stress_rows = |name: &str| -> Result<Vec<StressRow>, StudyError> {
         Ok(table(name)?
-            .select(["t", "t_star", "p_top", "p_bottom", "p_star_top", "p_star_bottom"])
+            .select(super::PACKED_STRESS_COLUMNS)
             .map_err(|m| bad(name, m))?
             .into_iter()
-            .map(|[t, t_star, p_top, p_bottom, p_star_top, p_star_bottom]| StressRow {
-                t: value(t),
-                t_star: value(t_star),
-                p_top: value(p_top),
-                p_bottom: value(p_bottom),
-                p_star_top: value(p_star_top),
-                p_star_bottom: value(p_star_bottom),
+            .map(|[t_star, p_star_top, p_star_bottom]| {
+                let (t_star, top, bottom) = (value(t_star), value(p_star_top), value(p_star_bottom));
+                StressRow {
+                    t: units.t_of_star(t_star),
+                    t_star,
+                    p_top: top * stress_unit,
+                    p_bottom: bottom * stress_unit,
+                    p_star_top: top,
+                    p_star_bottom: bottom,
+                }
             })
             .collect())
     };
@@ -144,18 +170,7 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
     } else {
         Vec::new()
     };
-    let q6 = table("q6.csv")?
-        .select(["t_star", "q6", "bonds", "random_reference", "solid_like"])
-        .map_err(|m| bad("q6.csv", m))?
-        .into_iter()
-        .map(|[t_star, q6, bonds, random_reference, solid_like]| Q6Row {
-            t_star: value(t_star),
-            q6,
-            bonds: bonds.unwrap_or(0.0) as u64,
-            random_reference,
-            solid_like,
-        })
-        .collect();
+    let q6 = read_q6(dir)?;
     let profiles = table("profiles.csv")?
         .select(["t_star", "z_star", "solid_fraction", "vx_star", "q6", "temperature_star", "solid_like", "centres"])
         .map_err(|m| bad("profiles.csv", m))?

@@ -5,7 +5,7 @@
 use super::claims::{Claim, Measure, Ours, Rule};
 use super::report::Report;
 use super::start::crystal_of;
-use super::{pdf_panel, profile_panel, CENTRAL_REPLICAS, MATERIALS};
+use super::{pdf_panel, profile_panel, AREA_PREFIX, CENTRAL_REPLICAS, MATERIALS, WIDE_TRANSDUCER};
 use crate::observe::wall_stress::{plate_stress, StressRow};
 use crate::study::analysis::{
     by_layers, fixed, melts, peak_over_mean, q6_plateau, rebinned, run_half_t_star, solid_plateau, Side,
@@ -19,12 +19,15 @@ use crate::study::StudyError;
 /// the paper's).
 pub(super) fn material_runs<'a>(r: &Report<'a>, material: &str) -> Vec<(&'a Run, bool)> {
     (1..=CENTRAL_REPLICAS)
-        .filter_map(|k| {
-            let run = r.run(&format!("central-{material}-r{k}"))?;
-            let top = r.run(&format!("order-r{k}")).and_then(crystal_of).map_or(true, |c| c.side != Side::Bottom);
-            Some((run, top))
-        })
+        .filter_map(|k| Some((r.run(&format!("central-{material}-r{k}"))?, crystal_on_top(r, k))))
         .collect()
+}
+
+/// A run with whether its start's crystal rests on the top plate.
+type RunBeside<'a> = (&'a Run, bool);
+
+fn crystal_on_top(r: &Report, replica: u64) -> bool {
+    r.run(&format!("order-r{replica}")).and_then(crystal_of).map_or(true, |c| c.side != Side::Bottom)
 }
 
 /// P* of one plate over the averaging window: the whole plate or its transducer.
@@ -60,6 +63,8 @@ pub(super) fn section(r: &mut Report) -> Result<(), StudyError> {
     let mut pdf_rows = Vec::new();
     let mut order_rows = Vec::new();
     let mut panels = Vec::new();
+    // (material, whether the wide transducer's run has the same whole-plate P* as r1)
+    let mut same_bits = Vec::new();
     for (k, (material, e0, mu)) in MATERIALS.iter().enumerate() {
         let runs = material_runs(r, material);
         if runs.is_empty() {
@@ -141,14 +146,23 @@ pub(super) fn section(r: &mut Report) -> Result<(), StudyError> {
                 ),
             ));
         }
-        // the PDF table: areas × bin widths, both plates
-        for (area, rows) in [("whole plate", 0), ("1 cm transducer", 1)] {
+        // the PDF table: areas × bin widths, both plates; the wide transducer is the
+        // first replica's run again
+        let wide: Vec<(&Run, bool)> =
+            r.run(&format!("{AREA_PREFIX}{material}")).map(|run| (run, crystal_on_top(r, 1))).into_iter().collect();
+        if let (Some((run, _)), Some(first)) = (wide.first(), r.run(&format!("central-{material}-r1"))) {
+            same_bits.push((material.to_string(), run.stress == first.stress));
+        }
+        let wide_label = format!("{:.0} cm transducer (r1 only)", 100.0 * WIDE_TRANSDUCER);
+        let areas: [(&str, &[RunBeside], bool); 3] =
+            [("whole plate", &runs, false), (&wide_label, &wide, true), ("1 cm transducer", &runs, true)];
+        for (area, area_runs, on_transducer) in areas {
             for k in REBIN {
                 for crystal_side in [true, false] {
-                    let signals: Vec<Vec<f64>> = runs
+                    let signals: Vec<Vec<f64>> = area_runs
                         .iter()
                         .map(|&(run, top)| {
-                            let series = if rows == 0 { &run.stress } else { &run.transducer };
+                            let series = if on_transducer { &run.transducer } else { &run.stress };
                             rebinned(&window(series, run.window_start(), top == crystal_side), k)
                         })
                         .filter(|s| s.len() >= 10)
@@ -215,10 +229,23 @@ pub(super) fn section(r: &mut Report) -> Result<(), StudyError> {
     );
     r.table(
         "The central test: PDFs of P* by area, bin and plate",
-        "Each material from the crystals of the replicas (γ = 4 s⁻¹, t* = 150, the second half): the best fit of the PDF of P* on the plate beside the crystal and on the plate beside the quasi-fluid, over the whole plate (400 hemispheres) and over a transducer of 1 cm at its centre (the hemispheres whose centres lie on it), in bins of Δt* = 0.01, 0.05 and 0.5 (the runs' bins, and means of 5 and 50 of them); the largest P* over the mean, and the Kolmogorov–Smirnov distances of both fits, over the replicas. The paper does not say over what area or time it sampled its stress; Miller et al. measured on a small transducer.",
+        "Each material from the crystals of the replicas (γ = 4 s⁻¹, t* = 150, the second half): the best fit of the PDF of P* on the plate beside the crystal and on the plate beside the quasi-fluid, over the whole plate (400 hemispheres) and over transducers of 3 cm (the first replica only) and 1 cm at its centre (the hemispheres whose centres lie on it), in bins of Δt* = 0.01, 0.05 and 0.5 (the runs' bins, and means of 5 and 50 of them); the largest P* over the mean, and the Kolmogorov–Smirnov distances of both fits, over the replicas. The paper does not say over what area or time it sampled its stress; Miller et al. measured on a small transducer.",
         &["material", "area", "plate beside", "bin Δt*", "best fit per replica", "max/mean", "KS Gaussian", "KS exponential"],
         pdf_rows,
     );
+    if !same_bits.is_empty() {
+        let same: Vec<&str> = same_bits.iter().filter(|(_, same)| *same).map(|(m, _)| m.as_str()).collect();
+        let differ: Vec<&str> = same_bits.iter().filter(|(_, same)| !*same).map(|(m, _)| m.as_str()).collect();
+        r.text(
+            "The wider transducer's runs",
+            format!(
+                "The runs `{AREA_PREFIX}*` are the first replica's central runs again with a transducer of {:.0} cm: an observer does not change the dynamics, so their whole-plate P* is the same bits as the first replica's. Same bits: {}; differ: {}.",
+                100.0 * WIDE_TRANSDUCER,
+                if same.is_empty() { "none".into() } else { same.join(", ") },
+                if differ.is_empty() { "none".into() } else { differ.join(", ") },
+            ),
+        );
+    }
     let mut all = vec![
         Panel::plot("(a) Q6 in the start's crystal slab, mean of the replicas", "t*", "Q6", q6_curves),
         Panel::plot("(a') solid-like share in that slab, mean of the replicas", "t*", "solid-like share", solid_curves),

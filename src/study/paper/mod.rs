@@ -55,6 +55,11 @@ pub(super) const MATERIALS: [(&str, f64, f64); 4] =
 /// hemispheres of 4 mm (a regular array, no room to perturb it) up.
 pub(super) const LENGTHS_MM: [f64; 3] = [80.0, 81.0, 82.0];
 
+/// The diameter of the central test's second transducer, m (its first: 1 cm, the
+/// base spec's), run from the first replica's crystal as `area3cm-<material>`.
+pub(super) const WIDE_TRANSDUCER: f64 = 0.03;
+pub(super) const AREA_PREFIX: &str = "area3cm-";
+
 /// Figs. 6–7's other shear rates (4 s⁻¹ is the central test's).
 pub(super) const SHEAR_RATES: [f64; 3] = [0.25, 1.72, 6.0];
 
@@ -97,6 +102,14 @@ pub fn cases(quick: bool) -> Result<Vec<Case>, StudyError> {
             add(format!("central-{material}-r{r}"), CENTRAL, patch, slab);
         }
     }
+    // the first replica's runs again with a wider transducer: the same bits on the
+    // whole plate, a third area for the PDFs
+    for (material, e0, mu) in MATERIALS {
+        let patch = json!({"scene": {"initial": {"path": start_path(1)}},
+                           "material": {"restitution": {"e0": e0}, "friction": mu},
+                           "observe": {"transducer_diameter": WIDE_TRANSDUCER}});
+        add(format!("{AREA_PREFIX}{material}"), CENTRAL, patch, slab);
+    }
     for e0 in [0.93, 0.84] {
         for gamma in SHEAR_RATES {
             let patch = json!({"scene": {"shear_rate": gamma}, "material": {"restitution": {"e0": e0}}});
@@ -114,6 +127,14 @@ pub fn cases(quick: bool) -> Result<Vec<Case>, StudyError> {
         ("melt-glass-beta-0.5", json!({"material": {"restitution": {"e0": 0.84}, "friction": 0.41, "beta0": -0.5}})),
         ("melt-mu1", json!({"material": {"restitution": {"e0": 0.84}, "friction": 1.0}})),
         ("melt-e0.5", json!({"material": {"restitution": {"e0": 0.5}}})),
+        (
+            "melt-wall-friction",
+            json!({"material": {"restitution": {"e0": 0.84}, "friction": 0.0, "wall_friction": 0.41}}),
+        ),
+        (
+            "melt-sphere-friction",
+            json!({"material": {"restitution": {"e0": 0.84}, "friction": 0.41, "wall_friction": 0.0}}),
+        ),
         (
             "melt-long-glass",
             json!({"material": {"restitution": {"e0": 0.84}, "friction": 0.41}, "run": {"until": {"t_star": 450.0}}}),

@@ -30,6 +30,8 @@ pub(super) fn all(r: &mut Report) {
         ("melt-glass-beta-0.5", "glass with β0 = −0.5"),
         ("melt-mu1", "μ = 1 (e0 0.84)"),
         ("melt-e0.5", "smooth, e0 0.5"),
+        ("melt-wall-friction", "e0 0.84, μ 0.41 on the plates' contacts only (smooth among themselves)"),
+        ("melt-sphere-friction", "glass with smooth plates (μ 0.41 among the spheres, 0 on the plates)"),
         ("melt-long-glass", "glass, t* = 450"),
         ("layered", "smooth e0 0.93 from the constructed start (an fcc slab in 0.01 ≤ Z* ≤ 0.2, random fluid)"),
     ] {
@@ -40,7 +42,7 @@ pub(super) fn all(r: &mut Report) {
     }
     r.table(
         "What would melt the crystal",
-        "From the first replica's crystal at γ = 4 s⁻¹ (the constructed start from its own fcc slab): Q6 and the solid-like share in the slab of the start's crystal, at the start and over the second half (block mean ± standard error), and whether it melts (the share over the second half below half its start). The paper fixes e0 and μ for its two materials but not β0 (ours 0, rolling without slipping), V0 of eq. 2, nor the law of the hemisphere contacts (ours: the same as between spheres).",
+        "From the first replica's crystal at γ = 4 s⁻¹ (the constructed start from its own fcc slab): Q6 and the solid-like share in the slab of the start's crystal, at the start and over the second half (block mean ± standard error), and whether it melts (the share over the second half below half its start). The paper fixes e0 and μ for its two materials but not β0 (ours 0, rolling without slipping), V0 of eq. 2, nor the law of the hemisphere contacts (ours: the same as between spheres; the two rows with μ on one kind of contact only measure what each contributes).",
         &["run", "what differs", "Q6 at the start", "Q6, second half", "solid-like at the start", "solid-like, second half", "the crystal", "t*"],
         rows,
     );
