@@ -237,8 +237,11 @@ async fn a_stream_on_one_server_follows_a_job_run_by_another_process() {
     let client = reqwest::Client::new();
     let (mut server, base) = server(&client, &store).await;
     let mut worker = worker(&store, &[]);
+    // a few seconds long, so that a loaded machine's delay in delivering its first
+    // progress does not outlast the run (at 4000 per particle it ran 0.8 s and once
+    // ended before its first progress reached the subscriber)
     let job: Value =
-        client.post(format!("{base}/v1/jobs")).json(&small_box(4000.0)).send().await.unwrap().json().await.unwrap();
+        client.post(format!("{base}/v1/jobs")).json(&small_box(20000.0)).send().await.unwrap().json().await.unwrap();
     let url = format!("{base}/v1/jobs/{}", job["id"].as_str().unwrap());
     let mut response = client.get(format!("{url}/events")).send().await.unwrap();
     let (mut text, mut progress_while_running) = (String::new(), 0);

@@ -280,7 +280,9 @@ fn parse_events(text: &str) -> Vec<Sse> {
 async fn event_stream_replays_and_resumes_without_gaps() {
     let server = start(&data_dir("sse"), 1).await;
     let client = reqwest::Client::new();
-    let spec = small_couette(4.0, json!({"q6": {"every_t_star": 0.5}}));
+    // long enough for several progress events (one each quarter second of wall time)
+    // on an idle machine: t* = 4 ran in 0.17 s and sent only its last
+    let spec = small_couette(20.0, json!({"q6": {"every_t_star": 0.5}}));
     let job: Value =
         client.post(format!("{}/v1/jobs", server.http)).json(&spec).send().await.unwrap().json().await.unwrap();
     let events_url = format!("{}/v1/jobs/{}/events", server.http, job["id"].as_str().unwrap());
@@ -291,9 +293,9 @@ async fn event_stream_replays_and_resumes_without_gaps() {
     assert_eq!(live.last().unwrap().event, "done");
     let stress_rows: usize =
         live.iter().filter(|e| e.event == "stress").map(|e| e.data["rows"].as_array().unwrap().len()).sum();
-    // t* = 4 in bins of 0.05
-    assert_eq!(stress_rows, 80, "every stress bin streamed once");
-    assert!(live.iter().filter(|e| e.event == "q6").count() >= 8);
+    // t* = 20 in bins of 0.05
+    assert_eq!(stress_rows, 400, "every stress bin streamed once");
+    assert!(live.iter().filter(|e| e.event == "q6").count() >= 40);
     assert!(live.iter().any(|e| e.event == "status" && e.data["status"] == "succeeded"));
     // the job's clock never goes back (it did after the packing), and a sheared job
     // has a t* from its first progress on

@@ -319,13 +319,16 @@ fn no_request_kills_the_server_or_answers_a_server_error() {
             }
             let answer = match request.send().await {
                 Ok(answer) => answer,
-                // a body over the 1 MiB limit may be answered before it is all sent,
-                // and the connection closed under the sender
-                Err(_) if body_bytes > 1 << 20 => {
+                // a body the route does not read (over the 1 MiB limit, or sent to a
+                // route that takes none) may be answered before it is all sent, and
+                // the connection closed under the sender: the server must still be
+                // up and healthy, and it may not happen to a request without a body
+                Err(_) if body_bytes > 0 => {
+                    server.check(&client, n).await;
                     *answered.entry(0).or_default() += 1;
                     continue;
                 }
-                Err(e) => panic!("{} {shown}: {e:.300}", op.method),
+                Err(e) => panic!("{} {shown}: {e:?}", op.method),
             };
             let status = answer.status().as_u16();
             assert!(status < 500, "{} {shown} answered {status}: {:?}", op.method, answer.text().await);
@@ -339,7 +342,9 @@ fn no_request_kills_the_server_or_answers_a_server_error() {
         }
         server.check(&client, HTTP_REQUESTS).await;
     });
-    eprintln!("HTTP answers by status: {answered:?}");
+    eprintln!("HTTP answers by status (0: closed under the sender): {answered:?}");
+    let closed = answered.get(&0).copied().unwrap_or(0);
+    assert!(closed * 10 <= HTTP_REQUESTS, "{closed} of {HTTP_REQUESTS} connections closed under the sender");
     // the generator reaches both sides: refusals of several kinds, and successes
     assert!(answered.keys().filter(|s| (400..500).contains(*s)).count() >= 4, "{answered:?}");
     assert!(answered.keys().any(|s| *s < 300), "{answered:?}");
