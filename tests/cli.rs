@@ -3,6 +3,9 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+use granflow::job::Status;
+use granflow::store::results::read_summary;
+
 fn granflow() -> Command {
     Command::new(env!("CARGO_BIN_EXE_granflow"))
 }
@@ -56,21 +59,21 @@ fn run_writes_the_result_files() {
     let out_dir = dir.join("out");
     let out = granflow().args(["run", "--quiet"]).arg(&spec).arg("--out").arg(&out_dir).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["status"], "succeeded");
-    for key in [
-        "events",
-        "collisions",
-        "wall_seconds",
-        "events_per_second",
-        "peak_memory_bytes",
-        "pressure_reduced",
-        "mean_free_time",
-    ] {
-        assert!(summary[key].as_f64().is_some_and(|x| x > 0.0), "{key}: {}", summary[key]);
+    let summary = read_summary(&out_dir).unwrap();
+    assert_eq!(summary.status, Status::Succeeded);
+    let positive = [
+        ("events", summary.events as f64),
+        ("collisions", summary.collisions as f64),
+        ("wall_seconds", summary.wall_seconds),
+        ("events_per_second", summary.events_per_second),
+        ("peak_memory_bytes", summary.peak_memory_bytes.map_or(0.0, |b| b as f64)),
+        ("pressure_reduced", summary.pressure_reduced.unwrap_or(0.0)),
+        ("mean_free_time", summary.mean_free_time.unwrap_or(0.0)),
+    ];
+    for (field, x) in positive {
+        assert!(x > 0.0, "{field}: {x}");
     }
-    assert!(summary["energy"]["residual"].as_f64().unwrap().abs() < 1e-10);
+    assert!(summary.energy.residual.abs() < 1e-10);
     let energy = std::fs::read_to_string(out_dir.join("energy.csv")).unwrap();
     assert!(energy.starts_with("t,translational,rotational,dissipated,plate_work"));
     let temperature = std::fs::read_to_string(out_dir.join("temperature.csv")).unwrap();
@@ -95,10 +98,9 @@ fn a_failed_run_exits_1_and_keeps_its_files() {
     let out_dir = dir.join("out");
     let out = granflow().args(["run", "--quiet"]).arg(&spec).arg("--out").arg(&out_dir).output().unwrap();
     assert_eq!(out.status.code(), Some(1));
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["status"], "failed");
-    assert_eq!(summary["error"]["code"], "inelastic_collapse");
+    let summary = read_summary(&out_dir).unwrap();
+    assert_eq!(summary.status, Status::Failed);
+    assert_eq!(summary.error.unwrap().code, "inelastic_collapse");
     assert!(out_dir.join("energy.csv").exists());
 }
 
@@ -148,9 +150,7 @@ fn restart_continues_from_the_final_state() {
     // translational and rotational kinetic energy carry over bit for bit
     assert_eq!(end[1], start[1]);
     assert_eq!(end[2], start[2]);
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out2.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["overlap"]["corrections"], 0);
+    assert_eq!(read_summary(&out2).unwrap().overlap.corrections, 0);
 
     // a restart that does not fit the spec is refused with the reason
     let bad = dir.join("bad.json");
@@ -240,11 +240,10 @@ fn a_signal_cancels_a_run_and_keeps_its_files() {
             panic!("the run did not stop within a minute of SIGTERM")
         });
     assert_eq!(status.code(), Some(1));
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["status"], "canceled");
-    assert!(summary["collisions"].as_u64().unwrap() > 0);
-    assert!(summary["energy"]["residual"].as_f64().unwrap().abs() < 1e-9);
+    let summary = read_summary(&out_dir).unwrap();
+    assert_eq!(summary.status, Status::Canceled);
+    assert!(summary.collisions > 0);
+    assert!(summary.energy.residual.abs() < 1e-9);
     for file in ["energy.csv", "temperature.csv", "final_state.xyz"] {
         assert!(out_dir.join(file).exists(), "{file} missing");
     }
@@ -296,9 +295,7 @@ fn sweep_runs_every_point_and_writes_the_table() {
     assert!(lines[0].starts_with("point,job,status,run.seed,scene.solid_fraction,wall_seconds,collisions"), "{table}");
     // the axes in sorted order, the last fastest
     assert!(lines[3].starts_with("2,point-0002,succeeded,2,0.2,"), "{table}");
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out_dir.join("runs/point-0003/summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["scene"]["solid_fraction"], 0.3);
+    assert_eq!(read_summary(&out_dir.join("runs/point-0003")).unwrap().scene.solid_fraction, 0.3);
 
     let again = sweep();
     assert!(again.status.success());

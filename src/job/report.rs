@@ -17,6 +17,17 @@ pub enum Status {
     Canceled,
 }
 
+impl Status {
+    /// Its name as results write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Succeeded => "succeeded",
+            Status::Failed => "failed",
+            Status::Canceled => "canceled",
+        }
+    }
+}
+
 /// Why a job failed: a stable code (the error codes of docs/service.md) and a message.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct ErrorReport {

@@ -29,6 +29,16 @@ pub enum Family {
     Exponential,
 }
 
+impl Family {
+    /// Its name as results write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::Gaussian => "gaussian",
+            Family::Exponential => "exponential",
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Fits {
     pub gaussian: GaussianFit,

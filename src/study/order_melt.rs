@@ -12,8 +12,9 @@ use serde_json::{json, Value};
 
 use super::figures::{figure, Mark, Panel, Series, PALETTE};
 use super::{Case, Ended, StudyError};
+use crate::job::Summary;
 use crate::spec::JobSpec;
-use crate::store::results::write_atomic;
+use crate::store::results::{self, write_atomic};
 use crate::sweep::{Axis, Point, SweepSpec};
 
 /// The paper's ordered state, made by `granflow study paper` and committed.
@@ -146,25 +147,12 @@ type Samples = Vec<(f64, f64)>;
 
 /// A run's summary, its Q6 series (t*, Q6) and its solid-like share (t*, share),
 /// from the files a clone keeps.
-fn read_point(dir: &Path) -> Result<(Value, Samples, Samples), StudyError> {
-    let read = |file: &str| {
-        let path = dir.join(file);
-        std::fs::read_to_string(&path).map_err(super::io(&path))
-    };
-    let files = |message: String| StudyError::Files { path: dir.to_path_buf(), message };
-    let summary = serde_json::from_str(&read("summary.json")?).map_err(|e| files(e.to_string()))?;
-    let (mut q6, mut solid) = (Vec::new(), Vec::new());
-    // t_star, q6, bonds, random_reference, solid_like; an empty cell has no value
-    for line in read("q6.csv")?.lines().skip(1) {
-        let cells: Vec<Option<f64>> = line.split(',').map(|c| c.parse().ok()).collect();
-        let cell = |k: usize| cells.get(k).copied().flatten();
-        if let (Some(t), Some(q)) = (cell(0), cell(1)) {
-            q6.push((t, q));
-        }
-        if let (Some(t), Some(s)) = (cell(0), cell(4)) {
-            solid.push((t, s));
-        }
-    }
+fn read_point(dir: &Path) -> Result<(Summary, Samples, Samples), StudyError> {
+    let summary =
+        results::read_summary(dir).map_err(|message| StudyError::Files { path: dir.join("summary.json"), message })?;
+    let rows = super::readback::read_q6(dir)?;
+    let q6 = rows.iter().filter_map(|r| Some((r.t_star, r.q6?))).collect();
+    let solid = rows.iter().filter_map(|r| Some((r.t_star, r.solid_like?))).collect();
     Ok((summary, q6, solid))
 }
 
@@ -182,7 +170,6 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
             continue;
         }
         let (summary, q6, solid) = read_point(&runs.join(name(point)))?;
-        let number = |path: &str| crate::sweep::get_path(&summary, path).and_then(Value::as_f64);
         let Some((share, phase)) = classify(&solid) else {
             missing.push(format!("{}: no solid-like samples", point.label(&axes)));
             continue;
@@ -191,7 +178,7 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
             let end = series.last().map_or(0.0, |q| q.0);
             mean(&series.iter().filter(|(t, _)| *t >= 0.5 * end).map(|(_, q)| *q).collect::<Vec<_>>())
         };
-        let fit = crate::sweep::get_path(&summary, "stress.top.best_fit").and_then(Value::as_str);
+        let top = summary.stress.as_ref().map(|s| &s.top);
         rows.push(Row {
             values: FIELDS
                 .iter()
@@ -203,10 +190,10 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
             solid_late: late_of(&solid),
             share,
             phase,
-            fit: fit.unwrap_or("–").to_string(),
-            p_mean: number("stress.top.mean").unwrap_or(f64::NAN),
-            wall_seconds: number("wall_seconds").unwrap_or(0.0),
-            collisions: number("collisions").unwrap_or(0.0),
+            fit: top.and_then(|t| t.best_fit).map_or("–", |f| f.name()).to_string(),
+            p_mean: top.map_or(f64::NAN, |t| t.mean),
+            wall_seconds: summary.wall_seconds,
+            collisions: summary.collisions as f64,
         });
     }
     let (gamma, mu, e0, seed) = (0, 1, 2, 3);

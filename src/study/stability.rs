@@ -11,8 +11,9 @@ use std::path::Path;
 use serde_json::{json, Value};
 
 use super::{merge, Case, Ended, StudyError};
+use crate::job::{Status, Summary};
 use crate::spec::{Capacity, JobSpec};
-use crate::store::results::write_atomic;
+use crate::store::results::{self, write_atomic};
 
 /// The paper's ordered state, made by `granflow study paper` and committed.
 const ORDERED_START: &str = "docs/paper/runs/order-r1/final_state.xyz";
@@ -188,29 +189,23 @@ fn shrink(spec: &mut Value) {
     merge(spec, &json!({"run": {"until": until, "max_wall_seconds": 10.0}}));
 }
 
-/// One number of a summary, by its path.
-fn number(summary: &Value, path: &[&str]) -> Option<f64> {
-    path.iter().try_fold(summary, |v, k| v.get(k)).and_then(Value::as_f64)
-}
-
 fn sci(x: Option<f64>) -> String {
     x.map_or("–".into(), |x| format!("{x:.2e}"))
 }
 
 /// One row of the table from a case's summary.
-fn row(name: &str, summary: &Value) -> Vec<String> {
-    let n = number(summary, &["scene", "particles"]).unwrap_or(1.0);
-    let wall = number(summary, &["wall_seconds"]).unwrap_or(0.0).max(1e-9);
-    let t_star = number(summary, &["t_star"]);
-    let events = number(summary, &["events"]).unwrap_or(0.0);
-    let outcome = match summary["status"].as_str() {
-        Some("succeeded") => "finished".to_string(),
-        Some(status) => format!("{status}: `{}`", summary["error"]["code"].as_str().unwrap_or("?")),
-        None => "?".into(),
+fn row(name: &str, summary: &Summary) -> Vec<String> {
+    let n = summary.scene.particles.max(1) as f64;
+    let wall = summary.wall_seconds.max(1e-9);
+    let t_star = summary.t_star;
+    let events = summary.events as f64;
+    let outcome = match summary.status {
+        Status::Succeeded => "finished".to_string(),
+        status => format!("{}: `{}`", status.name(), summary.error.as_ref().map_or("?", |e| e.code.as_str())),
     };
     let reached = match t_star {
         Some(x) => format!("t* {x:.3}"),
-        None => format!("{:.1} coll./particle", number(summary, &["collisions"]).unwrap_or(0.0) * 2.0 / n),
+        None => format!("{:.1} coll./particle", summary.collisions as f64 * 2.0 / n),
     };
     vec![
         name.to_string(),
@@ -219,14 +214,18 @@ fn row(name: &str, summary: &Value) -> Vec<String> {
         format!("{wall:.1}"),
         t_star.map_or("–".into(), |x| format!("{:.3}", x / wall)),
         t_star.filter(|&x| x > 0.0).map_or("–".into(), |x| format!("{:.0}", events / n / x)),
-        sci(number(summary, &["overlap", "max_relative"])),
-        sci(number(summary, &["energy", "residual"]).map(f64::abs)),
-        format!("{:.0}", number(summary, &["overlap", "hop_kicks"]).unwrap_or(0.0)),
-        number(summary, &["free_times", "shorter_than_contact"])
-            .map_or("–".into(), |f| format!("{:.1} %", 100.0 * f)),
-        number(summary, &["progress", "cluster", "fraction_of_particles"])
-            .map_or("–".into(), |f| format!("{:.1} %", 100.0 * f)),
+        sci(Some(summary.overlap.max_relative)),
+        sci(Some(summary.energy.residual.abs())),
+        format!("{:.0}", summary.overlap.hop_kicks),
+        summary.free_times.as_ref().map_or("–".into(), |f| format!("{:.1} %", 100.0 * f.shorter_than_contact)),
+        summary.progress.cluster.as_ref().map_or("–".into(), |c| format!("{:.1} %", 100.0 * c.fraction_of_particles)),
     ]
+}
+
+/// The summary of the case `name`.
+fn read_summary(runs: &Path, name: &str) -> Result<Summary, StudyError> {
+    let dir = runs.join(name);
+    results::read_summary(&dir).map_err(|message| StudyError::Files { path: dir.join("summary.json"), message })
 }
 
 const HEADER: [&str; 11] = [
@@ -273,13 +272,7 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
             let _ = writeln!(md, "|{}", "---|".repeat(HEADER.len()));
         }
         let cells = match result {
-            Ok(_) => {
-                let path = runs.join(name).join("summary.json");
-                let text = std::fs::read_to_string(&path).map_err(super::io(&path))?;
-                let summary: Value = serde_json::from_str(&text)
-                    .map_err(|e| StudyError::Files { path: path.clone(), message: e.to_string() })?;
-                row(name, &summary)
-            }
+            Ok(_) => row(name, &read_summary(runs, name)?),
             Err(e) => {
                 let why = match e {
                     StudyError::Case { message, .. } => message.clone(),
@@ -308,10 +301,7 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         if *axis != TC_SWEEP || result.is_err() {
             continue;
         }
-        let path = runs.join(name).join("summary.json");
-        let text = std::fs::read_to_string(&path).map_err(super::io(&path))?;
-        let summary: Value = serde_json::from_str(&text)
-            .map_err(|e| StudyError::Files { path: path.clone(), message: e.to_string() })?;
+        let summary = read_summary(runs, name)?;
         let cells = row(name, &summary);
         let fixed = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.4}"));
         let _ = writeln!(
@@ -320,10 +310,10 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
             patch["material"]["tc"].as_f64().unwrap_or(0.0),
             cells[1],
             cells[4],
-            sci(number(&summary, &["stress", "top", "mean"])),
-            sci(number(&summary, &["stress", "bottom", "mean"])),
-            fixed(number(&summary, &["q6", "final"])),
-            summary["stress"]["top"]["best_fit"].as_str().unwrap_or("–"),
+            sci(summary.stress.as_ref().map(|s| s.top.mean)),
+            sci(summary.stress.as_ref().map(|s| s.bottom.mean)),
+            fixed(summary.q6.and_then(|q| q.last)),
+            summary.stress.as_ref().and_then(|s| s.top.best_fit).map_or("–", |f| f.name()),
             cells[9],
         );
     }

@@ -36,7 +36,7 @@ pub(super) fn window(rows: &[StressRow], from_t: f64, top: bool) -> Vec<f64> {
 }
 
 fn family(signal: &[f64]) -> String {
-    plate_stress(signal).best_fit.map_or("none".into(), |f| format!("{f:?}").to_lowercase())
+    plate_stress(signal).best_fit.map_or("none".into(), |f| f.name().into())
 }
 
 /// One value per run, as a measure over the runs.

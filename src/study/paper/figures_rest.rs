@@ -5,6 +5,7 @@ use super::central::{material_runs, window};
 use super::claims::{Claim, Measure, Ours, Rule};
 use super::report::Report;
 use super::{profile_panel, projection_panel, scalogram, stress_panels, SHEAR_RATES};
+use crate::job::Status;
 use crate::observe::wall_stress::plate_stress;
 use crate::study::analysis::{
     by_layers, dominant_frequency, fixed, melts, peak_over_mean, q6_plateau, q6_series, ridge_persistence,
@@ -16,7 +17,7 @@ use crate::study::StudyError;
 
 fn family(run: &Run, top: bool) -> Option<String> {
     let (_, signal) = window_signal(run, top);
-    plate_stress(&signal).best_fit.map(|f| format!("{f:?}").to_lowercase())
+    plate_stress(&signal).best_fit.map(|f| f.name().to_string())
 }
 
 fn one(run: Option<&Run>, f: impl Fn(&Run) -> Option<String>) -> Ours {
@@ -64,7 +65,7 @@ pub(super) fn shear_rates(r: &mut Report) -> Result<(), StudyError> {
                 q6_plateau(run).map_or("–".into(), |p| Measure::one(p).text()),
                 solid_plateau(run).map_or("–".into(), |p| Measure::one(p).text()),
                 melts(run).unwrap_or("–").to_string(),
-                plate_stress(&signal).best_fit.map_or("–".into(), |f| format!("{f:?}").to_lowercase()),
+                plate_stress(&signal).best_fit.map_or("–".into(), |f| f.name().into()),
             ]);
             if *gamma == 6.0 {
                 q6_at_6.push(Series::new(format!("e0 {e0}"), PALETTE[k], Mark::Line, q6_series(run)));
@@ -302,8 +303,8 @@ pub(super) fn load(r: &mut Report) -> Result<(), StudyError> {
     let Some(run) = r.run("fig12-load-400N") else { return Ok(()) };
     let samples = window_signal(run, false).1.len();
     let free = run.summary.free_times.map_or(f64::NAN, |f| f.shorter_than_contact);
-    let status = format!("{:?}", run.summary.status).to_lowercase();
-    let testable = status == "succeeded" && samples >= 500 && free < 0.5;
+    let status = run.summary.status.name();
+    let testable = run.summary.status == Status::Succeeded && samples >= 500 && free < 0.5;
     r.claim(Claim::new(
         "fig. 12",
         "under a constant load of 400 N the bottom-plate PDF is as at fixed volume",

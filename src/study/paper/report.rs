@@ -123,8 +123,7 @@ fn runs_table(md: &mut String, r: &Report, ended: &Ended, quick: bool) {
         let run = r.run(name);
         let summary = run.map(|x| &x.summary);
         let status = match result {
-            Ok(f) => format!("{:?}{}", f.status, f.error.as_ref().map_or(String::new(), |e| format!(" ({e})")))
-                .to_lowercase(),
+            Ok(f) => format!("{}{}", f.status.name(), f.error.as_ref().map_or(String::new(), |e| format!(" ({e})"))),
             Err(e) => format!("not run: {e}"),
         };
         let t_star = summary.and_then(|s| s.t_star).unwrap_or(f64::NAN);
