@@ -223,8 +223,9 @@ async fn a_killed_workers_job_is_reclaimed_and_succeeds() {
         }
     }
     assert_eq!(live.last().map(|e| e.1.as_str()), Some("done"));
-    let summary = get(&client, &format!("{url}/results")).await;
-    assert_eq!(summary["collisions"], 30000 * 250);
+    let summary: granflow::job::Summary =
+        client.get(format!("{url}/results")).send().await.unwrap().json().await.unwrap();
+    assert_eq!(summary.collisions, 30000 * 250);
 }
 
 /// A subscriber on a server with no workers follows, live, a job that a worker

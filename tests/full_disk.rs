@@ -81,8 +81,8 @@ fn a_run_that_ends_on_a_full_disk_is_written_once_there_is_room() {
         std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert!(names.iter().all(|n| !n.ends_with(".tmp")), "{names:?}");
     assert!(names.iter().any(|n| n == "summary.json"), "{names:?}");
-    let summary: serde_json::Value = serde_json::from_slice(&service.result_file(&first, None).unwrap()).unwrap();
-    assert_eq!(summary["status"], "succeeded");
+    let summary: granflow::job::Summary = serde_json::from_slice(&service.result_file(&first, None).unwrap()).unwrap();
+    assert_eq!(summary.status, granflow::job::Status::Succeeded);
     let events = store.events_after(&first, 0, 100_000).unwrap();
     assert_eq!(events.last().map(|e| e.kind.as_str()), Some("done"));
     assert!(events.iter().all(|e| !e.data.contains("crash")), "a crash marker in its stream");

@@ -130,8 +130,8 @@ async fn submit_watch_resume_and_fetch_results() {
     assert_eq!(chunks[0].content_type, "application/json");
     let bytes: Vec<u8> = chunks.iter().flat_map(|c| c.data.clone()).collect();
     assert_eq!(bytes.len() as u64, chunks[0].total_size);
-    let summary: Value = serde_json::from_slice(&bytes).unwrap();
-    assert_eq!(summary["status"], "succeeded");
+    let summary: granflow::job::Summary = serde_json::from_slice(&bytes).unwrap();
+    assert_eq!(summary.status, granflow::job::Status::Succeeded);
     let listed = c.list_result_files(proto::GetJobRequest { id: job.id.clone() }).await.unwrap().into_inner();
     let summary_file = listed.files.iter().find(|f| f.name == "summary.json").expect("summary.json listed");
     assert_eq!((summary_file.kind.as_str(), summary_file.media_type.as_str()), ("summary", "application/json"));

@@ -4,6 +4,7 @@
 
 use std::time::Duration;
 
+use granflow::job::{Status, Summary};
 use granflow::service::Config;
 use serde_json::{json, Value};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -75,9 +76,9 @@ async fn submit_run_and_fetch_results() {
     let url = format!("{}{location}", server.http);
     let job = wait_for(&client, &url, |s| s == "succeeded" || s == "failed").await;
     assert_eq!(job["status"], "succeeded", "{job}");
-    let summary: Value = client.get(format!("{url}/results")).send().await.unwrap().json().await.unwrap();
-    assert_eq!(summary["status"], "succeeded");
-    assert!(summary["pressure_reduced"].as_f64().unwrap() > 1.0);
+    let summary: Summary = client.get(format!("{url}/results")).send().await.unwrap().json().await.unwrap();
+    assert_eq!(summary.status, Status::Succeeded);
+    assert!(summary.pressure_reduced.unwrap() > 1.0, "{:?}", summary.pressure_reduced);
     let csv = client.get(format!("{url}/results/energy.csv")).send().await.unwrap();
     assert_eq!(csv.headers()["content-type"], "text/csv");
     assert!(csv.text().await.unwrap().starts_with("t,translational"));
@@ -215,9 +216,9 @@ async fn cancel_reaches_a_running_solver_and_a_second_server_is_refused() {
         assert!(started.elapsed() < Duration::from_secs(2), "cancel took {:?}", started.elapsed());
         assert_eq!(job["status"], "canceled");
         // what ran is kept: the summary says canceled, with the work done
-        let summary: Value = client.get(format!("{url}/results")).send().await.unwrap().json().await.unwrap();
-        assert_eq!(summary["status"], "canceled");
-        assert!(summary["events"].as_u64().unwrap() > 0);
+        let summary: Summary = client.get(format!("{url}/results")).send().await.unwrap().json().await.unwrap();
+        assert_eq!(summary.status, Status::Canceled);
+        assert!(summary.events > 0);
         // deleting is refused while a job runs: submit one and try at once
         let next: Value = client.post(&jobs).json(&small_box(1e6)).send().await.unwrap().json().await.unwrap();
         let next_url = format!("{jobs}/{}", next["id"].as_str().unwrap());
