@@ -188,14 +188,6 @@ struct StudyOptions {
     only: Option<String>,
 }
 
-/// What one study is made of: its cases, where its runs go, and its report.
-struct StudyPlan {
-    cases: Result<Vec<study::Case>, study::StudyError>,
-    runs: PathBuf,
-    report: fn(&Path, &Path, &study::Ended, bool) -> Result<(), study::StudyError>,
-    written: PathBuf,
-}
-
 /// Exit codes: 0 success, 1 the run failed or was stopped, 2 bad input.
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -228,81 +220,45 @@ fn main() -> ExitCode {
         }
         Command::Health { http } => health(http),
         Command::Sweep { spec, axes, out, jobs, columns } => sweep(&spec, &axes, &out, jobs, columns.as_deref()),
-        Command::Study { study: StudyKind::Paper { out, options } } => {
-            let plan = StudyPlan {
-                cases: study::paper::cases(options.quick),
-                runs: out.join("runs"),
-                report: study::paper::report,
-                written: out.join("README.md"),
+        Command::Study { study } => {
+            let (plan, out, options) = match study {
+                StudyKind::Paper { out, options } => (study::paper::plan(&out, options.quick), out, options),
+                StudyKind::OrderMelt { out, options } => (study::order_melt::plan(&out, options.quick), out, options),
+                StudyKind::Stability { out, options } => (study::stability::plan(&out, options.quick), out, options),
             };
-            run_study(plan, &out, &options)
-        }
-        Command::Study { study: StudyKind::OrderMelt { out, options } } => {
-            let plan = StudyPlan {
-                cases: study::order_melt::cases(options.quick),
-                runs: out.join("order-melt-runs"),
-                report: study::order_melt::report,
-                written: out.join("order-melt.md"),
-            };
-            run_study(plan, &out, &options)
-        }
-        Command::Study { study: StudyKind::Stability { out, options } } => {
-            let plan = StudyPlan {
-                cases: study::stability::cases(options.quick),
-                runs: out.join("stability-runs"),
-                report: study::stability::report,
-                written: out.join("stability.md"),
-            };
-            run_study(plan, &out, &options)
+            match plan {
+                Ok(plan) => run_study(&plan, &out, options),
+                Err(e) => {
+                    eprintln!("{e}");
+                    ExitCode::from(2)
+                }
+            }
         }
     }
 }
 
-fn run_study(plan: StudyPlan, out: &Path, options: &StudyOptions) -> ExitCode {
-    let StudyOptions { jobs, quick, report_only, ref only } = *options;
-    let cases = match plan.cases {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("{e}");
-            return ExitCode::from(2);
-        }
+fn run_study(plan: &study::Plan, out: &Path, options: StudyOptions) -> ExitCode {
+    let how = study::Conduct {
+        jobs: options.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        quick: options.quick,
+        report_only: options.report_only,
+        only: options.only,
     };
-    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let runs = plan.runs;
     let log = |line: &str| eprintln!("{line}");
-    let ended = if report_only {
-        let ended = study::ended_before(&cases, &runs);
-        let lost = study::without_series(&cases, &runs, &ended);
-        if !lost.is_empty() {
-            eprintln!(
-                "--report-only: {} of {} cases have a summary in {} but not their series (a clone keeps only the summaries), so the report would lose them; it is left as it is. Run them again here, or write the report where they ran: {}",
-                lost.len(),
-                cases.len(),
-                runs.display(),
-                lost.join(", ")
-            );
-            return ExitCode::from(1);
-        }
-        ended
-    } else {
-        match study::run_only(&cases, only.as_deref(), &runs, jobs, &log) {
-            Ok(e) => e,
-            Err(e) => {
-                eprintln!("{e}");
-                return ExitCode::from(1);
+    match study::conduct(plan, out, &how, &log) {
+        Ok(ended) => {
+            let failed = ended.iter().filter(|e| e.is_err()).count();
+            eprintln!("report in {} ({failed} of {} cases could not run)", plan.written.display(), ended.len());
+            if failed == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
             }
         }
-    };
-    if let Err(e) = (plan.report)(&runs, out, &ended, quick) {
-        eprintln!("cannot write the report: {e}");
-        return ExitCode::from(1);
-    }
-    let failed = ended.iter().filter(|e| e.is_err()).count();
-    eprintln!("report in {} ({failed} of {} cases could not run)", plan.written.display(), ended.len());
-    if failed == 0 {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(1)
+        }
     }
 }
 
@@ -332,77 +288,25 @@ fn sweep(spec: &Path, axes: &Path, out: &Path, jobs: Option<usize>, columns: Opt
         }
         (Err(code), _) | (_, Err(code)) => return code,
     };
-    let request = granflow::sweep::SweepSpec { base, axes };
-    let (axes, points) = match request.points() {
-        Ok(p) => p,
-        Err(errors) => {
-            print_errors(&errors);
-            return ExitCode::from(2);
-        }
-    };
-    let mut cases = Vec::with_capacity(points.len());
-    let mut failed = Vec::new();
-    for point in &points {
-        let checked = JobSpec::from_json(&point.spec.to_string())
-            .map_err(|e| {
-                let value = granflow::sweep::get_path(&point.spec, &e.path).cloned().unwrap_or_default();
-                vec![FieldError { path: e.path, value, allowed: e.message }]
-            })
-            .and_then(|spec| scene::derive(&spec, Capacity::default()).map(|_| spec));
-        match checked {
-            Ok(spec) => cases.push(study::Case::new(format!("point-{:04}", point.index), spec)),
-            Err(errors) => failed.push((point.clone(), errors)),
-        }
-    }
-    if !failed.is_empty() {
-        print_errors(&granflow::sweep::point_errors(failed, &axes));
-        return ExitCode::from(2);
-    }
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let runs = out.join("runs");
-    eprintln!("{} points on {jobs} threads into {}", cases.len(), runs.display());
     let log = |line: &str| eprintln!("{line}");
-    let ended = match study::run(&cases, &runs, jobs, &log) {
-        Ok(e) => e,
+    match study::sweep::run(&granflow::sweep::SweepSpec { base, axes }, out, jobs, &columns, &log) {
+        Ok(done) => {
+            eprintln!("table in {} ({} of {} points succeeded)", done.table.display(), done.succeeded, done.points);
+            if done.succeeded == done.points {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            }
+        }
+        Err(study::sweep::LocalSweepError::Invalid(errors)) => {
+            print_errors(&errors);
+            ExitCode::from(2)
+        }
         Err(e) => {
             eprintln!("{e}");
-            return ExitCode::from(1);
+            ExitCode::from(1)
         }
-    };
-    let results: Vec<granflow::sweep::PointResult> = points
-        .iter()
-        .zip(&ended)
-        .map(|(point, ended)| {
-            let name = format!("point-{:04}", point.index);
-            let summary = std::fs::read(runs.join(&name).join("summary.json"))
-                .ok()
-                .and_then(|bytes| serde_json::from_slice(&bytes).ok());
-            let status = match ended {
-                Ok(f) => serde_json::to_value(f.status).ok().and_then(|v| v.as_str().map(str::to_string)),
-                Err(_) => None,
-            };
-            granflow::sweep::PointResult {
-                index: point.index,
-                job: name,
-                status: status.unwrap_or("failed".into()),
-                summary,
-            }
-        })
-        .collect();
-    let table = granflow::sweep::Table::new(&axes, &points, &results, &columns);
-    let json = serde_json::to_vec_pretty(&table).unwrap_or_default();
-    let written = results::write_atomic(out, "table.csv", table.csv().as_bytes())
-        .and_then(|_| results::write_atomic(out, "table.json", &json));
-    if let Err(e) = written {
-        eprintln!("cannot write the table in {}: {e}", out.display());
-        return ExitCode::from(1);
-    }
-    let succeeded = results.iter().filter(|r| r.status == "succeeded").count();
-    eprintln!("table in {} ({succeeded} of {} points succeeded)", out.join("table.csv").display(), results.len());
-    if succeeded == results.len() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
     }
 }
 
@@ -501,25 +405,13 @@ fn init_logs() {
 }
 
 fn serve(addrs: [SocketAddr; 2], location: &str, config: service::Config, token_file: Option<&Path>) -> ExitCode {
-    let token = match token_file {
-        Some(f) => match std::fs::read_to_string(f) {
-            Ok(t) => Some(t.trim().to_string()),
-            Err(e) => {
-                eprintln!("--token-file {}: {e}", f.display());
-                return ExitCode::from(2);
-            }
-        },
-        None => std::env::var("GRANFLOW_TOKEN").ok().map(|t| t.trim().to_string()),
+    let token = match service::server::token(token_file, std::env::var("GRANFLOW_TOKEN").ok(), &addrs) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(2);
+        }
     };
-    // a token given but blank would silently turn authentication off
-    if token.as_deref() == Some("") {
-        eprintln!("the token (GRANFLOW_TOKEN or --token-file) is blank: give one, or none for loopback without auth");
-        return ExitCode::from(2);
-    }
-    if let Some(addr) = addrs.iter().find(|a| !a.ip().is_loopback()).filter(|_| token.is_none()) {
-        eprintln!("{addr}: a non-loopback address needs a token (GRANFLOW_TOKEN or --token-file)");
-        return ExitCode::from(2);
-    }
     init_logs();
     let store = match open_store(location) {
         Ok(s) => s,

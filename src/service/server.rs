@@ -60,6 +60,41 @@ pub enum ServeError {
     Grpc(#[from] tonic::transport::Error),
 }
 
+/// Why the server may not start with the token it was given.
+#[derive(Debug, thiserror::Error)]
+pub enum TokenError {
+    #[error("--token-file {}: {source}", .file.display())]
+    Unreadable { file: std::path::PathBuf, source: std::io::Error },
+    /// a blank token would silently turn authentication off
+    #[error("the token (GRANFLOW_TOKEN or --token-file) is blank: give one, or none for loopback without auth")]
+    Blank,
+    #[error("{0}: a non-loopback address needs a token (GRANFLOW_TOKEN or --token-file)")]
+    Open(std::net::SocketAddr),
+}
+
+/// The bearer token of a server listening on `addrs`: the file's, else
+/// `from_env`'s (GRANFLOW_TOKEN), trimmed. None only when every address is loopback.
+pub fn token(
+    file: Option<&std::path::Path>,
+    from_env: Option<String>,
+    addrs: &[std::net::SocketAddr],
+) -> Result<Option<String>, TokenError> {
+    let token = match file {
+        Some(f) => Some(
+            std::fs::read_to_string(f).map_err(|source| TokenError::Unreadable { file: f.to_path_buf(), source })?,
+        ),
+        None => from_env,
+    };
+    let token = token.map(|t| t.trim().to_string());
+    if token.as_deref() == Some("") {
+        return Err(TokenError::Blank);
+    }
+    match addrs.iter().find(|a| !a.ip().is_loopback()) {
+        Some(addr) if token.is_none() => Err(TokenError::Open(*addr)),
+        _ => Ok(token),
+    }
+}
+
 /// Serves `service` over HTTP and gRPC until `shutdown` completes; `token` guards
 /// every route but health.
 pub async fn serve(

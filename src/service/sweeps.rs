@@ -39,8 +39,8 @@ impl Service {
                 Ok((spec, _)) => specs.push(serde_json::to_value(&spec).unwrap_or(serde_json::Value::Null)),
                 Err(ServiceError::Invalid(errors)) => failed.push((point, errors)),
                 Err(ServiceError::Malformed(e)) => {
-                    let value = sweep::get_path(&point.spec, &e.path).cloned().unwrap_or(serde_json::Value::Null);
-                    failed.push((point, vec![crate::spec::FieldError { path: e.path, value, allowed: e.message }]))
+                    let error = sweep::parse_error_at(&point, e);
+                    failed.push((point, vec![error]))
                 }
                 Err(other) => return Err(other),
             }

@@ -9,6 +9,7 @@ pub mod order_melt;
 pub mod paper;
 pub mod readback;
 pub mod stability;
+pub mod sweep;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Condvar, Mutex};
@@ -67,6 +68,11 @@ pub enum StudyError {
     Case { case: String, message: String },
     #[error("figure {figure}: {message}")]
     Figure { figure: String, message: String },
+    #[error(
+        "--report-only: {} of {cases} cases have a summary in {} but not their series (a clone keeps only the summaries), so the report would lose them; it is left as it is. Run them again here, or write the report where they ran: {}",
+        .lost.len(), .runs.display(), .lost.join(", ")
+    )]
+    SeriesMissing { runs: PathBuf, cases: usize, lost: Vec<String> },
 }
 
 /// `patch` written over `base`, objects field by field (how a case is one base
@@ -309,6 +315,43 @@ enum Slot {
 
 /// How each case of a study ended, in the order given.
 pub type Ended = Vec<Result<Finished, StudyError>>;
+
+/// What one study is made of: its cases, where its runs go, and its report.
+pub struct Plan {
+    pub cases: Vec<Case>,
+    pub runs: PathBuf,
+    pub report: fn(&Path, &Path, &Ended, bool) -> Result<(), StudyError>,
+    /// the report's file
+    pub written: PathBuf,
+}
+
+/// How a study is conducted from the command line.
+#[derive(Clone, Debug, Default)]
+pub struct Conduct {
+    pub jobs: usize,
+    pub quick: bool,
+    /// run nothing: report the runs already made
+    pub report_only: bool,
+    /// run only the cases whose names start with this, and those they start from
+    pub only: Option<String>,
+}
+
+/// Runs a study's cases as `how` says (or none, with `report_only`), then writes its
+/// report into `out`; how each case ended.
+pub fn conduct(plan: &Plan, out: &Path, how: &Conduct, log: &(dyn Fn(&str) + Sync)) -> Result<Ended, StudyError> {
+    let ended = if how.report_only {
+        let ended = ended_before(&plan.cases, &plan.runs);
+        let lost = without_series(&plan.cases, &plan.runs, &ended);
+        if !lost.is_empty() {
+            return Err(StudyError::SeriesMissing { runs: plan.runs.clone(), cases: plan.cases.len(), lost });
+        }
+        ended
+    } else {
+        run_only(&plan.cases, how.only.as_deref(), &plan.runs, how.jobs, log)?
+    };
+    (plan.report)(&plan.runs, out, &ended, how.quick)?;
+    Ok(ended)
+}
 
 /// `run` of the cases whose names start with `only` and of those they start from;
 /// the others end as they ended before (`ended_before`). All of them without `only`.

@@ -11,7 +11,7 @@ use std::path::Path;
 use serde_json::{json, Value};
 
 use super::figures::{figure, Mark, Panel, Series, PALETTE};
-use super::{Case, Ended, StudyError};
+use super::{Case, Ended, Plan, StudyError};
 use crate::job::Summary;
 use crate::spec::JobSpec;
 use crate::store::results::{self, write_atomic};
@@ -71,6 +71,12 @@ fn points(quick: bool) -> Result<(Vec<Axis>, Vec<Point>), StudyError> {
 
 fn name(point: &Point) -> String {
     format!("point-{:04}", point.index)
+}
+
+/// The order/melt map with its report in `out`: its runs go to `out/order-melt-runs`, its report to
+/// `out/order-melt.md`.
+pub fn plan(out: &Path, quick: bool) -> Result<Plan, StudyError> {
+    Ok(Plan { cases: cases(quick)?, runs: out.join("order-melt-runs"), report, written: out.join("order-melt.md") })
 }
 
 pub fn cases(quick: bool) -> Result<Vec<Case>, StudyError> {

@@ -10,7 +10,7 @@ use std::path::Path;
 
 use serde_json::{json, Value};
 
-use super::{merge, Case, Ended, StudyError};
+use super::{merge, Case, Ended, Plan, StudyError};
 use crate::job::{Status, Summary};
 use crate::spec::{Capacity, JobSpec};
 use crate::store::results::{self, write_atomic};
@@ -155,6 +155,12 @@ fn refused() -> Vec<(&'static str, Value)> {
         ("φ = 0.64 from random, box", densest),
         ("a load of 10⁷ N", heavy),
     ]
+}
+
+/// The stability matrix with its report in `out`: its runs go to `out/stability-runs`, its report to
+/// `out/stability.md`.
+pub fn plan(out: &Path, quick: bool) -> Result<Plan, StudyError> {
+    Ok(Plan { cases: cases(quick)?, runs: out.join("stability-runs"), report, written: out.join("stability.md") })
 }
 
 /// The matrix's cases; `quick` shrinks each to a second or so (the pipeline, not

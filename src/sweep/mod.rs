@@ -8,7 +8,7 @@ use serde_json::{Map, Value};
 
 use crate::bounds::{path_error, MAX_AXES, MAX_COLUMNS};
 pub use crate::bounds::{MAX_ERRORS, MAX_POINTS};
-use crate::spec::FieldError;
+use crate::spec::{FieldError, ParseError};
 
 /// The table's columns when none are asked for: summary fields by their path.
 pub const DEFAULT_COLUMNS: &[&str] =
@@ -112,6 +112,13 @@ impl Point {
     pub fn label(&self, axes: &[Axis]) -> String {
         axes.iter().zip(&self.values).map(|(a, v)| format!("{} = {v}", a.path)).collect::<Vec<_>>().join(", ")
     }
+}
+
+/// A point's spec that does not parse, as the error of its field: the value is the
+/// point's own at the path where parsing stopped.
+pub fn parse_error_at(point: &Point, e: ParseError) -> FieldError {
+    let value = get_path(&point.spec, &e.path).cloned().unwrap_or(Value::Null);
+    FieldError { path: e.path, value, allowed: e.message }
 }
 
 /// The errors of every point, each named by its point and where it lies, at most

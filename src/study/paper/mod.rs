@@ -21,7 +21,7 @@ mod start;
 use super::analysis::{run_half_t_star, window_signal};
 use super::figures::{tick, Mark, Panel, Series, PALETTE};
 use super::readback::{read_run, Run};
-use super::{Case, Ended, StudyError};
+use super::{Case, Ended, Plan, StudyError};
 use crate::observe::{distribution, wavelet};
 use crate::scene::Snapshot;
 use crate::spec::{InitialSpec, JobSpec, Until};
@@ -66,6 +66,12 @@ pub(super) const SHEAR_RATES: [f64; 3] = [0.25, 1.72, 6.0];
 /// The start of each case that restarts: its replica's final state.
 fn start_path(replica: u64) -> String {
     format!("../../docs/paper/runs/order-r{replica}/final_state.xyz")
+}
+
+/// The paper study with its report in `out`: its runs go to `out/runs`, its report to
+/// `out/README.md`.
+pub fn plan(out: &Path, quick: bool) -> Result<Plan, StudyError> {
+    Ok(Plan { cases: cases(quick)?, runs: out.join("runs"), report, written: out.join("README.md") })
 }
 
 /// The cases, in the order they run and are reported: the ordering runs (replicas,
