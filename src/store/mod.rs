@@ -5,6 +5,7 @@ pub mod events;
 pub mod export;
 pub mod figures;
 pub mod jobs;
+mod lifecycle;
 pub mod postgres;
 pub mod results;
 pub mod sqlite;

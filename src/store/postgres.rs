@@ -14,8 +14,9 @@ use postgres::fallible_iterator::FallibleIterator;
 use postgres::{GenericClient, NoTls, Row, Transaction};
 use r2d2_postgres::PostgresConnectionManager;
 
-use super::events::{Done, JobEvent, StatusChange};
-use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, MAX_CRASHES};
+use super::events::JobEvent;
+use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent};
+use super::lifecycle::{self, JobTx};
 use crate::job::{ErrorReport, Progress};
 
 /// The schema, one step per version, applied in order under an advisory lock so
@@ -127,7 +128,7 @@ impl PostgresStore {
         &self,
         id: &str,
         worker: &str,
-        write: impl FnOnce(&mut Transaction) -> Result<T, postgres::Error>,
+        write: impl FnOnce(&mut Transaction) -> Result<T, StoreError>,
     ) -> Result<T, StoreError> {
         let mut client = self.client()?;
         let mut tx = client.transaction()?;
@@ -251,55 +252,90 @@ fn insert_job(
     Ok((inserted == 1).then_some(id))
 }
 
-fn insert_events(tx: &mut Transaction, id: &str, events: &[JobEvent]) -> Result<(), postgres::Error> {
-    let mut seq: i64 = tx.query_one("SELECT COALESCE(MAX(seq), 0) FROM events WHERE job = $1", &[&id])?.get(0);
-    for event in events {
-        seq += 1;
-        tx.execute(
+/// PostgreSQL's statements of a job's lifecycle: rows locked as they are read, so
+/// that servers and workers on one database never claim or end a job twice.
+impl JobTx for Transaction<'_> {
+    fn next_claimable(&mut self) -> Result<Option<(String, JobStatus, u32)>, StoreError> {
+        let next = self.query_opt(
+            "SELECT id, status, crashes FROM jobs
+             WHERE status = 'queued' OR (status = 'running' AND lease_until < now())
+             ORDER BY seq LIMIT 1 FOR UPDATE SKIP LOCKED",
+            &[],
+        )?;
+        Ok(next.map(|row| {
+            let (id, status, crashes): (String, String, i32) = (row.get(0), row.get(1), row.get(2));
+            (id, JobStatus::parse(&status).unwrap_or(JobStatus::Failed), crashes.max(0) as u32)
+        }))
+    }
+
+    fn count_crash(&mut self, id: &str) -> Result<(), StoreError> {
+        self.execute("UPDATE jobs SET crashes = crashes + 1 WHERE id = $1", &[&id])?;
+        Ok(())
+    }
+
+    fn set_running(&mut self, id: &str, worker: &str, lease: Duration) -> Result<(), StoreError> {
+        self.execute(
+            "UPDATE jobs SET status = 'running', error = NULL, owner = $2,
+             lease_until = now() + make_interval(secs => $3), cancel_requested = FALSE WHERE id = $1",
+            &[&id, &worker, &seconds(lease)],
+        )?;
+        Ok(())
+    }
+
+    fn set_queued(&mut self, id: &str) -> Result<(), StoreError> {
+        self.execute("UPDATE jobs SET status = 'queued', owner = NULL, lease_until = NULL WHERE id = $1", &[&id])?;
+        notify(self, WORK)?;
+        Ok(())
+    }
+
+    fn set_ended(&mut self, id: &str, status: JobStatus, error: Option<&str>) -> Result<(), StoreError> {
+        self.execute(
+            "UPDATE jobs SET status = $2, error = $3, owner = NULL, lease_until = NULL WHERE id = $1",
+            &[&id, &status.as_str(), &error],
+        )?;
+        Ok(())
+    }
+
+    fn status(&mut self, id: &str) -> Result<Option<JobStatus>, StoreError> {
+        let row = self.query_opt("SELECT status FROM jobs WHERE id = $1 FOR UPDATE", &[&id])?;
+        Ok(row.and_then(|r| JobStatus::parse(r.get(0))))
+    }
+
+    fn request_cancel(&mut self, id: &str) -> Result<(), StoreError> {
+        self.execute("UPDATE jobs SET cancel_requested = TRUE WHERE id = $1", &[&id])?;
+        Ok(())
+    }
+
+    fn record(&mut self, id: &str) -> Result<JobRecord, StoreError> {
+        Ok(record(&self.query_one(&format!("{RECORD} WHERE id = $1"), &[&id])?))
+    }
+
+    fn last_event(&mut self, id: &str) -> Result<Option<(i64, String, String)>, StoreError> {
+        let row =
+            self.query_opt("SELECT seq, kind, data FROM events WHERE job = $1 ORDER BY seq DESC LIMIT 1", &[&id])?;
+        Ok(row.map(|r| (r.get(0), r.get(1), r.get(2))))
+    }
+
+    fn insert_event(&mut self, id: &str, seq: i64, event: &JobEvent) -> Result<(), StoreError> {
+        self.execute(
             "INSERT INTO events (job, seq, kind, data) VALUES ($1, $2, $3, $4)",
             &[&id, &seq, &event.kind(), &event.data()],
         )?;
+        Ok(())
     }
-    notify(tx, EVENTS)
-}
 
-fn start_attempt(tx: &mut Transaction, id: &str) -> Result<(), postgres::Error> {
-    let last = tx.query_opt("SELECT seq, kind, data FROM events WHERE job = $1 ORDER BY seq DESC LIMIT 1", &[&id])?;
-    if let Some(row) = last {
-        let (seq, kind, data): (i64, String, String) = (row.get(0), row.get(1), row.get(2));
-        // an event is never rewritten (a live stream has seen it): a crashed
-        // attempt's marker comes after its last event, which then goes with the rest
-        if super::jobs::put_back(&kind, &data) {
-            tx.execute("DELETE FROM events WHERE job = $1 AND seq < $2", &[&id, &seq])?;
+    fn delete_events(&mut self, id: &str, seq: i64, inclusive: bool) -> Result<(), StoreError> {
+        let sql = if inclusive {
+            "DELETE FROM events WHERE job = $1 AND seq <= $2"
         } else {
-            insert_events(tx, id, &[StatusChange::queued_because(super::jobs::CRASHED_ATTEMPT)])?;
-            tx.execute("DELETE FROM events WHERE job = $1 AND seq <= $2", &[&id, &seq])?;
-        }
+            "DELETE FROM events WHERE job = $1 AND seq < $2"
+        };
+        self.execute(sql, &[&id, &seq])?;
+        Ok(())
     }
-    insert_events(tx, id, &[StatusChange::to(JobStatus::Running)])
-}
 
-fn finish_in(
-    tx: &mut Transaction,
-    id: &str,
-    status: JobStatus,
-    error: Option<&ErrorReport>,
-    last_events: &[JobEvent],
-) -> Result<(), postgres::Error> {
-    let error_json = error.and_then(|e| serde_json::to_string(e).ok());
-    tx.execute(
-        "UPDATE jobs SET status = $2, error = $3, owner = NULL, lease_until = NULL WHERE id = $1",
-        &[&id, &status.as_str(), &error_json],
-    )?;
-    let change = JobEvent::Status(StatusChange { status, error: error.cloned(), reason: None });
-    let events: Vec<JobEvent> = last_events.iter().cloned().chain([change, JobEvent::Done(Done {})]).collect();
-    insert_events(tx, id, &events)
-}
-
-fn crashed() -> ErrorReport {
-    ErrorReport {
-        code: "internal".into(),
-        message: format!("the job's lease ran out {MAX_CRASHES} times (its workers died): it is not run again"),
+    fn announce_events(&mut self) -> Result<(), StoreError> {
+        Ok(notify(self, EVENTS)?)
     }
 }
 
@@ -409,30 +445,7 @@ impl Store for PostgresStore {
     fn claim(&self, worker: &str, lease: Duration) -> Result<Option<JobRecord>, StoreError> {
         let mut client = self.client()?;
         let mut tx = client.transaction()?;
-        let claimed = loop {
-            let next = tx.query_opt(
-                "SELECT id, status, crashes FROM jobs
-                 WHERE status = 'queued' OR (status = 'running' AND lease_until < now())
-                 ORDER BY seq LIMIT 1 FOR UPDATE SKIP LOCKED",
-                &[],
-            )?;
-            let Some(row) = next else { break None };
-            let (id, status, crashes): (String, String, i32) = (row.get(0), row.get(1), row.get(2));
-            if status == "running" {
-                tx.execute("UPDATE jobs SET crashes = crashes + 1 WHERE id = $1", &[&id])?;
-                if crashes + 1 >= MAX_CRASHES as i32 {
-                    finish_in(&mut tx, &id, JobStatus::Failed, Some(&crashed()), &[])?;
-                    continue;
-                }
-            }
-            start_attempt(&mut tx, &id)?;
-            tx.execute(
-                "UPDATE jobs SET status = 'running', error = NULL, owner = $2,
-                 lease_until = now() + make_interval(secs => $3), cancel_requested = FALSE WHERE id = $1",
-                &[&id, &worker, &seconds(lease)],
-            )?;
-            break Some(record(&tx.query_one(&format!("{RECORD} WHERE id = $1"), &[&id])?));
-        };
+        let claimed = lifecycle::claim(&mut tx, worker, lease)?;
         tx.commit()?;
         Ok(claimed)
     }
@@ -449,35 +462,20 @@ impl Store for PostgresStore {
     fn cancel(&self, id: &str) -> Result<bool, StoreError> {
         let mut client = self.client()?;
         let mut tx = client.transaction()?;
-        let status: Option<String> =
-            tx.query_opt("SELECT status FROM jobs WHERE id = $1 FOR UPDATE", &[&id])?.map(|r| r.get(0));
-        let canceled = match status.as_deref() {
-            Some("queued") => {
-                finish_in(&mut tx, id, JobStatus::Canceled, None, &[])?;
-                true
-            }
-            Some("running") => {
-                tx.execute("UPDATE jobs SET cancel_requested = TRUE WHERE id = $1", &[&id])?;
-                false
-            }
-            _ => false,
-        };
+        let canceled = lifecycle::cancel(&mut tx, id)?;
         tx.commit()?;
         Ok(canceled)
     }
 
     fn requeue(&self, id: &str, worker: &str, reason: &str) -> Result<(), StoreError> {
-        self.as_owner(id, worker, |tx| {
-            tx.execute("UPDATE jobs SET status = 'queued', owner = NULL, lease_until = NULL WHERE id = $1", &[&id])?;
-            insert_events(tx, id, &[StatusChange::queued_because(reason)])?;
-            notify(tx, WORK)
-        })
+        self.as_owner(id, worker, |tx| lifecycle::requeue(tx, id, reason))
     }
 
     fn set_progress(&self, id: &str, worker: &str, progress: &Progress) -> Result<(), StoreError> {
         let progress = serde_json::to_string(progress).unwrap_or_default();
         self.as_owner(id, worker, |tx| {
-            tx.execute("UPDATE jobs SET progress = $2 WHERE id = $1", &[&id, &progress]).map(|_| ())
+            tx.execute("UPDATE jobs SET progress = $2 WHERE id = $1", &[&id, &progress])?;
+            Ok(())
         })
     }
 
@@ -485,7 +483,7 @@ impl Store for PostgresStore {
         if events.is_empty() {
             return Ok(());
         }
-        self.as_owner(id, worker, |tx| insert_events(tx, id, events))
+        self.as_owner(id, worker, |tx| lifecycle::append(tx, id, events))
     }
 
     fn finish(
@@ -496,7 +494,7 @@ impl Store for PostgresStore {
         error: Option<&ErrorReport>,
         last_events: &[JobEvent],
     ) -> Result<(), StoreError> {
-        self.as_owner(id, worker, |tx| finish_in(tx, id, status, error, last_events))
+        self.as_owner(id, worker, |tx| lifecycle::finish(tx, id, status, error, last_events))
     }
 
     fn has_ended(&self, id: &str) -> Result<bool, StoreError> {

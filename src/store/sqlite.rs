@@ -9,10 +9,9 @@ use std::time::{Duration, SystemTime};
 
 use rusqlite::{params, Connection, OptionalExtension, Transaction};
 
-use super::events::{Done, JobEvent, StatusChange};
-use super::jobs::{
-    put_back, Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, CRASHED_ATTEMPT, MAX_CRASHES,
-};
+use super::events::JobEvent;
+use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent};
+use super::lifecycle::{self, JobTx};
 use crate::job::{ErrorReport, Progress};
 
 pub struct SqliteStore {
@@ -83,15 +82,15 @@ impl SqliteStore {
         )?;
         // a job running now was interrupted by a crash: it runs again, unless it was
         // running at each of the last MAX_CRASHES crashes (it may be their cause)
-        let tx = conn.unchecked_transaction()?;
+        let mut tx = conn.unchecked_transaction()?;
         tx.execute("UPDATE jobs SET crashes = crashes + 1 WHERE status = 'running'", [])?;
-        let failed: Vec<String> = {
-            let mut stmt = tx.prepare("SELECT id FROM jobs WHERE status = 'running' AND crashes >= ?1")?;
-            let rows = stmt.query_map([MAX_CRASHES], |r| r.get(0))?;
+        let running: Vec<(String, u32)> = {
+            let mut stmt = tx.prepare("SELECT id, crashes FROM jobs WHERE status = 'running'")?;
+            let rows = stmt.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?;
             rows.collect::<Result<_, _>>()?
         };
-        for id in &failed {
-            finish_in(&tx, id, JobStatus::Failed, Some(&crashed()), &[])?;
+        for (id, crashes) in &running {
+            lifecycle::fail_if_crashed_too_often(&mut tx, id, *crashes)?;
         }
         tx.execute(
             "UPDATE jobs SET status = 'queued', progress = NULL, owner = NULL, lease_until = NULL WHERE status = 'running'",
@@ -116,17 +115,17 @@ impl SqliteStore {
         &self,
         id: &str,
         worker: &str,
-        write: impl FnOnce(&Transaction) -> rusqlite::Result<T>,
+        write: impl FnOnce(&mut Transaction) -> Result<T, StoreError>,
     ) -> Result<T, StoreError> {
         let conn = self.conn();
-        let tx = conn.unchecked_transaction()?;
+        let mut tx = conn.unchecked_transaction()?;
         let owner: Option<Option<String>> = tx
             .query_row("SELECT owner FROM jobs WHERE id = ?1 AND status = 'running'", [id], |r| r.get(0))
             .optional()?;
         if owner.flatten().as_deref() != Some(worker) {
             return Err(StoreError::LeaseLost(id.into()));
         }
-        let out = write(&tx)?;
+        let out = write(&mut tx)?;
         tx.commit()?;
         Ok(out)
     }
@@ -151,14 +150,6 @@ fn lock_owner(dir: &Path) -> Result<std::fs::File, StoreError> {
         }
     }
     Ok(file)
-}
-
-/// The error of a job failed for the crashes it was running at.
-fn crashed() -> ErrorReport {
-    ErrorReport {
-        code: "internal".into(),
-        message: format!("the job was running at {MAX_CRASHES} crashes of the server: it is not run again"),
-    }
 }
 
 impl Store for SqliteStore {
@@ -288,33 +279,8 @@ impl Store for SqliteStore {
 
     fn claim(&self, worker: &str, lease: Duration) -> Result<Option<JobRecord>, StoreError> {
         let conn = self.conn();
-        let tx = conn.unchecked_transaction()?;
-        let now = now();
-        let claimed = loop {
-            let next: Option<(String, String, u32)> = tx
-                .query_row(
-                    "SELECT id, status, crashes FROM jobs
-                     WHERE status = 'queued' OR (status = 'running' AND lease_until < ?1) ORDER BY seq LIMIT 1",
-                    [now],
-                    |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
-                )
-                .optional()?;
-            let Some((id, status, crashes)) = next else { break None };
-            if status == "running" {
-                tx.execute("UPDATE jobs SET crashes = crashes + 1 WHERE id = ?1", [&id])?;
-                if crashes + 1 >= MAX_CRASHES {
-                    finish_in(&tx, &id, JobStatus::Failed, Some(&crashed()), &[])?;
-                    continue;
-                }
-            }
-            start_attempt(&tx, &id)?;
-            tx.execute(
-                "UPDATE jobs SET status = 'running', error = NULL, owner = ?2, lease_until = ?3, cancel_requested = 0
-                 WHERE id = ?1",
-                params![id, worker, now + lease.as_secs_f64()],
-            )?;
-            break Some(tx.query_row(&format!("{RECORD} WHERE id = ?1"), [&id], record)?);
-        };
+        let mut tx = conn.unchecked_transaction()?;
+        let claimed = lifecycle::claim(&mut tx, worker, lease)?;
         tx.commit()?;
         drop(conn);
         if claimed.is_some() {
@@ -338,20 +304,8 @@ impl Store for SqliteStore {
 
     fn cancel(&self, id: &str) -> Result<bool, StoreError> {
         let conn = self.conn();
-        let tx = conn.unchecked_transaction()?;
-        let status: Option<String> =
-            tx.query_row("SELECT status FROM jobs WHERE id = ?1", [id], |r| r.get(0)).optional()?;
-        let canceled = match status.as_deref() {
-            Some("queued") => {
-                finish_in(&tx, id, JobStatus::Canceled, None, &[])?;
-                true
-            }
-            Some("running") => {
-                tx.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ?1", [id])?;
-                false
-            }
-            _ => false,
-        };
+        let mut tx = conn.unchecked_transaction()?;
+        let canceled = lifecycle::cancel(&mut tx, id)?;
         tx.commit()?;
         drop(conn);
         self.wake();
@@ -359,10 +313,7 @@ impl Store for SqliteStore {
     }
 
     fn requeue(&self, id: &str, worker: &str, reason: &str) -> Result<(), StoreError> {
-        self.as_owner(id, worker, |tx| {
-            tx.execute("UPDATE jobs SET status = 'queued', owner = NULL, lease_until = NULL WHERE id = ?1", [id])?;
-            insert_events(tx, id, &[StatusChange::queued_because(reason)])
-        })?;
+        self.as_owner(id, worker, |tx| lifecycle::requeue(tx, id, reason))?;
         self.wake();
         self.work.ring();
         Ok(())
@@ -371,7 +322,7 @@ impl Store for SqliteStore {
     fn set_progress(&self, id: &str, worker: &str, progress: &Progress) -> Result<(), StoreError> {
         let progress = serde_json::to_string(progress).unwrap_or_default();
         self.as_owner(id, worker, |tx| {
-            tx.execute("UPDATE jobs SET progress = ?2 WHERE id = ?1", params![id, progress])
+            Ok(tx.execute("UPDATE jobs SET progress = ?2 WHERE id = ?1", params![id, progress])?)
         })?;
         Ok(())
     }
@@ -380,7 +331,7 @@ impl Store for SqliteStore {
         if events.is_empty() {
             return Ok(());
         }
-        self.as_owner(id, worker, |tx| insert_events(tx, id, events))?;
+        self.as_owner(id, worker, |tx| lifecycle::append(tx, id, events))?;
         self.wake();
         Ok(())
     }
@@ -393,7 +344,7 @@ impl Store for SqliteStore {
         error: Option<&ErrorReport>,
         last_events: &[JobEvent],
     ) -> Result<(), StoreError> {
-        self.as_owner(id, worker, |tx| finish_in(tx, id, status, error, last_events))?;
+        self.as_owner(id, worker, |tx| lifecycle::finish(tx, id, status, error, last_events))?;
         self.wake();
         Ok(())
     }
@@ -495,54 +446,89 @@ fn insert_job(
     Ok(id)
 }
 
-/// Starts a job's log again: the events of the attempts before are dropped but for
-/// a `status` marker (the `queued` of a job put back, as it was; after a crash, a
-/// `queued` that says so, after the crashed attempt's last event), then `running`.
-/// An event is never rewritten: a live stream has seen it under its id.
-fn start_attempt(tx: &Transaction, id: &str) -> rusqlite::Result<()> {
-    let last: Option<(i64, String, String)> = tx
-        .query_row("SELECT seq, kind, data FROM events WHERE job = ?1 ORDER BY seq DESC LIMIT 1", [id], |r| {
-            Ok((r.get(0)?, r.get(1)?, r.get(2)?))
-        })
-        .optional()?;
-    if let Some((seq, kind, data)) = last {
-        if put_back(&kind, &data) {
-            tx.execute("DELETE FROM events WHERE job = ?1 AND seq < ?2", params![id, seq])?;
-        } else {
-            insert_events(tx, id, &[StatusChange::queued_because(CRASHED_ATTEMPT)])?;
-            tx.execute("DELETE FROM events WHERE job = ?1 AND seq <= ?2", params![id, seq])?;
-        }
+/// The embedded store's statements of a job's lifecycle. Its one connection is
+/// behind a lock, so no row lock is needed.
+impl JobTx for Transaction<'_> {
+    fn next_claimable(&mut self) -> Result<Option<(String, JobStatus, u32)>, StoreError> {
+        let next: Option<(String, String, u32)> = self
+            .query_row(
+                "SELECT id, status, crashes FROM jobs
+                 WHERE status = 'queued' OR (status = 'running' AND lease_until < ?1) ORDER BY seq LIMIT 1",
+                [now()],
+                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+            )
+            .optional()?;
+        Ok(next.map(|(id, status, crashes)| (id, JobStatus::parse(&status).unwrap_or(JobStatus::Failed), crashes)))
     }
-    insert_events(tx, id, &[StatusChange::to(JobStatus::Running)])
-}
 
-/// Appends events to a job's log after its last.
-fn insert_events(tx: &Transaction, id: &str, events: &[JobEvent]) -> rusqlite::Result<()> {
-    let mut seq: i64 = tx.query_row("SELECT COALESCE(MAX(seq), 0) FROM events WHERE job = ?1", [id], |r| r.get(0))?;
-    for event in events {
-        seq += 1;
-        tx.execute(
+    fn count_crash(&mut self, id: &str) -> Result<(), StoreError> {
+        self.execute("UPDATE jobs SET crashes = crashes + 1 WHERE id = ?1", [id])?;
+        Ok(())
+    }
+
+    fn set_running(&mut self, id: &str, worker: &str, lease: Duration) -> Result<(), StoreError> {
+        self.execute(
+            "UPDATE jobs SET status = 'running', error = NULL, owner = ?2, lease_until = ?3, cancel_requested = 0
+             WHERE id = ?1",
+            params![id, worker, now() + lease.as_secs_f64()],
+        )?;
+        Ok(())
+    }
+
+    fn set_queued(&mut self, id: &str) -> Result<(), StoreError> {
+        self.execute("UPDATE jobs SET status = 'queued', owner = NULL, lease_until = NULL WHERE id = ?1", [id])?;
+        Ok(())
+    }
+
+    fn set_ended(&mut self, id: &str, status: JobStatus, error: Option<&str>) -> Result<(), StoreError> {
+        self.execute(
+            "UPDATE jobs SET status = ?2, error = ?3, owner = NULL, lease_until = NULL WHERE id = ?1",
+            params![id, status.as_str(), error],
+        )?;
+        Ok(())
+    }
+
+    fn status(&mut self, id: &str) -> Result<Option<JobStatus>, StoreError> {
+        let status: Option<String> =
+            self.query_row("SELECT status FROM jobs WHERE id = ?1", [id], |r| r.get(0)).optional()?;
+        Ok(status.and_then(|s| JobStatus::parse(&s)))
+    }
+
+    fn request_cancel(&mut self, id: &str) -> Result<(), StoreError> {
+        self.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ?1", [id])?;
+        Ok(())
+    }
+
+    fn record(&mut self, id: &str) -> Result<JobRecord, StoreError> {
+        Ok(self.query_row(&format!("{RECORD} WHERE id = ?1"), [id], record)?)
+    }
+
+    fn last_event(&mut self, id: &str) -> Result<Option<(i64, String, String)>, StoreError> {
+        let sql = "SELECT seq, kind, data FROM events WHERE job = ?1 ORDER BY seq DESC LIMIT 1";
+        Ok(self.query_row(sql, [id], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?))).optional()?)
+    }
+
+    fn insert_event(&mut self, id: &str, seq: i64, event: &JobEvent) -> Result<(), StoreError> {
+        self.execute(
             "INSERT INTO events (job, seq, kind, data) VALUES (?1, ?2, ?3, ?4)",
             params![id, seq, event.kind(), event.data()],
         )?;
+        Ok(())
     }
-    Ok(())
-}
 
-fn finish_in(
-    tx: &Transaction,
-    id: &str,
-    status: JobStatus,
-    error: Option<&ErrorReport>,
-    last_events: &[JobEvent],
-) -> rusqlite::Result<()> {
-    tx.execute(
-        "UPDATE jobs SET status = ?2, error = ?3, owner = NULL, lease_until = NULL WHERE id = ?1",
-        params![id, status.as_str(), error.and_then(|e| serde_json::to_string(e).ok())],
-    )?;
-    let change = JobEvent::Status(StatusChange { status, error: error.cloned(), reason: None });
-    let events: Vec<JobEvent> = last_events.iter().cloned().chain([change, JobEvent::Done(Done {})]).collect();
-    insert_events(tx, id, &events)
+    fn delete_events(&mut self, id: &str, seq: i64, inclusive: bool) -> Result<(), StoreError> {
+        let sql = if inclusive {
+            "DELETE FROM events WHERE job = ?1 AND seq <= ?2"
+        } else {
+            "DELETE FROM events WHERE job = ?1 AND seq < ?2"
+        };
+        self.execute(sql, params![id, seq])?;
+        Ok(())
+    }
+
+    fn announce_events(&mut self) -> Result<(), StoreError> {
+        Ok(())
+    }
 }
 
 fn record(r: &rusqlite::Row) -> rusqlite::Result<JobRecord> {
@@ -562,6 +548,7 @@ fn record(r: &rusqlite::Row) -> rusqlite::Result<JobRecord> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::store::jobs::MAX_CRASHES;
 
     fn fresh(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("granflow-sqlite-{}-{name}", std::process::id()));
