@@ -8,9 +8,9 @@ use granflow::engine::boundary::Periodic;
 use granflow::engine::field::NoGravity;
 use granflow::engine::lists::Search;
 use granflow::engine::{Cells, Engine, Limits, Lists, Smooth, Start, Stop};
+use granflow::results;
 use granflow::scene::{self, Geometry, Snapshot};
 use granflow::spec::{Capacity, JobSpec};
-use granflow::store::results;
 
 const COLLISIONS_PER_ITERATION: u64 = 100_000;
 

@@ -6,9 +6,9 @@
 //! the ordered start, docs/paper/runs/order-r1/final_state.xyz (committed).
 
 use granflow::job::{self, Control, Outcome};
+use granflow::results::read_extended_xyz;
 use granflow::scene::Snapshot;
 use granflow::spec::{Capacity, JobSpec};
-use granflow::store::results::read_extended_xyz;
 
 fn spec(t_star: f64) -> JobSpec {
     let text = include_str!("../examples/paper/central.json");

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use granflow::engine::lists::Search;
 use granflow::engine::{Cells, Lists, Stop};
-use granflow::store::results::peak_memory_bytes;
+use granflow::results::peak_memory_bytes;
 
 #[path = "engine.rs"]
 #[allow(dead_code)]

@@ -9,6 +9,7 @@ pub mod engine;
 pub mod job;
 pub mod observe;
 pub mod physics;
+pub mod results;
 pub mod scene;
 pub mod service;
 pub mod spec;

@@ -10,10 +10,10 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use granflow::job::{self, Control, Status};
+use granflow::results;
 use granflow::scene::{self, SceneError, Snapshot};
 use granflow::service;
 use granflow::spec::{Capacity, FieldError, InitialSpec, JobSpec};
-use granflow::store::results;
 use granflow::study;
 
 #[derive(Parser)]
@@ -354,7 +354,7 @@ const MAX_WORKERS: usize = 1024;
 
 /// Opens a store (before any async runtime: PostgreSQL's client blocks).
 fn open_store(location: &str) -> Result<Arc<dyn granflow::store::jobs::Store>, ExitCode> {
-    granflow::store::jobs::open(location).map_err(|e| {
+    granflow::store::open(location).map_err(|e| {
         eprintln!("cannot open the store {}: {e}", redacted(location));
         ExitCode::from(1)
     })

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use granflow::job::Status;
-use granflow::store::results::read_summary;
+use granflow::results::read_summary;
 
 fn granflow() -> Command {
     Command::new(env!("CARGO_BIN_EXE_granflow"))

@@ -5,7 +5,7 @@
 
 mod common;
 
-use granflow::store::results;
+use granflow::results;
 use serde_json::{json, Value};
 
 fn readers_ready() -> Result<(), String> {
@@ -94,8 +94,8 @@ fn summaries_read_back_typed() {
     let mut outcome =
         granflow::job::run(&spec, granflow::spec::Capacity::default(), None, &mut |_| granflow::job::Control::Continue)
             .unwrap();
-    granflow::store::results::write_run(&dir, &mut outcome).unwrap();
-    let read = granflow::store::results::read_summary(&dir).unwrap();
+    granflow::results::write_run(&dir, &mut outcome).unwrap();
+    let read = granflow::results::read_summary(&dir).unwrap();
     assert_eq!(serde_json::to_string(&read).unwrap(), serde_json::to_string(&outcome.summary).unwrap());
     assert_eq!(read.stress.as_ref().map(|s| s.top.mean), outcome.summary.stress.as_ref().map(|s| s.top.mean));
     let _ = std::fs::remove_dir_all(&dir);
@@ -105,7 +105,7 @@ fn summaries_read_back_typed() {
         for entry in std::fs::read_dir(root.join(runs)).unwrap() {
             let run = entry.unwrap().path();
             if run.join("summary.json").exists() {
-                granflow::store::results::read_summary(&run).unwrap_or_else(|e| panic!("{e}"));
+                granflow::results::read_summary(&run).unwrap_or_else(|e| panic!("{e}"));
                 read += 1;
             }
         }

@@ -7,7 +7,7 @@
 mod common;
 
 use granflow::job::Status;
-use granflow::store::results::read_summary;
+use granflow::results::read_summary;
 use granflow::study::{self, paper};
 
 #[test]

@@ -4,7 +4,8 @@
 use super::boundary::{Boundary, WallHit};
 use super::field::Field;
 use super::lists::Search;
-use super::{prefetch, CollisionRecord, Engine, Failure, Next, Observer, Particle, Surface, WallRecord, HOP};
+use super::memory::prefetch;
+use super::{CollisionRecord, Engine, Failure, Next, Observer, Particle, Surface, WallRecord, HOP};
 use crate::physics::collision::{contact_velocity, Partner};
 use crate::physics::Vec3;
 

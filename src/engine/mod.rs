@@ -30,6 +30,7 @@ use cells::{CellGrid, Member};
 use field::{Field, NoGravity};
 use lists::{shell_exit, Centre, NeighbourLists, Search};
 pub use lists::{Cells, Lists};
+use memory::prefetch;
 use queue::EventQueue;
 
 use crate::physics::contact::{earliest_contact, PairBatch, LANES};
@@ -44,18 +45,6 @@ const GATHER: usize = 8 * LANES;
 /// one is faster for the few of a dilute gas. From 8 rather than 16: +38 % with
 /// neighbour lists (N = 4000, φ = 0.5, s = 0.55), equal with the cells.
 const BATCH_FROM: usize = LANES;
-
-/// Asks the cache for the line holding `p` without waiting for it.
-#[inline(always)]
-fn prefetch<T>(p: &T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch is only a hint; it never faults and reads nothing into the program.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((p as *const T).cast());
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = p;
-}
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Next {

@@ -8,7 +8,7 @@
 //! of the first line), and the next level's lines are prefetched while this
 //! level's children are compared. O(log N) update, O(1) peek.
 
-use super::{memory, prefetch};
+use super::memory::{self, prefetch};
 
 /// Keys in one group: one cache line of f64.
 const GROUP: usize = 8;

@@ -21,10 +21,10 @@ use std::time::Duration;
 
 pub use error_code::ErrorCode;
 
+use crate::results;
 use crate::spec::{Capacity, FieldError, InitialSpec, JobSpec, ParseError};
 use crate::store::events::{Done, JobEvent};
 use crate::store::jobs::{JobRecord, JobStatus, Store, StoreError, StoredEvent};
-use crate::store::results;
 
 /// Every way a request can fail; each has one code of `ErrorCode`'s table.
 #[derive(Debug, thiserror::Error)]

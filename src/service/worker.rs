@@ -9,12 +9,12 @@ use std::time::{Duration, Instant};
 
 use super::ErrorCode;
 use crate::job::{self, Control, ErrorReport, Progress};
+use crate::results;
 use crate::scene::init::PackingError;
 use crate::scene::SceneError;
 use crate::spec::{Capacity, InitialSpec, JobSpec};
 use crate::store::events::{JobEvent, StressBatch};
 use crate::store::jobs::{Heartbeat, JobRecord, JobStatus, Store, StoreError};
-use crate::store::results;
 
 /// The longest a worker waits for work before it looks again (submits here ring it
 /// at once, and on a shared store so do other servers' NOTIFYs).

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::jobs::JobStatus;
+use super::status::JobStatus;
 use crate::job::{ErrorReport, Progress, Q6Row};
 use crate::observe::wall_stress::StressRow;
 

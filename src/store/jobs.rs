@@ -3,13 +3,14 @@
 //! PostgreSQL, shared by many servers and workers (`postgres`). Workers claim jobs
 //! with a lease they renew; a job whose lease runs out is claimed again by another.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::{Condvar, Mutex};
 use std::time::Duration;
 
 use serde::Serialize;
 
 use super::events::JobEvent;
+pub use super::status::JobStatus;
 use crate::job::{ErrorReport, Progress};
 
 #[derive(Debug, thiserror::Error)]
@@ -33,49 +34,6 @@ pub enum StoreError {
     /// the embedded store belongs to one process, and another holds it
     #[error("another process holds the store in {0}: the embedded store belongs to one server")]
     Busy(PathBuf),
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum JobStatus {
-    Queued,
-    Running,
-    Succeeded,
-    Failed,
-    Canceled,
-}
-
-impl JobStatus {
-    pub const ALL: [JobStatus; 5] =
-        [JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded, JobStatus::Failed, JobStatus::Canceled];
-
-    pub fn as_str(self) -> &'static str {
-        match self {
-            JobStatus::Queued => "queued",
-            JobStatus::Running => "running",
-            JobStatus::Succeeded => "succeeded",
-            JobStatus::Failed => "failed",
-            JobStatus::Canceled => "canceled",
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<Self> {
-        JobStatus::ALL.into_iter().find(|x| x.as_str() == s)
-    }
-
-    pub fn finished(self) -> bool {
-        matches!(self, JobStatus::Succeeded | JobStatus::Failed | JobStatus::Canceled)
-    }
-}
-
-impl From<crate::job::Status> for JobStatus {
-    fn from(status: crate::job::Status) -> Self {
-        match status {
-            crate::job::Status::Succeeded => JobStatus::Succeeded,
-            crate::job::Status::Failed => JobStatus::Failed,
-            crate::job::Status::Canceled => JobStatus::Canceled,
-        }
-    }
 }
 
 /// What `GET /v1/jobs/{id}` shows.
@@ -207,28 +165,6 @@ pub trait Store: Send + Sync {
     fn result(&self, id: &str, name: &str) -> Result<Option<Vec<u8>>, StoreError>;
     /// The names and sizes (bytes) of a job's kept result files, by name.
     fn result_files(&self, id: &str) -> Result<Vec<(String, u64)>, StoreError>;
-}
-
-/// Whether the last event of an attempt says the job was put back on the queue (a
-/// shutdown's `queued`), which a new attempt keeps as it is; any other last event
-/// (a batch, a progress, or the `running` of an attempt that died at once) ended in
-/// a crash, and a `queued` marker that says so follows it.
-/// The reason of the marker of a crashed attempt.
-pub const CRASHED_ATTEMPT: &str = "an earlier attempt was interrupted by a crash";
-
-pub fn put_back(kind: &str, data: &str) -> bool {
-    matches!(JobEvent::decode(kind, data), Some(JobEvent::Status(change)) if change.status == JobStatus::Queued)
-}
-
-/// Where a store lives: a data directory (SQLite) or a PostgreSQL DSN.
-pub fn open(location: &str) -> Result<std::sync::Arc<dyn Store>, StoreError> {
-    if location.starts_with("postgres://") || location.starts_with("postgresql://") {
-        Ok(std::sync::Arc::new(super::postgres::PostgresStore::open(location)?))
-    } else if location.contains("://") {
-        Err(StoreError::Location(location.into()))
-    } else {
-        Ok(std::sync::Arc::new(super::sqlite::SqliteStore::open(Path::new(location))?))
-    }
 }
 
 /// A counter workers wait on for work, rung by submits, put-back jobs and shutdown.

@@ -5,7 +5,7 @@
 //! transactions, under its own locks.
 
 use super::events::{Done, JobEvent, StatusChange};
-use super::jobs::{put_back, JobRecord, JobStatus, StoreError, CRASHED_ATTEMPT, MAX_CRASHES};
+use super::jobs::{JobRecord, JobStatus, StoreError, MAX_CRASHES};
 use crate::job::ErrorReport;
 
 /// The statements of one open transaction that a job's lifecycle is made of.
@@ -32,6 +32,17 @@ pub(super) trait JobTx {
     /// tells every reader that events were appended (PostgreSQL's NOTIFY; the
     /// embedded store wakes its readers after the commit)
     fn announce_events(&mut self) -> Result<(), StoreError>;
+}
+
+/// Whether the last event of an attempt says the job was put back on the queue (a
+/// shutdown's `queued`), which a new attempt keeps as it is; any other last event
+/// (a batch, a progress, or the `running` of an attempt that died at once) ended in
+/// a crash, and a `queued` marker that says so follows it.
+/// The reason of the marker of a crashed attempt.
+const CRASHED_ATTEMPT: &str = "an earlier attempt was interrupted by a crash";
+
+fn put_back(kind: &str, data: &str) -> bool {
+    matches!(JobEvent::decode(kind, data), Some(JobEvent::Status(change)) if change.status == JobStatus::Queued)
 }
 
 /// The error of a job failed for the attempts it lost to crashes.

@@ -1,11 +1,11 @@
 //! Figures of a study report: panels of curves, point clouds and wavelet scalograms
-//! laid out on a grid, drawn with the plotting plumbing of `store::figures`.
+//! laid out on a grid, drawn with the plotting plumbing of `results::figures`.
 
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::prelude::*;
 
 use super::StudyError;
-use crate::store::figures::{draw_sized, frame, legend, span, Area, Drawn, FONT};
+use crate::results::figures::{draw_sized, frame, legend, span, Area, Drawn, FONT};
 
 /// Pixels of one panel.
 const PANEL: (u32, u32) = (600, 400);
@@ -207,7 +207,7 @@ where
 
 /// Colour of a modulus relative to the largest, as in the jobs' `wavelet.png`.
 fn heat(x: f64) -> RGBColor {
-    let [r, g, b] = crate::store::figures::colour(x);
+    let [r, g, b] = crate::results::figures::colour(x);
     RGBColor(r, g, b)
 }
 

@@ -16,9 +16,9 @@ use std::sync::{Condvar, Mutex};
 use std::time::Instant;
 
 use crate::job::{self, Control, Status};
+use crate::results;
 use crate::scene::Snapshot;
 use crate::spec::{Capacity, InitialSpec, JobSpec};
-use crate::store::results;
 
 /// One job of a study.
 #[derive(Clone, Debug)]

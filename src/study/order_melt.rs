@@ -13,8 +13,8 @@ use serde_json::{json, Value};
 use super::figures::{figure, Mark, Panel, Series, PALETTE};
 use super::{Case, Ended, Plan, StudyError};
 use crate::job::Summary;
+use crate::results::{self, write_atomic};
 use crate::spec::JobSpec;
-use crate::store::results::{self, write_atomic};
 use crate::sweep::{Axis, Point, SweepSpec};
 
 /// The paper's ordered state, made by `granflow study paper` and committed.

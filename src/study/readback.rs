@@ -6,9 +6,9 @@ use std::path::Path;
 use super::StudyError;
 use crate::job::{ProfileRow, Q6Row};
 use crate::observe::wall_stress::StressRow;
+use crate::results;
 use crate::scene::Snapshot;
 use crate::spec::JobSpec;
-use crate::store::results;
 
 /// The files of one run.
 #[derive(Clone, Debug)]

@@ -12,8 +12,8 @@ use serde_json::{json, Value};
 
 use super::{merge, Case, Ended, Plan, StudyError};
 use crate::job::{Status, Summary};
+use crate::results::{self, write_atomic};
 use crate::spec::{Capacity, JobSpec};
-use crate::store::results::{self, write_atomic};
 
 /// The paper's ordered state, made by `granflow study paper` and committed.
 const ORDERED_START: &str = "docs/paper/runs/order-r1/final_state.xyz";

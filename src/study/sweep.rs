@@ -4,9 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::results;
 use crate::scene;
 use crate::spec::{Capacity, FieldError, JobSpec};
-use crate::store::results;
 use crate::sweep::{self, Axis, Point, PointResult, SweepSpec, Table};
 
 use super::{Case, StudyError};

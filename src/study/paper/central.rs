@@ -2,10 +2,11 @@
 //! rough spheres sheared at 4 s⁻¹; does the crystal melt, and what do the plates
 //! beside the crystal and beside the quasi-fluid feel?
 
+use super::cases::{AREA_PREFIX, CENTRAL_REPLICAS, MATERIALS, WIDE_TRANSDUCER};
 use super::claims::{Claim, Measure, Ours, Rule};
+use super::panels::{pdf_panel, profile_panel};
 use super::report::Report;
 use super::start::crystal_of;
-use super::{pdf_panel, profile_panel, AREA_PREFIX, CENTRAL_REPLICAS, MATERIALS, WIDE_TRANSDUCER};
 use crate::observe::wall_stress::{plate_stress, StressRow};
 use crate::study::analysis::{
     by_layers, fixed, melts, peak_over_mean, q6_plateau, rebinned, run_half_t_star, solid_plateau, Side,

@@ -1,10 +1,11 @@
 //! The paper's other figures: shear rates (figs. 6–7), periodicity (8–9), gravity
 //! (10–11), the load (12) and free times (1).
 
+use super::cases::SHEAR_RATES;
 use super::central::{material_runs, window};
 use super::claims::{Claim, Measure, Ours, Rule};
+use super::panels::{profile_panel, projection_panel, scalogram, stress_panels};
 use super::report::Report;
-use super::{profile_panel, projection_panel, scalogram, stress_panels, SHEAR_RATES};
 use crate::job::Status;
 use crate::observe::wall_stress::plate_stress;
 use crate::study::analysis::{

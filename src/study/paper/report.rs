@@ -5,8 +5,8 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
+use super::cases::{cases, QUICK_PARTICLES};
 use super::claims::Claim;
-use super::{cases, QUICK_PARTICLES};
 use crate::study::analysis::fixed;
 use crate::study::figures::{figure, Panel};
 use crate::study::readback::Run;

@@ -1,9 +1,10 @@
 //! The paper's cell (its definitions, fig. 2) and its start: the ordering runs'
 //! crystals, replica by replica (figs. 2–3, section 3.1).
 
+use super::cases::{LENGTHS_MM, REPLICAS};
 use super::claims::{Claim, Measure, Ours, Rule};
+use super::panels::{profile_panel, projection_panel};
 use super::report::Report;
-use super::{profile_panel, projection_panel, LENGTHS_MM, REPLICAS};
 use crate::physics::kinetic::sphere_volume;
 use crate::study::analysis::{by_layers, crystal, fixed, q6_plateau, q6_series, slab_q6, structure, Crystal, Side};
 use crate::study::figures::{Mark, Panel, Series, PALETTE};

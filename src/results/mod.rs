@@ -1,18 +1,22 @@
 //! Writes an outcome as the result files of DESIGN.md section 8 (`summary.json`,
-//! the series as CSV and Parquet, the final state as extended XYZ and LAMMPS dump).
+//! the series as CSV and Parquet, the final state as extended XYZ and LAMMPS dump),
+//! each written whole to a temporary name and renamed into place, so a reader never
+//! sees half a file; and reads them back typed.
+
+pub mod export;
+pub mod figures;
 
 use std::fmt::Write as _;
 use std::fs;
 use std::io;
 use std::path::Path;
 
-use super::export;
-use super::figures::{couette_figures, pooled_max, pooling_blocks, scalogram_png};
 use crate::job::{Outcome, ProfileRow};
 use crate::observe::wall_stress::StressRow;
 use crate::physics::Vec3;
 use crate::scene::Snapshot;
 use crate::spec::SceneKind;
+use figures::{couette_figures, pooled_max, pooling_blocks, scalogram_png};
 
 /// Writes `contents` to `dir/name` atomically (temporary file, fsync, rename). The
 /// temporary name is this writer's own (process and count), so two writers of one

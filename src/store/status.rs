@@ -1,0 +1,47 @@
+//! The status of a job in a store.
+
+use serde::Serialize;
+
+/// Where a job is in its life: waiting, running, or ended one of three ways.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobStatus {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Canceled,
+}
+
+impl JobStatus {
+    pub const ALL: [JobStatus; 5] =
+        [JobStatus::Queued, JobStatus::Running, JobStatus::Succeeded, JobStatus::Failed, JobStatus::Canceled];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobStatus::Queued => "queued",
+            JobStatus::Running => "running",
+            JobStatus::Succeeded => "succeeded",
+            JobStatus::Failed => "failed",
+            JobStatus::Canceled => "canceled",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        JobStatus::ALL.into_iter().find(|x| x.as_str() == s)
+    }
+
+    pub fn finished(self) -> bool {
+        matches!(self, JobStatus::Succeeded | JobStatus::Failed | JobStatus::Canceled)
+    }
+}
+
+impl From<crate::job::Status> for JobStatus {
+    fn from(status: crate::job::Status) -> Self {
+        match status {
+            crate::job::Status::Succeeded => JobStatus::Succeeded,
+            crate::job::Status::Failed => JobStatus::Failed,
+            crate::job::Status::Canceled => JobStatus::Canceled,
+        }
+    }
+}
