@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use super::ErrorCode;
+use super::error_code::ErrorCode;
 use crate::job::{self, Control, ErrorReport, Progress};
 use crate::results;
 use crate::scene::init::PackingError;

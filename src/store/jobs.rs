@@ -46,6 +46,32 @@ pub struct JobRecord {
     pub error: Option<ErrorReport>,
 }
 
+impl JobRecord {
+    /// A record from its columns as both stores keep them (`RECORD`): status as
+    /// text, the rest as JSON text; a value that no longer reads is left out.
+    pub fn from_columns(
+        id: String,
+        status: &str,
+        spec: &str,
+        progress: Option<String>,
+        error: Option<String>,
+    ) -> JobRecord {
+        fn json<T: serde::de::DeserializeOwned>(s: Option<String>) -> Option<T> {
+            s.and_then(|s| serde_json::from_str(&s).ok())
+        }
+        JobRecord {
+            id,
+            status: JobStatus::parse(status).unwrap_or(JobStatus::Failed),
+            spec: serde_json::from_str(spec).unwrap_or(serde_json::Value::Null),
+            progress: json(progress),
+            error: json(error),
+        }
+    }
+}
+
+/// The columns of a job's record, in the order of `JobRecord::from_columns`.
+pub const RECORD: &str = "SELECT id, status, spec, progress, error FROM jobs";
+
 /// One event of a job's stream: its number, kind (`progress`, `stress`, `q6`,
 /// `status`, `done`) and JSON data.
 #[derive(Clone, Debug, PartialEq)]

@@ -15,7 +15,7 @@ use postgres::{GenericClient, NoTls, Row, Transaction};
 use r2d2_postgres::PostgresConnectionManager;
 
 use super::events::JobEvent;
-use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent};
+use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, RECORD};
 use super::lifecycle::{self, JobTx};
 use crate::job::{ErrorReport, Progress};
 
@@ -63,8 +63,6 @@ const MIGRATIONS: &[&str] = &[
 /// Channels of NOTIFY: events appended (streams wake), work to claim (workers wake).
 const EVENTS: &str = "granflow_events";
 const WORK: &str = "granflow_work";
-
-const RECORD: &str = "SELECT id, status, spec, progress, error FROM jobs";
 
 type Pool = r2d2::Pool<PostgresConnectionManager<NoTls>>;
 
@@ -222,17 +220,7 @@ fn notify(client: &mut impl GenericClient, channel: &str) -> Result<(), postgres
 }
 
 fn record(r: &Row) -> JobRecord {
-    fn json<T: serde::de::DeserializeOwned>(s: Option<String>) -> Option<T> {
-        s.and_then(|s| serde_json::from_str(&s).ok())
-    }
-    let status: String = r.get(1);
-    JobRecord {
-        id: r.get(0),
-        status: JobStatus::parse(&status).unwrap_or(JobStatus::Failed),
-        spec: json(Some(r.get(2))).unwrap_or(serde_json::Value::Null),
-        progress: json(r.get(3)),
-        error: json(r.get(4)),
-    }
+    JobRecord::from_columns(r.get(0), r.get(1), r.get(2), r.get(3), r.get(4))
 }
 
 fn insert_job(

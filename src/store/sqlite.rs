@@ -10,7 +10,7 @@ use std::time::{Duration, SystemTime};
 use rusqlite::{params, Connection, OptionalExtension, Transaction};
 
 use super::events::JobEvent;
-use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent};
+use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, RECORD};
 use super::lifecycle::{self, JobTx};
 use crate::job::{ErrorReport, Progress};
 
@@ -28,8 +28,6 @@ pub struct SqliteStore {
 fn now() -> f64 {
     SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
 }
-
-const RECORD: &str = "SELECT id, status, spec, progress, error FROM jobs";
 
 impl SqliteStore {
     /// Opens (or creates) the store in `dir`; running jobs go back to the queue (or
@@ -532,17 +530,9 @@ impl JobTx for Transaction<'_> {
 }
 
 fn record(r: &rusqlite::Row) -> rusqlite::Result<JobRecord> {
-    fn json<T: serde::de::DeserializeOwned>(s: Option<String>) -> Option<T> {
-        s.and_then(|s| serde_json::from_str(&s).ok())
-    }
     let status: String = r.get(1)?;
-    Ok(JobRecord {
-        id: r.get(0)?,
-        status: JobStatus::parse(&status).unwrap_or(JobStatus::Failed),
-        spec: json(Some(r.get(2)?)).unwrap_or(serde_json::Value::Null),
-        progress: json(r.get(3)?),
-        error: json(r.get(4)?),
-    })
+    let spec: String = r.get(2)?;
+    Ok(JobRecord::from_columns(r.get(0)?, &status, &spec, r.get(3)?, r.get(4)?))
 }
 
 #[cfg(test)]
