@@ -71,7 +71,7 @@ struct Run<'a, B: Boundary, S: Surface, F: Field, N: Search> {
     first: Sample,
     body: Body,
     /// t* per second (γ/2) and P* per pascal (1/ρσ²γ²)
-    t_star_scale: f64,
+    /// 1/ρσ²γ², 1/Pa
     p_star_scale: f64,
     started: Instant,
 }
@@ -86,18 +86,18 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             inertia: K_SOLID_SPHERE * scene.spheres.mass * sigma.powi(2) / 4.0,
             gravity: field.g(),
         };
-        let t_star_scale = 0.5 * derived.shear_rate;
-        let p_star_scale = 1.0 / derived.stress_unit(spec.scene.density);
+        let units = scene.units;
+        let p_star_scale = 1.0 / units.stress;
         let start = Start { positions: &scene.positions, velocities: &scene.velocities, spins: &scene.spins };
         let engine = Engine::new(start, boundary, field, scene.law, scene.spheres, scene.limits, search)?;
-        let mut snapshots = Snapshots::new(spec, derived);
+        let mut snapshots = Snapshots::new(spec, derived, units);
         if derived.kind == SceneKind::Couette {
             snapshots.start(engine.time(), engine.particles(), engine.boundary());
         }
         let mut run = Run {
             spec,
             scene,
-            recorder: recorder(spec, scene, spec.observe.stress_bin_t_star / t_star_scale),
+            recorder: recorder(spec, scene, units.time(spec.observe.stress_bin_t_star)),
             first: sample(engine.time(), engine.particles(), engine.spins(), body, |z| {
                 engine.boundary().streaming_velocity(z)
             }),
@@ -106,7 +106,6 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             series: Vec::new(),
             means: SampleMeans::default(),
             body,
-            t_star_scale,
             p_star_scale,
             started,
         };
@@ -180,8 +179,9 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             }
             let progress = self.progress(&mut recent);
             let stress = self.recorder.stress.as_ref();
-            let stress_now =
-                stress.map(|s| s.rows_from(streamed.0, t, self.p_star_scale, self.t_star_scale)).unwrap_or_default();
+            let stress_now = stress
+                .map(|s| s.rows_from(streamed.0, t, self.p_star_scale, self.scene.units.t_star_rate))
+                .unwrap_or_default();
             let update = Update { progress, stress: &stress_now, q6: &self.snapshots.q6[streamed.1..] };
             streamed = (streamed.0 + stress_now.len(), self.snapshots.q6.len());
             if on_progress(&update) == Control::Cancel {
@@ -210,7 +210,7 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
         let fraction = fraction_done(&self.scene.stop, t, c.collisions, c.events());
         Progress {
             t,
-            t_star: (self.scene.derived.shear_rate > 0.0).then(|| self.scene.derived.t_star(t)),
+            t_star: self.scene.units.t_star_if_sheared(t),
             events: c.events(),
             events_per_second: c.events() as f64 / wall.max(1e-9),
             fraction,
@@ -227,7 +227,7 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
         let wall_seconds = self.started.elapsed().as_secs_f64();
         let t = self.engine.time();
         let since = self.recorder.stats.since;
-        let (p_scale, t_scale) = (self.p_star_scale, self.t_star_scale);
+        let (p_scale, t_scale) = (self.p_star_scale, self.scene.units.t_star_rate);
         let stress = self.recorder.stress.as_ref().map(|s| s.rows(t, p_scale, t_scale)).unwrap_or_default();
         let window: Vec<StressRow> = stress.iter().filter(|r| r.t >= since).copied().collect();
         let stress_analysis = (self.scene.derived.kind == SceneKind::Couette && window.len() >= 2)
@@ -251,7 +251,7 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             stress,
             transducer,
             stress_analysis,
-            profile_mean: window_mean(&self.snapshots.profiles, self.scene.derived.t_star(since), bins),
+            profile_mean: window_mean(&self.snapshots.profiles, self.scene.units.t_star(since), bins),
             q6: self.snapshots.q6,
             profiles: self.snapshots.profiles,
             free_times: self.recorder.free.density(),
@@ -303,7 +303,7 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             collisions_per_second: per_second(c.collisions),
             engine_bytes_per_particle: self.engine.heap_bytes() as f64 / n,
             t,
-            t_star: (d.shear_rate > 0.0).then(|| d.t_star(t)),
+            t_star: self.scene.units.t_star_if_sheared(t),
             energy: self.energy(last),
             momentum_drift: (!couette).then(|| self.momentum_drift(last)),
             overlap: OverlapReport {

@@ -16,10 +16,10 @@ use std::time::Instant;
 
 use crate::engine::boundary::{Boundary, LeesEdwards, Periodic};
 use crate::engine::field::{Field, Gravity, NoGravity};
-use crate::engine::lists::{Centre, Search};
-use crate::engine::{cells_fit, Cells, Lists, Rough, Smooth};
-use crate::scene::{self, Geometry, Scene, SceneError, Snapshot};
-use crate::spec::{Capacity, JobSpec, SearchSpec};
+use crate::engine::lists::Search;
+use crate::engine::{Cells, Rough, Smooth};
+use crate::scene::{self, Geometry, Scene, SceneError, SearchChoice, Snapshot};
+use crate::spec::{Capacity, JobSpec};
 use drive::drive;
 
 /// Runs `spec` to its end, calling `on_progress` about every 0.1 s of work with the
@@ -44,6 +44,7 @@ pub fn run(
     };
     let mut outcome = match &scene.geometry {
         Geometry::Periodic { lengths } => searched(spec, &scene, Periodic::new(*lengths), NoGravity, on_progress),
+        // its images move, which lists cannot follow (the scene chose cells)
         Geometry::LeesEdwards { lengths, shear_rate } => {
             let boundary = LeesEdwards::new(*lengths, *shear_rate);
             with_surface(spec, &scene, boundary, NoGravity, Cells, on_progress)
@@ -57,8 +58,7 @@ pub fn run(
     Ok(outcome)
 }
 
-/// The search the spec asks for; with `auto`, neighbour lists where they were
-/// measured faster and the box holds their wider cells, the cells otherwise.
+/// The engine with the search the scene chose.
 fn searched<B: Boundary, F: Field>(
     spec: &JobSpec,
     scene: &Scene,
@@ -66,20 +66,9 @@ fn searched<B: Boundary, F: Field>(
     field: F,
     on_progress: &mut dyn FnMut(&Update) -> Control,
 ) -> Outcome {
-    let phi = scene.derived.solid_fraction;
-    let lists = Lists { shell: scene::list_shell(spec) };
-    let sigma = scene.spheres.diameter;
-    let fits = cells_fit::<B>(boundary.lengths(), (1.0 + lists.shell) * sigma)
-        && Centre::holds(boundary.lengths(), 0.5 * lists.shell * sigma);
-    let use_lists = match spec.run.search {
-        SearchSpec::Cells => false,
-        SearchSpec::Lists => true,
-        SearchSpec::Auto => phi >= Lists::PAYS_FROM && fits,
-    };
-    if use_lists {
-        with_surface(spec, scene, boundary, field, lists, on_progress)
-    } else {
-        with_surface(spec, scene, boundary, field, Cells, on_progress)
+    match scene.search {
+        SearchChoice::Lists(lists) => with_surface(spec, scene, boundary, field, lists, on_progress),
+        SearchChoice::Cells => with_surface(spec, scene, boundary, field, Cells, on_progress),
     }
 }
 

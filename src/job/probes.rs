@@ -9,7 +9,7 @@ use crate::engine::{Engine, Particle, Surface};
 use crate::observe::bond_order::{for_each_bond, solid_like, BondOrder, SolidRule};
 use crate::observe::profiles;
 use crate::physics::Vec3;
-use crate::scene::Derived;
+use crate::scene::{Derived, Units};
 use crate::spec::JobSpec;
 
 /// Q6 rows and profile snapshots, and when the next of each is due.
@@ -27,6 +27,7 @@ pub(super) struct Snapshots {
 /// What a snapshot needs of the scene and the spec.
 struct SnapshotGeometry {
     derived: Derived,
+    units: Units,
     area: f64,
     /// bond cutoff, m
     cutoff: f64,
@@ -37,23 +38,23 @@ struct SnapshotGeometry {
 
 impl Snapshots {
     /// The schedule of a run; only a Couette run takes snapshots.
-    pub(super) fn new(spec: &JobSpec, derived: &Derived) -> Self {
-        let t_star_scale = 0.5 * derived.shear_rate;
+    pub(super) fn new(spec: &JobSpec, derived: &Derived, units: Units) -> Self {
         let o = &spec.observe;
         Snapshots {
             geometry: SnapshotGeometry {
                 derived: derived.clone(),
+                units,
                 area: derived.lx * derived.ly,
                 cutoff: o.q6.cutoff * derived.diameter,
                 q6_z_star: o.q6.z_star,
                 solid: SolidRule { dot: o.q6.solid_dot, connections: o.q6.solid_connections },
                 bins: o.profiles.bins as usize,
             },
-            q6_every: o.q6.every_t_star / t_star_scale,
+            q6_every: units.time(o.q6.every_t_star),
             next_q6: f64::INFINITY,
             q6: Vec::new(),
             last_bonds: 0,
-            profiles_every: o.profiles.every_t_star / t_star_scale,
+            profiles_every: units.time(o.profiles.every_t_star),
             next_profile: f64::INFINITY,
             profiles: Vec::new(),
         }
@@ -116,7 +117,7 @@ impl Snapshots {
         }
         self.last_bonds = q.bonds();
         self.q6.push(Q6Row {
-            t_star: g.derived.t_star(t),
+            t_star: g.units.t_star(t),
             q6: q.value(),
             bonds: q.bonds(),
             random_reference: q.random_reference(),
@@ -140,7 +141,7 @@ impl Snapshots {
             g.cutoff,
         );
         self.profiles.extend(rows.into_iter().map(|layer| ProfileRow {
-            t_star: d.t_star(t),
+            t_star: g.units.t_star(t),
             z_star: g.z_star(layer.z),
             solid_fraction: layer.solid_fraction,
             vx_star: layer.vx.map(|vx| vx / d.plate_speed),

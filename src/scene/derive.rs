@@ -10,6 +10,7 @@ use crate::engine::lists::Centre;
 use crate::engine::walls::Couette;
 use crate::engine::Lists;
 use crate::physics::kinetic::{enskog_rate, sphere_volume};
+use crate::physics::restitution::Restitution;
 use crate::spec::{
     Capacity, Drive, FieldError, InitialSpec, JobSpec, RestitutionSpec, SceneKind, SearchSpec,
     MAX_RANDOM_SOLID_FRACTION_WITH_WALLS,
@@ -55,19 +56,13 @@ pub struct Derived {
 }
 
 impl Derived {
-    /// t* = tγ/2 of a simulated time.
-    pub fn t_star(&self, t: f64) -> f64 {
-        0.5 * t * self.shear_rate
-    }
-
-    /// The simulated time of a t*, s.
-    pub fn t_of_star(&self, t_star: f64) -> f64 {
-        t_star / (0.5 * self.shear_rate)
-    }
-
-    /// ρσ²γ², the unit of P*, Pa, for particles of density `density`.
-    pub fn stress_unit(&self, density: f64) -> f64 {
-        density * self.diameter * self.diameter * self.shear_rate.powi(2)
+    /// The restitution law with coefficient `e0`: velocity-dependent exactly where
+    /// derive resolved its V0.
+    pub fn restitution(&self, e0: f64) -> Restitution {
+        match self.restitution_v0 {
+            Some(v0) => Restitution::VelocityDependent { e0, v0 },
+            None => Restitution::Constant { e0 },
+        }
     }
 }
 

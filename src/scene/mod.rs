@@ -4,20 +4,24 @@
 mod derive;
 pub mod init;
 mod lattice;
+mod units;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::engine::boundary::Periodic;
 use crate::engine::boundary::{Boundary, LeesEdwards};
+use crate::engine::lists::Centre;
 use crate::engine::walls::{Couette, LoadedPlate};
-use crate::engine::{Limits, Spheres, Stop};
-use crate::physics::restitution::{ContactLaw, ContactLaws, Restitution};
+use crate::engine::{cells_fit, Limits, Lists, Spheres, Stop};
+use crate::physics::restitution::{ContactLaw, ContactLaws};
 use crate::physics::{Vec3, K_SOLID_SPHERE};
-use crate::spec::{defaults, Capacity, Drive, FieldError, InitialSpec, JobSpec, RestitutionSpec, SceneKind, Until};
+use crate::spec::{defaults, Capacity, Drive, FieldError, InitialSpec, JobSpec, SceneKind, SearchSpec, Until};
 pub use derive::{derive, list_shell, Derived, MAX_LOAD_P_STAR};
 use init::PackingError;
 use lattice::{closest_pair, wall_lattice};
 pub use lattice::{fcc_slab, FccSlab, FluidRegion};
+pub use units::Units;
 
 /// Boundary conditions of a scene.
 #[derive(Clone, Debug)]
@@ -56,10 +60,20 @@ pub struct Snapshot {
     pub walls: Vec<(Vec3, Vec3)>,
 }
 
-/// Everything the engine starts from.
+/// How the engine finds a particle's next partners.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SearchChoice {
+    Cells,
+    Lists(Lists),
+}
+
+/// Everything the engine starts from, resolved from the spec: what runs downstream
+/// reads this, not the spec's scene and material.
 #[derive(Clone, Debug)]
 pub struct Scene {
     pub derived: Derived,
+    pub units: Units,
+    pub search: SearchChoice,
     pub geometry: Geometry,
     pub positions: Vec<Vec3>,
     pub velocities: Vec<Vec3>,
@@ -196,16 +210,7 @@ pub fn build_stoppable(
             (positions, geometry)
         }
     };
-    let restitution = match (spec.material.restitution, derived.restitution_v0) {
-        (RestitutionSpec::VelocityDependent { e0, .. }, Some(v0)) => Restitution::VelocityDependent { e0, v0 },
-        (r, _) => Restitution::Constant { e0: r.e0() },
-    };
-    let m = &spec.material;
-    let spheres_law = ContactLaw { restitution, friction: m.friction, beta0: m.beta0, k: K_SOLID_SPHERE };
-    let law = ContactLaws {
-        spheres: spheres_law,
-        walls: ContactLaw { friction: m.wall_friction.unwrap_or(m.friction), ..spheres_law },
-    };
+    let law = contact_laws(spec, &derived);
     let (velocities, spins) = match restart {
         Some(snap) => {
             let (mut velocities, mut spins) =
@@ -231,9 +236,46 @@ pub fn build_stoppable(
         overlap_tolerance: spec.run.overlap_tolerance,
         ..Limits::default()
     };
-    let stop = resolve_stop(spec, &derived);
-    let sampling = sampling(spec, &derived);
-    Ok(Scene { derived, geometry, positions, velocities, spins, law, spheres, limits, stop, sampling })
+    let units = Units::of(&derived, s.density);
+    let stop = resolve_stop(spec, &derived, &units);
+    let sampling = sampling(spec, &derived, &units);
+    let search = search(spec, &derived, &geometry);
+    Ok(Scene { derived, units, search, geometry, positions, velocities, spins, law, spheres, limits, stop, sampling })
+}
+
+/// The contact laws of sphere pairs and of a sphere with a plate, from the
+/// material: the plates differ only in their friction, where the spec gives theirs.
+fn contact_laws(spec: &JobSpec, derived: &Derived) -> ContactLaws {
+    let m = &spec.material;
+    let restitution = derived.restitution(m.restitution.e0());
+    let spheres = ContactLaw { restitution, friction: m.friction, beta0: m.beta0, k: K_SOLID_SPHERE };
+    ContactLaws { spheres, walls: ContactLaw { friction: m.wall_friction.unwrap_or(m.friction), ..spheres } }
+}
+
+/// The search the spec asks for; with `auto`, neighbour lists where they were
+/// measured faster and the box holds their wider cells, the cells otherwise.
+/// Lees–Edwards images move, which lists cannot follow: always cells.
+fn search(spec: &JobSpec, derived: &Derived, geometry: &Geometry) -> SearchChoice {
+    let lists = Lists { shell: list_shell(spec) };
+    let (range, radius) = ((1.0 + lists.shell) * derived.diameter, 0.5 * lists.shell * derived.diameter);
+    let fits = match geometry {
+        Geometry::LeesEdwards { .. } => return SearchChoice::Cells,
+        Geometry::Periodic { lengths } => cells_fit::<Periodic>(*lengths, range) && Centre::holds(*lengths, radius),
+        Geometry::Couette { walls, .. } => {
+            let lengths = walls.lengths();
+            cells_fit::<Couette>(lengths, range) && Centre::holds(lengths, radius)
+        }
+    };
+    let use_lists = match spec.run.search {
+        SearchSpec::Cells => false,
+        SearchSpec::Lists => true,
+        SearchSpec::Auto => derived.solid_fraction >= Lists::PAYS_FROM && fits,
+    };
+    if use_lists {
+        SearchChoice::Lists(lists)
+    } else {
+        SearchChoice::Cells
+    }
 }
 
 /// The Couette cell's start: its plates' hemispheres (where a restart's plates left
@@ -307,7 +349,7 @@ fn couette_start(
             let update = load.update_t_star.unwrap_or_else(|| {
                 defaults::load_update_t_star(load.force, mass, s.gravity, s.diameter, derived.shear_rate)
             });
-            let interval = 2.0 * update / derived.shear_rate;
+            let interval = Units::of(derived, s.density).time(update);
             // a restart goes on with the plate where the load left it
             let z = restart.map_or(lengths[2], |snap| top_plate_height(snap) + mid_gap.z);
             let plate = LoadedPlate::new(load.force, mass, spring, u_top, s.gravity, interval, z);
@@ -317,11 +359,11 @@ fn couette_start(
     Ok((positions, Geometry::Couette { walls: Box::new(walls), gravity: s.gravity }))
 }
 
-fn resolve_stop(spec: &JobSpec, derived: &Derived) -> Stop {
+fn resolve_stop(spec: &JobSpec, derived: &Derived, units: &Units) -> Stop {
     let never = Stop::at_time(f64::INFINITY);
     match spec.run.until.unwrap_or(defaults::until(spec.scene.sheared())) {
         Until::T(t) => Stop::at_time(t),
-        Until::TStar(x) => Stop::at_time(2.0 * x / derived.shear_rate),
+        Until::TStar(x) => Stop::at_time(units.time(x)),
         Until::Events(n) => Stop { events: n, ..never },
         Until::CollisionsPerParticle(c) => {
             Stop { collisions: (0.5 * c * derived.particles as f64).ceil() as u64, ..never }
@@ -330,12 +372,12 @@ fn resolve_stop(spec: &JobSpec, derived: &Derived) -> Stop {
 }
 
 /// When the energy and temperature series are sampled.
-fn sampling(spec: &JobSpec, derived: &Derived) -> Sampling {
+fn sampling(spec: &JobSpec, derived: &Derived, units: &Units) -> Sampling {
     let every = spec.observe.sample_every.unwrap_or(defaults::sample_every(spec.scene.sheared()));
     let per_collisions = |c: f64| Sampling::Collisions(((0.5 * c * derived.particles as f64).round() as u64).max(1));
     match every {
         Until::T(t) => Sampling::Time(t),
-        Until::TStar(x) => Sampling::Time(2.0 * x / derived.shear_rate),
+        Until::TStar(x) => Sampling::Time(units.time(x)),
         Until::CollisionsPerParticle(c) => per_collisions(c),
         // a count of events is no interval (validation refuses it): every event
         Until::Events(_) => Sampling::Collisions(1),

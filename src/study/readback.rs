@@ -144,8 +144,8 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
     // from the reduced columns only, which the packed copy keeps
     // (study::PACKED_STRESS_COLUMNS), so that a run reads the same from either: the
     // time and stresses follow from the run's units, to within a rounding
-    let units = &summary.scene;
-    let stress_unit = units.stress_unit(spec.scene.density);
+    let units = crate::scene::Units::of(&summary.scene, spec.scene.density);
+    let stress_unit = units.stress;
     let stress_rows = |name: &str| -> Result<Vec<StressRow>, StudyError> {
         Ok(table(name)?
             .select(super::PACKED_STRESS_COLUMNS)
@@ -154,7 +154,7 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
             .map(|[t_star, p_star_top, p_star_bottom]| {
                 let (t_star, top, bottom) = (value(t_star), value(p_star_top), value(p_star_bottom));
                 StressRow {
-                    t: units.t_of_star(t_star),
+                    t: units.time(t_star),
                     t_star,
                     p_top: top * stress_unit,
                     p_bottom: bottom * stress_unit,
