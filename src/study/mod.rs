@@ -4,6 +4,7 @@
 //! for the same spec is kept, so a study stopped half way goes on where it stopped.
 
 mod analysis;
+pub(crate) mod document;
 mod figures;
 pub mod order_melt;
 pub mod paper;

@@ -10,6 +10,7 @@ use std::path::Path;
 
 use serde_json::{json, Value};
 
+use super::document::table;
 use super::figures::{figure, Mark, Panel, Series, PALETTE};
 use super::{Case, Ended, Plan, StudyError};
 use crate::job::Summary;
@@ -168,16 +169,55 @@ fn mean(xs: &[f64]) -> f64 {
 
 pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(), StudyError> {
     let (axes, points) = points(quick)?;
+    let (rows, missing) = read_rows(runs, &axes, &points, ended)?;
+    let map = Map::of(&rows);
+    let png = figure("order-melt map", 1, &[map.panel(&rows)])?;
+    let figure_path = out.join("order-melt");
+    std::fs::create_dir_all(&figure_path).map_err(super::io(&figure_path))?;
+    write_atomic(&figure_path, "map.png", &png).map_err(super::io(&figure_path))?;
+    let mut md = String::new();
+    let _ = writeln!(md, "# The order/melt map (beyond the paper)\n");
+    intro(&mut md, out, quick);
+    outcomes(&mut md, &rows);
+    replicas(&mut md, &rows);
+    let _ = writeln!(md, "![the map](order-melt/map.png)\n");
+    let _ = writeln!(md, "## The map\n");
+    map.table(&mut md, &rows);
+    let _ = writeln!(md, "\n## Every point\n");
+    points_table(&mut md, &rows);
+    if !missing.is_empty() {
+        let _ = writeln!(md, "\n## Points without a result\n");
+        for m in &missing {
+            let _ = writeln!(md, "- {m}");
+        }
+    }
+    cost(&mut md, &rows, quick);
+    write_atomic(out, "order-melt.md", md.as_bytes()).map_err(super::io(out))
+}
+
+/// The indices of `FIELDS` in a row's values.
+const GAMMA: usize = 0;
+const MU: usize = 1;
+const E0: usize = 2;
+const SEED: usize = 3;
+
+/// Each point's row, and what could not be read of the others.
+fn read_rows(
+    runs: &Path,
+    axes: &[Axis],
+    points: &[Point],
+    ended: &Ended,
+) -> Result<(Vec<Row>, Vec<String>), StudyError> {
     let mut rows = Vec::new();
     let mut missing = Vec::new();
     for (point, result) in points.iter().zip(ended) {
         if let Err(e) = result {
-            missing.push(format!("{}: {e}", point.label(&axes)));
+            missing.push(format!("{}: {e}", point.label(axes)));
             continue;
         }
         let (summary, q6, solid) = read_point(&runs.join(name(point)))?;
         let Some((share, phase)) = classify(&solid) else {
-            missing.push(format!("{}: no solid-like samples", point.label(&axes)));
+            missing.push(format!("{}: no solid-like samples", point.label(axes)));
             continue;
         };
         let late_of = |series: &[(f64, f64)]| {
@@ -202,57 +242,97 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
             collisions: summary.collisions as f64,
         });
     }
-    let (gamma, mu, e0, seed) = (0, 1, 2, 3);
-    let value = |row: &Row, k: usize| row.values[k];
+    Ok((rows, missing))
+}
 
-    // the map: one line per (friction, e0), the shear rates along it, one mark per seed
-    let mut lines: Vec<(f64, f64)> = Vec::new();
-    for row in &rows {
-        let key = (value(row, mu), value(row, e0));
-        if !lines.iter().any(|l| l.0.to_bits() == key.0.to_bits() && l.1.to_bits() == key.1.to_bits()) {
-            lines.push(key);
+/// The map's layout: one line per (friction, e0), the shear rates along it, one
+/// mark per seed.
+struct Map {
+    lines: Vec<(f64, f64)>,
+    seeds: Vec<f64>,
+}
+
+impl Map {
+    fn of(rows: &[Row]) -> Map {
+        let mut lines: Vec<(f64, f64)> = Vec::new();
+        for row in rows {
+            let key = (row.values[MU], row.values[E0]);
+            if !lines.iter().any(|l| l.0.to_bits() == key.0.to_bits() && l.1.to_bits() == key.1.to_bits()) {
+                lines.push(key);
+            }
         }
+        let mut seeds: Vec<f64> = rows.iter().map(|r| r.values[SEED]).filter(|s| s.is_finite()).collect();
+        seeds.sort_by(f64::total_cmp);
+        seeds.dedup();
+        Map { lines, seeds }
     }
-    let seeds: Vec<f64> = {
-        let mut s: Vec<f64> = rows.iter().map(|r| value(r, seed)).filter(|s| s.is_finite()).collect();
-        s.sort_by(f64::total_cmp);
-        s.dedup();
-        s
-    };
-    let line_of = |row: &Row| {
-        let key = (value(row, mu), value(row, e0));
-        lines.iter().position(|l| l.0.to_bits() == key.0.to_bits() && l.1.to_bits() == key.1.to_bits()).unwrap_or(0)
-    };
-    let offset = |row: &Row| {
-        let k = seeds.iter().position(|s| s.to_bits() == value(row, seed).to_bits()).unwrap_or(0) as f64;
-        if seeds.len() > 1 {
-            0.3 * (k / (seeds.len() - 1) as f64 - 0.5)
+
+    fn line_of(&self, row: &Row) -> usize {
+        let key = (row.values[MU], row.values[E0]);
+        self.lines
+            .iter()
+            .position(|l| l.0.to_bits() == key.0.to_bits() && l.1.to_bits() == key.1.to_bits())
+            .unwrap_or(0)
+    }
+
+    /// Where a seed's mark sits beside its line.
+    fn offset(&self, row: &Row) -> f64 {
+        let k = self.seeds.iter().position(|s| s.to_bits() == row.values[SEED].to_bits()).unwrap_or(0) as f64;
+        if self.seeds.len() > 1 {
+            0.3 * (k / (self.seeds.len() - 1) as f64 - 0.5)
         } else {
             0.0
         }
-    };
-    let series: Vec<Series> = [Phase::Ordered, Phase::Intermittent, Phase::Melted]
-        .iter()
-        .zip([PALETTE[1], PALETTE[4], PALETTE[0]])
-        .map(|(phase, colour)| {
-            let at = rows
-                .iter()
-                .filter(|r| r.phase == *phase)
-                .map(|r| (value(r, gamma).log10(), line_of(r) as f64 + 1.0 + offset(r)))
-                .collect();
-            Series::new(phase.as_str(), colour, Mark::Dots, at)
-        })
-        .collect();
-    let caption = "order/melt map: line k = (mu, e0) of the table, seeds side by side";
-    let png = figure("order-melt map", 1, &[Panel::plot(caption, "log10 shear rate (1/s)", "line k", series)])?;
-    let figure_path = out.join("order-melt");
-    std::fs::create_dir_all(&figure_path).map_err(super::io(&figure_path))?;
-    write_atomic(&figure_path, "map.png", &png).map_err(super::io(&figure_path))?;
+    }
 
-    let mut md = String::new();
-    let _ = writeln!(md, "# The order/melt map (beyond the paper)\n");
+    fn panel(&self, rows: &[Row]) -> Panel {
+        let series: Vec<Series> = [Phase::Ordered, Phase::Intermittent, Phase::Melted]
+            .iter()
+            .zip([PALETTE[1], PALETTE[4], PALETTE[0]])
+            .map(|(phase, colour)| {
+                let at = rows
+                    .iter()
+                    .filter(|r| r.phase == *phase)
+                    .map(|r| (r.values[GAMMA].log10(), self.line_of(r) as f64 + 1.0 + self.offset(r)))
+                    .collect();
+                Series::new(phase.as_str(), colour, Mark::Dots, at)
+            })
+            .collect();
+        let caption = "order/melt map: line k = (mu, e0) of the table, seeds side by side";
+        Panel::plot(caption, "log10 shear rate (1/s)", "line k", series)
+    }
+
+    /// The phases of each line at each shear rate.
+    fn table(&self, md: &mut String, rows: &[Row]) {
+        let mut rates: Vec<f64> = rows.iter().map(|r| r.values[GAMMA]).collect();
+        rates.sort_by(f64::total_cmp);
+        rates.dedup_by(|a, b| a.to_bits() == b.to_bits());
+        let mut header = vec!["line".to_string(), "μ".into(), "e0".into()];
+        header.extend(rates.iter().map(|g| format!("γ = {g:.3} s⁻¹")));
+        let cells = self.lines.iter().enumerate().map(|(k, (m, e))| {
+            let mut cells = vec![(k + 1).to_string(), m.to_string(), e.to_string()];
+            cells.extend(rates.iter().map(|g| {
+                let here: Vec<&str> = rows
+                    .iter()
+                    .filter(|r| self.line_of(r) == k && r.values[GAMMA].to_bits() == g.to_bits())
+                    .map(|r| r.phase.as_str())
+                    .collect();
+                if here.is_empty() {
+                    "–".into()
+                } else {
+                    here.join(", ")
+                }
+            }));
+            cells
+        });
+        table(md, &header, cells);
+    }
+}
+
+/// What was run, and the rule of the phases.
+fn intro(md: &mut String, out: &Path, quick: bool) {
     let _ = writeln!(
-        md,
+        *md,
         "Made by `granflow study order-melt --out {}`{}. The paper's cell (4296 spheres, Lx = 80.7 mm, \
          walls of hemispheres) from the crystal of its first ordering run (`{ORDERED_START}`), velocity-dependent e \
          with V0 = 0.082 m/s and velocities changed by a seeded relative {PERTURB:e}, run for t* = {} at each point of shear rate × friction μ × e0 \
@@ -272,6 +352,10 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         if quick { 0.1 } else { 0.5 },
         100.0 * (1.0 - ORDERED_SHARE),
     );
+}
+
+/// How many points ended in each phase, and the ranges of their order.
+fn outcomes(md: &mut String, rows: &[Row]) {
     let count = |phase: Phase| rows.iter().filter(|r| r.phase == phase).count();
     let range = |f: fn(&Row) -> f64| {
         rows.iter().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| (a.min(q), b.max(q)))
@@ -279,7 +363,7 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
     let ((q_lo, q_hi), (s_lo, s_hi)) = (range(|r| r.q6_late), range(|r| r.solid_late));
     let fits = |fit: &str| rows.iter().filter(|r| r.fit == fit).count();
     let _ = writeln!(
-        md,
+        *md,
         "Of {} points, {} are ordered, {} intermittent and {} melted. Over the second halves the \
          mean solid-like share of the start's crystal slab lies between {s_lo:.3} and {s_hi:.3}, \
          and its Q6 between {q_lo:.3} and {q_hi:.3} (uncorrelated bonds give the reference of about \
@@ -292,6 +376,10 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         fits("gaussian"),
         fits("exponential"),
     );
+}
+
+/// Whether the seeds made independent replicas.
+fn replicas(md: &mut String, rows: &[Row]) {
     // a restart takes its whole state from the file: do the seeds differ at all?
     let same_but_seed =
         |a: &Row, b: &Row| a.values[..3].iter().zip(&b.values[..3]).all(|(x, y)| x.to_bits() == y.to_bits());
@@ -306,7 +394,7 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         .count();
     if !replicas.is_empty() && identical == 0 {
         let _ = writeln!(
-            md,
+            *md,
             "Each seed is a replica of its own: the ordered state's velocities are changed by a \
              seeded relative {PERTURB:e} (`scene.initial.perturb`), and none of the {} pairs of \
              points that differ only in `run.seed` ran identically.\n",
@@ -314,7 +402,7 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         );
     } else if !replicas.is_empty() {
         let _ = writeln!(
-            md,
+            *md,
             "**The seeds are no replicas here.** Of {} pairs of points that differ only in \
              `run.seed`, {identical} ran identically (the same collisions and the same mean P*top \
              to the bit): a restart takes positions and velocities from the file, and the seed \
@@ -324,72 +412,52 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
             replicas.len()
         );
     }
-    let _ = writeln!(md, "![the map](order-melt/map.png)\n");
-    let _ = writeln!(md, "## The map\n");
-    let mut rates: Vec<f64> = rows.iter().map(|r| value(r, gamma)).collect();
-    rates.sort_by(f64::total_cmp);
-    rates.dedup_by(|a, b| a.to_bits() == b.to_bits());
-    let _ = writeln!(
-        md,
-        "| line | μ | e0 | {} |",
-        rates.iter().map(|g| format!("γ = {g:.3} s⁻¹")).collect::<Vec<_>>().join(" | ")
-    );
-    let _ = writeln!(md, "|---|---|---|{}", "---|".repeat(rates.len()));
-    for (k, (m, e)) in lines.iter().enumerate() {
-        let cells: Vec<String> = rates
-            .iter()
-            .map(|g| {
-                let here: Vec<&str> = rows
-                    .iter()
-                    .filter(|r| line_of(r) == k && value(r, gamma).to_bits() == g.to_bits())
-                    .map(|r| r.phase.as_str())
-                    .collect();
-                if here.is_empty() {
-                    "–".into()
-                } else {
-                    here.join(", ")
-                }
-            })
-            .collect();
-        let _ = writeln!(md, "| {} | {m} | {e} | {} |", k + 1, cells.join(" | "));
-    }
-    let _ = writeln!(md, "\n## Every point\n");
-    let _ = writeln!(
-        md,
-        "| μ | e0 | γ s⁻¹ | seed | Q6 start | Q6 second half | solid-like start | solid-like second half | samples held | phase | P*top mean | PDF fit | wall s |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for r in &rows {
-        let _ = writeln!(
-            md,
-            "| {} | {} | {:.3} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {:.3} | {} | {:.0} |",
-            value(r, mu),
-            value(r, e0),
-            value(r, gamma),
-            value(r, seed),
-            r.q6_start,
-            r.q6_late,
-            r.solid_start,
-            r.solid_late,
-            r.share,
-            r.phase.as_str(),
-            r.p_mean,
-            r.fit,
-            r.wall_seconds
-        );
-    }
-    if !missing.is_empty() {
-        let _ = writeln!(md, "\n## Points without a result\n");
-        for m in &missing {
-            let _ = writeln!(md, "- {m}");
-        }
-    }
+}
+
+fn points_table(md: &mut String, rows: &[Row]) {
+    let header = [
+        "μ",
+        "e0",
+        "γ s⁻¹",
+        "seed",
+        "Q6 start",
+        "Q6 second half",
+        "solid-like start",
+        "solid-like second half",
+        "samples held",
+        "phase",
+        "P*top mean",
+        "PDF fit",
+        "wall s",
+    ];
+    let cells = rows.iter().map(|r| {
+        vec![
+            r.values[MU].to_string(),
+            r.values[E0].to_string(),
+            format!("{:.3}", r.values[GAMMA]),
+            r.values[SEED].to_string(),
+            format!("{:.3}", r.q6_start),
+            format!("{:.3}", r.q6_late),
+            format!("{:.3}", r.solid_start),
+            format!("{:.3}", r.solid_late),
+            format!("{:.2}", r.share),
+            r.phase.as_str().to_string(),
+            format!("{:.3}", r.p_mean),
+            r.fit.clone(),
+            format!("{:.0}", r.wall_seconds),
+        ]
+    });
+    table(md, &header, cells);
+}
+
+/// What the sweep cost, and what it would cost at the paper's length.
+fn cost(md: &mut String, rows: &[Row], quick: bool) {
     let cpu: f64 = rows.iter().map(|r| r.wall_seconds).sum();
     let t_star = if quick { 0.5 } else { T_STAR };
     let collisions: f64 = rows.iter().map(|r| r.collisions).sum();
     let _ = writeln!(md, "\n## Cost\n");
     let _ = writeln!(
-        md,
+        *md,
         "{} points, {:.3e} collisions, {:.0} s of one core ({:.2} core-hours; {:.0} s per point on \
          average, {:.2e} collisions/s). On machines of two cores like this one, the sweep takes \
          {:.1} machine-hours: {} machine(s) finish it within an hour (one worker per core, \
@@ -407,7 +475,6 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         cpu / 7200.0 * 150.0 / t_star,
         (cpu / 7200.0 * 150.0 / t_star).ceil().max(1.0)
     );
-    write_atomic(out, "order-melt.md", md.as_bytes()).map_err(super::io(out))
 }
 
 #[cfg(test)]

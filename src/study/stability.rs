@@ -10,6 +10,7 @@ use std::path::Path;
 
 use serde_json::{json, Value};
 
+use super::document::table;
 use super::{merge, Case, Ended, Plan, StudyError};
 use crate::job::{Status, Summary};
 use crate::results::{self, write_atomic};
@@ -253,6 +254,35 @@ const HEADER: [&str; 11] = [
 pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(), StudyError> {
     let mut md = String::new();
     let _ = writeln!(md, "# Stability: stiff and extreme cases\n");
+    intro(&mut md, out, quick);
+    let cases = matrix();
+    let mut first = 0;
+    while first < cases.len().min(ended.len()) {
+        let axis = cases[first].0;
+        let end = first + cases[first..].iter().take_while(|c| c.0 == axis).count();
+        let _ = writeln!(md, "\n## {axis}\n");
+        let rows: Vec<Vec<String>> =
+            (first..end.min(ended.len())).map(|k| case_row(runs, &cases[k].1, &ended[k])).collect::<Result<_, _>>()?;
+        table(&mut md, &HEADER, rows);
+        first = end;
+    }
+    tc_table(&mut md, runs, ended)?;
+    let _ = writeln!(md, "\n## Refused at submission\n");
+    table(
+        &mut md,
+        &["spec", "errors"],
+        refused().into_iter().map(|(what, spec)| vec![what.to_string(), refusal(&spec)]),
+    );
+    let findings = out.join("stability-findings.md");
+    if let Ok(text) = std::fs::read_to_string(&findings) {
+        let _ = writeln!(md, "\n{text}");
+    }
+    std::fs::create_dir_all(out).map_err(super::io(out))?;
+    write_atomic(out, "stability.md", md.as_bytes()).map_err(super::io(out))
+}
+
+/// What the matrix varies and what its columns say.
+fn intro(md: &mut String, out: &Path, quick: bool) {
     let _ = writeln!(
         md,
         "Made by `granflow study stability --out {}`{}. Each case changes one thing of a small \
@@ -269,28 +299,26 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         out.display(),
         if quick { " --quick (a reduced matrix: it checks the pipeline, not the physics)" } else { "" }
     );
-    let mut axis_now = "";
-    for ((axis, name, _, _), result) in matrix().iter().zip(ended) {
-        if *axis != axis_now {
-            axis_now = axis;
-            let _ = writeln!(md, "\n## {axis}\n");
-            let _ = writeln!(md, "| {} |", HEADER.join(" | "));
-            let _ = writeln!(md, "|{}", "---|".repeat(HEADER.len()));
+}
+
+/// A case's row of the matrix, or why it could not run.
+fn case_row(runs: &Path, name: &str, result: &Result<super::Finished, StudyError>) -> Result<Vec<String>, StudyError> {
+    Ok(match result {
+        Ok(_) => row(name, &read_summary(runs, name)?),
+        Err(e) => {
+            let why = match e {
+                StudyError::Case { message, .. } => message.clone(),
+                e => e.to_string(),
+            };
+            let mut cells = vec![name.to_string(), format!("could not run: {why}")];
+            cells.resize(HEADER.len(), "–".into());
+            cells
         }
-        let cells = match result {
-            Ok(_) => row(name, &read_summary(runs, name)?),
-            Err(e) => {
-                let why = match e {
-                    StudyError::Case { message, .. } => message.clone(),
-                    e => e.to_string(),
-                };
-                let mut cells = vec![name.clone(), format!("could not run: {why}")];
-                cells.resize(HEADER.len(), "–".into());
-                cells
-            }
-        };
-        let _ = writeln!(md, "| {} |", cells.join(" | "));
-    }
+    })
+}
+
+/// The observables of the t_c sweep against t_c.
+fn tc_table(md: &mut String, runs: &Path, ended: &Ended) -> Result<(), StudyError> {
     let _ = writeln!(md, "\n### The observables against t_c\n");
     let _ = writeln!(
         md,
@@ -298,11 +326,17 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
          previous one; t_c changes the physics, so its cost is read against what it \
          changes. Means over the second half of each run.\n"
     );
-    let _ = writeln!(
-        md,
-        "| t_c (s) | outcome | t* per wall s | P* top | P* bottom | Q6 final | PDF best fit | free times < t_contact |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    let header = [
+        "t_c (s)",
+        "outcome",
+        "t* per wall s",
+        "P* top",
+        "P* bottom",
+        "Q6 final",
+        "PDF best fit",
+        "free times < t_contact",
+    ];
+    let mut rows = Vec::new();
     for ((axis, name, _, patch), result) in matrix().iter().zip(ended) {
         if *axis != TC_SWEEP || result.is_err() {
             continue;
@@ -310,39 +344,33 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         let summary = read_summary(runs, name)?;
         let cells = row(name, &summary);
         let fixed = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.4}"));
-        let _ = writeln!(
-            md,
-            "| {:.0e} | {} | {} | {} | {} | {} | {} | {} |",
-            patch["material"]["tc"].as_f64().unwrap_or(0.0),
-            cells[1],
-            cells[4],
+        rows.push(vec![
+            format!("{:.0e}", patch["material"]["tc"].as_f64().unwrap_or(0.0)),
+            cells[1].clone(),
+            cells[4].clone(),
             sci(summary.stress.as_ref().map(|s| s.top.mean)),
             sci(summary.stress.as_ref().map(|s| s.bottom.mean)),
             fixed(summary.q6.and_then(|q| q.last)),
-            summary.stress.as_ref().and_then(|s| s.top.best_fit).map_or("–", |f| f.name()),
-            cells[9],
-        );
+            summary.stress.as_ref().and_then(|s| s.top.best_fit).map_or("–", |f| f.name()).to_string(),
+            cells[9].clone(),
+        ]);
     }
-    let _ = writeln!(md, "\n## Refused at submission\n");
-    let _ = writeln!(md, "| spec | errors |\n|---|---|");
-    for (what, spec) in refused() {
-        let errors = match JobSpec::from_json(&spec.to_string()) {
-            Ok(s) => match crate::scene::derive(&s, Capacity::default()) {
-                Ok(_) => "accepted (the report expects a refusal)".to_string(),
-                Err(errors) => errors
-                    .iter()
-                    .map(|e| format!("`{}` = {}: {}", e.path, e.value, e.allowed))
-                    .collect::<Vec<_>>()
-                    .join("; "),
-            },
-            Err(e) => e.to_string(),
-        };
-        let _ = writeln!(md, "| {what} | {} |", errors.replace('|', "\\|"));
-    }
-    let findings = out.join("stability-findings.md");
-    if let Ok(text) = std::fs::read_to_string(&findings) {
-        let _ = writeln!(md, "\n{text}");
-    }
-    std::fs::create_dir_all(out).map_err(super::io(out))?;
-    write_atomic(out, "stability.md", md.as_bytes()).map_err(super::io(out))
+    table(md, &header, rows);
+    Ok(())
+}
+
+/// Every error a spec that must be refused gets, as one cell.
+fn refusal(spec: &Value) -> String {
+    let errors = match JobSpec::from_json(&spec.to_string()) {
+        Ok(s) => match crate::scene::derive(&s, Capacity::default()) {
+            Ok(_) => "accepted (the report expects a refusal)".to_string(),
+            Err(errors) => errors
+                .iter()
+                .map(|e| format!("`{}` = {}: {}", e.path, e.value, e.allowed))
+                .collect::<Vec<_>>()
+                .join("; "),
+        },
+        Err(e) => e.to_string(),
+    };
+    errors.replace('|', "\\|")
 }

@@ -8,6 +8,7 @@ use std::path::Path;
 use super::cases::{cases, QUICK_PARTICLES};
 use super::claims::Claim;
 use crate::study::analysis::fixed;
+use crate::study::document::table;
 use crate::study::figures::{figure, Panel};
 use crate::study::readback::Run;
 use crate::study::{Ended, StudyError};
@@ -101,10 +102,7 @@ pub(super) fn markdown(r: &Report, ended: &Ended, quick: bool, out: &Path) -> St
     let _ = writeln!(md, "## Tables\n");
     for t in &r.tables {
         let _ = writeln!(md, "### {}\n\n{}\n", t.title, t.question);
-        let _ = writeln!(md, "| {} |\n|{}", t.header.join(" | "), "---|".repeat(t.header.len()));
-        for row in &t.rows {
-            let _ = writeln!(md, "| {} |", row.join(" | "));
-        }
+        table(&mut md, &t.header, t.rows.iter().cloned());
         let _ = writeln!(md);
     }
     let _ = writeln!(md, "## Figures\n");
