@@ -82,6 +82,14 @@ pub(super) fn start(r: &mut Report) -> Result<(), StudyError> {
     if runs.is_empty() {
         return Ok(());
     }
+    table(r, &runs);
+    claims(r, &runs);
+    figure(r, &runs)
+}
+
+/// Where each ordering run's crystal formed: the replicas, then the runs that
+/// differ from them in e0, Lx or the density.
+fn table(r: &mut Report, runs: &[(String, &Run)]) {
     let mut others: Vec<(String, &Run, String)> =
         runs.iter().map(|(name, run)| (name.clone(), *run, format!("seed {}", run.spec.run.seed))).collect();
     if let Some(run) = r.run("order-e0.84") {
@@ -96,54 +104,52 @@ pub(super) fn start(r: &mut Report) -> Result<(), StudyError> {
     if let Some(run) = r.run("order-dense") {
         others.push(("order-dense".into(), run, "φ 0.568 over the gap, 19² hemispheres".into()));
     }
-    let rows = others
-        .iter()
-        .map(|(name, run, what)| {
-            let sigma = run.spec.scene.diameter;
-            let lx = run.summary.scene.lx;
-            let paper_slab = slab_q6(&run.final_state, sigma, [0.01, 0.2]).0;
-            let mut row = vec![name.clone(), what.clone(), fixed(1e3 * lx, 2)];
-            match crystal_of(run) {
-                Some(c) => {
-                    let local = structure(&run.final_state, sigma, c.z_star);
-                    row.extend([
-                        c.side.name().to_string(),
-                        format!("{} to {}", fixed(c.z_star[0], 3), fixed(c.z_star[1], 3)),
-                        fixed((c.z_star[1] - c.z_star[0]) * lx / sigma, 2),
-                        c.particles.to_string(),
-                        fixed(c.solid_share, 3),
-                        fixed(c.q6.unwrap_or(f64::NAN), 4),
-                        format!(
-                            "{} / {:.0} % / {:.0} %",
-                            fixed(local.q6, 3),
-                            100.0 * local.fcc_like,
-                            100.0 * local.hcp_like
-                        ),
-                        fixed(c.solid_overall, 3),
-                    ])
-                }
-                None => row.extend([
-                    "none".to_string(),
-                    "–".into(),
-                    "–".into(),
-                    "–".into(),
-                    "–".into(),
-                    "–".into(),
-                    "–".into(),
-                    "–".into(),
-                ]),
-            }
-            row.push(fixed(paper_slab.unwrap_or(f64::NAN), 4));
-            row
-        })
-        .collect();
+    let rows = others.iter().map(|(name, run, what)| crystal_row(name, run, what)).collect();
     r.table(
         "The start: where each ordering run's crystal formed",
         "Each run: smooth spheres, γ = 4 s⁻¹, t* = 150 from random (the paper's route to its start). The crystal is the largest band of the gap in which at least half of the centres within σ of every height are solid-like (ten Wolde–Frenkel: q6·q6 > 0.9 with at least 7 neighbours closer than 1.2 σ); its slab runs from its lowest to its highest solid-like centre. The local columns are the mean of each centre's own q6 over its bonds and the shares whose (q4, q6) lie within 0.05 of fcc's (0.191, 0.575) or hcp's (0.097, 0.485). Q6 is over the bonds (< 1.2 σ) whose midpoints lie in the slab, at the end of the run. The paper measured its crystal in 0.01 ≤ Z* ≤ 0.2; our crystals sit where the run put them, so each is measured in its own slab (mirrored, for a crystal at the bottom, by the sign of Z*), and Q6 in the paper's slab is beside it.",
         &["run", "what differs", "Lx mm", "crystal at", "slab Z*", "thickness σ", "centres in it", "solid-like share", "Q6 of the slab", "local q6 / fcc-like / hcp-like", "solid-like share of all", "Q6 in 0.01 ≤ Z* ≤ 0.2"],
         rows,
     );
-    // the claims, over the replicas
+}
+
+/// One ordering run's crystal, as the table shows it.
+fn crystal_row(name: &str, run: &Run, what: &str) -> Vec<String> {
+    let sigma = run.spec.scene.diameter;
+    let lx = run.summary.scene.lx;
+    let paper_slab = slab_q6(&run.final_state, sigma, [0.01, 0.2]).0;
+    let mut row = vec![name.to_string(), what.to_string(), fixed(1e3 * lx, 2)];
+    match crystal_of(run) {
+        Some(c) => {
+            let local = structure(&run.final_state, sigma, c.z_star);
+            row.extend([
+                c.side.name().to_string(),
+                format!("{} to {}", fixed(c.z_star[0], 3), fixed(c.z_star[1], 3)),
+                fixed((c.z_star[1] - c.z_star[0]) * lx / sigma, 2),
+                c.particles.to_string(),
+                fixed(c.solid_share, 3),
+                fixed(c.q6.unwrap_or(f64::NAN), 4),
+                format!("{} / {:.0} % / {:.0} %", fixed(local.q6, 3), 100.0 * local.fcc_like, 100.0 * local.hcp_like),
+                fixed(c.solid_overall, 3),
+            ])
+        }
+        None => row.extend([
+            "none".to_string(),
+            "–".into(),
+            "–".into(),
+            "–".into(),
+            "–".into(),
+            "–".into(),
+            "–".into(),
+            "–".into(),
+        ]),
+    }
+    row.push(fixed(paper_slab.unwrap_or(f64::NAN), 4));
+    row
+}
+
+/// The paper's statements of its start, over the replicas.
+fn claims(r: &mut Report, runs: &[(String, &Run)]) {
     let crystals: Vec<Option<Crystal>> = runs.iter().map(|(_, run)| crystal_of(run)).collect();
     let measured = format!("{} replicas, each in its own crystal's slab, at t* = 150", runs.len());
     let q6s: Vec<f64> = crystals.iter().flatten().filter_map(|c| c.q6).collect();
@@ -202,7 +208,10 @@ pub(super) fn start(r: &mut Report) -> Result<(), StudyError> {
         Measure::over(&outside).map_or(Ours::Missing("no crystal".into()), Ours::Number),
         measured,
     ));
-    // fig. 3 from the first replica
+}
+
+/// Fig. 3 from the first replica.
+fn figure(r: &mut Report, runs: &[(String, &Run)]) -> Result<(), StudyError> {
     let (name, order) = &runs[0];
     let state = &order.final_state;
     let sigma_star = order.spec.scene.diameter / order.summary.scene.lx;
