@@ -11,7 +11,7 @@ use super::error_code::ErrorCode;
 use crate::job::{self, Control, ErrorReport, Progress};
 use crate::results;
 use crate::scene::init::PackingError;
-use crate::scene::SceneError;
+use crate::scene::{SceneError, Snapshot};
 use crate::spec::{Capacity, InitialSpec, JobSpec};
 use crate::store::events::{JobEvent, StressBatch};
 use crate::store::jobs::{Heartbeat, JobRecord, JobStatus, Store, StoreError};
@@ -193,115 +193,160 @@ impl Job<'_> {
     }
 
     fn run(&self, capacity: Capacity) {
-        let (store, worker, id) = (self.store, self.worker, &self.record.id);
-        let (cancel, lost, stopping) = (self.cancel, self.lost, self.stopping);
+        let id = &self.record.id;
         let spec: JobSpec = match serde_json::from_value(self.record.spec.clone()) {
             Ok(s) => s,
             Err(e) => return self.fail("invalid_spec", e.to_string()),
         };
-        tracing::info!(job = %id, worker, "running");
-        let mut last = Instant::now();
-        let mut streamed_stress = 0;
-        // the fraction reached, for the last word of a run that did not finish
-        let mut fraction_reached = 0.0;
-        let mut on_progress = |u: &job::Update| {
-            let p = &u.progress;
-            fraction_reached = p.fraction;
-            let mut events = Vec::new();
-            if !u.stress.is_empty() {
-                events.push(JobEvent::Stress(StressBatch::new(u.stress)));
-                streamed_stress += u.stress.len();
-            }
-            events.extend(u.q6.iter().map(|q| JobEvent::Q6(*q)));
-            if last.elapsed().as_secs_f64() >= 0.25 {
-                last = Instant::now();
-                logged(id, "set_progress", store.set_progress(id, worker, p));
-                events.push(JobEvent::Progress(*p));
-            }
-            logged(id, "append_events", store.append_events(id, worker, &events));
-            if cancel.load(Ordering::Relaxed) || stopping.load(Ordering::Relaxed) {
-                Control::Cancel
-            } else {
-                Control::Continue
-            }
+        tracing::info!(job = %id, worker = self.worker, "running");
+        let restart = match self.restart_state(&spec) {
+            Ok(r) => r,
+            Err(message) => return self.fail("restart", message),
         };
-        // a restart continues from another job's final state
-        let restart = match &spec.scene.initial {
-            InitialSpec::Restart { job: Some(from), .. } => {
-                let file = store.result(from, "final_state.xyz");
-                let text = match file {
-                    Ok(Some(bytes)) => String::from_utf8_lossy(&bytes).into_owned(),
-                    Ok(None) => return self.fail("restart", format!("job {from} has no final_state.xyz")),
-                    Err(e) => return self.fail("restart", format!("job {from}: {e}")),
-                };
-                match results::read_extended_xyz(&text) {
-                    Ok(snapshot) => Some(snapshot),
-                    Err(e) => return self.fail("restart", format!("job {from}: final_state.xyz: {e}")),
-                }
-            }
-            _ => None,
-        };
-        // interrupted by shutdown, not by its owner: it runs again at the next start
-        let requeue = || logged(id, "requeue", store.requeue(id, worker, "server stopped"));
-        // interrupted by shutdown and not also cancelled by its owner
-        let interrupted = || stopping.load(Ordering::Relaxed) && !cancel.load(Ordering::Relaxed);
-        let outcome = job::run(&spec, capacity, restart.as_ref(), &mut on_progress);
+        let mut streaming = Streaming { last: Instant::now(), stress_rows: 0, fraction: 0.0 };
+        let outcome = job::run(&spec, capacity, restart.as_ref(), &mut |u| streaming.update(self, u));
         // another worker holds the job now: this run's end is not its to write
-        if lost.load(Ordering::Relaxed) {
+        if self.lost.load(Ordering::Relaxed) {
             return;
         }
         let mut outcome = match outcome {
             Ok(o) => o,
             // stopped while it packed: no run to write
-            Err(SceneError::Packing(PackingError::Stopped)) if interrupted() => return requeue(),
+            Err(SceneError::Packing(PackingError::Stopped)) if self.shut_down() => return self.requeue(),
             Err(SceneError::Packing(PackingError::Stopped)) => return self.finish(JobStatus::Canceled, None, &[]),
             Err(e) => return self.fail("scene", e.to_string()),
         };
-        if interrupted() && outcome.summary.status == job::Status::Canceled {
-            return requeue();
+        if self.shut_down() && outcome.summary.status == job::Status::Canceled {
+            return self.requeue();
         }
-        // a full disk: the run waits in memory for room; a half-written try leaves nothing
+        match self.keep(&mut outcome) {
+            Kept::Yes => self.report_end(&outcome, &streaming),
+            Kept::Requeue => self.requeue(),
+            Kept::Lost => {}
+            Kept::Failed(message) => self.fail("store", message),
+        }
+    }
+
+    /// Interrupted by shutdown and not also canceled by its owner.
+    fn shut_down(&self) -> bool {
+        self.stopping.load(Ordering::Relaxed) && !self.cancel.load(Ordering::Relaxed)
+    }
+
+    /// Interrupted by shutdown, not by its owner: it runs again at the next start.
+    fn requeue(&self) {
+        let id = &self.record.id;
+        logged(id, "requeue", self.store.requeue(id, self.worker, "server stopped"));
+    }
+
+    /// The state a restart continues from: another job's final state.
+    fn restart_state(&self, spec: &JobSpec) -> Result<Option<Snapshot>, String> {
+        let InitialSpec::Restart { job: Some(from), .. } = &spec.scene.initial else { return Ok(None) };
+        let text = match self.store.result(from, "final_state.xyz") {
+            Ok(Some(bytes)) => String::from_utf8_lossy(&bytes).into_owned(),
+            Ok(None) => return Err(format!("job {from} has no final_state.xyz")),
+            Err(e) => return Err(format!("job {from}: {e}")),
+        };
+        results::read_extended_xyz(&text).map(Some).map_err(|e| format!("job {from}: final_state.xyz: {e}"))
+    }
+
+    /// Writes the run's files and has the store keep them. A full disk: the run
+    /// waits in memory for room; a half-written try leaves nothing.
+    fn keep(&self, outcome: &mut job::Outcome) -> Kept {
+        let (store, id) = (self.store, &self.record.id);
         let dir = store.scratch(id);
         let write = || {
-            results::write_run(&dir, &mut outcome).inspect_err(|_| {
+            results::write_run(&dir, outcome).inspect_err(|_| {
                 let _ = std::fs::remove_dir_all(&dir);
             })
         };
         let written = self.until_written("results", out_of_room, write);
         // given up by shutdown or a lost lease: the run is the next start's, or another's
-        if lost.load(Ordering::Relaxed) {
-            return;
+        let ended = |message: String| {
+            if self.lost.load(Ordering::Relaxed) {
+                Kept::Lost
+            } else if self.shut_down() {
+                Kept::Requeue
+            } else {
+                Kept::Failed(message)
+            }
+        };
+        if self.lost.load(Ordering::Relaxed) {
+            return Kept::Lost;
         }
         if let Err(e) = written {
-            if interrupted() {
-                return requeue();
-            }
-            return self.fail("store", format!("cannot write the results to {}: {e}", dir.display()));
+            return ended(format!("cannot write the results to {}: {e}", dir.display()));
         }
         let not_lost = |e: &StoreError| !matches!(e, StoreError::LeaseLost(_));
-        if let Err(e) = self.until_written("keep_results", not_lost, || store.keep_results(id, worker)) {
-            if lost.load(Ordering::Relaxed) {
-                return;
-            }
-            if interrupted() {
-                return requeue();
-            }
-            return self.fail("store", format!("cannot keep the results of {id}: {e}"));
+        match self.until_written("keep_results", not_lost, || store.keep_results(id, self.worker)) {
+            Ok(()) => Kept::Yes,
+            Err(e) => ended(format!("cannot keep the results of {id}: {e}")),
         }
+    }
+
+    /// The run's last word: its progress, the stress rows not yet streamed, its end.
+    fn report_end(&self, outcome: &job::Outcome, streaming: &Streaming) {
+        let id = &self.record.id;
         let status = JobStatus::from(outcome.summary.status);
-        let error = outcome.summary.error.clone();
+        let error = outcome.summary.error.as_ref();
         // the last word on progress is the run's own
-        let progress = Progress::finished(&outcome.summary, fraction_reached);
-        logged(id, "set_progress", store.set_progress(id, worker, &progress));
-        let code = error.as_ref().map_or("", |e| e.code.as_str());
+        let progress = Progress::finished(&outcome.summary, streaming.fraction);
+        logged(id, "set_progress", self.store.set_progress(id, self.worker, &progress));
+        let code = error.map_or("", |e| e.code.as_str());
         tracing::info!(job = %id, status = status.as_str(), code, wall_seconds = progress.wall_seconds, "finished");
-        let rest = &outcome.stress[streamed_stress.min(outcome.stress.len())..];
+        let rest = &outcome.stress[streaming.stress_rows.min(outcome.stress.len())..];
         let mut last_events = Vec::new();
         if !rest.is_empty() {
             last_events.push(JobEvent::Stress(StressBatch::new(rest)));
         }
         last_events.push(JobEvent::Progress(progress));
-        self.finish(status, error.as_ref(), &last_events);
+        self.finish(status, error, &last_events);
+    }
+}
+
+/// Whether a run's files are kept.
+enum Kept {
+    Yes,
+    /// shut down before they were: the job runs again at the next start
+    Requeue,
+    /// another worker holds the job now
+    Lost,
+    Failed(String),
+}
+
+/// What a running job has streamed so far.
+struct Streaming {
+    /// when progress was last written
+    last: Instant,
+    /// the stress rows sent as events
+    stress_rows: usize,
+    /// the fraction reached, for the last word of a run that did not finish
+    fraction: f64,
+}
+
+impl Streaming {
+    /// Appends an update's stress rows, Q6 values and (every 0.25 s) progress to
+    /// the job's log; whether the run should go on.
+    fn update(&mut self, job: &Job, u: &job::Update) -> Control {
+        let (store, worker, id) = (job.store, job.worker, &job.record.id);
+        let p = &u.progress;
+        self.fraction = p.fraction;
+        let mut events = Vec::new();
+        if !u.stress.is_empty() {
+            events.push(JobEvent::Stress(StressBatch::new(u.stress)));
+            self.stress_rows += u.stress.len();
+        }
+        events.extend(u.q6.iter().map(|q| JobEvent::Q6(*q)));
+        if self.last.elapsed().as_secs_f64() >= 0.25 {
+            self.last = Instant::now();
+            logged(id, "set_progress", store.set_progress(id, worker, p));
+            events.push(JobEvent::Progress(*p));
+        }
+        logged(id, "append_events", store.append_events(id, worker, &events));
+        if job.cancel.load(Ordering::Relaxed) || job.stopping.load(Ordering::Relaxed) {
+            Control::Cancel
+        } else {
+            Control::Continue
+        }
     }
 }
 
