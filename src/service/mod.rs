@@ -9,14 +9,16 @@ mod error_code;
 pub mod grpc;
 pub mod http;
 pub mod server;
+mod shutdown;
 pub mod sweeps;
 mod worker;
+
+use shutdown::Shutdown;
 
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 pub use error_code::ErrorCode;
@@ -89,11 +91,7 @@ pub struct Service {
     capacity: Capacity,
     /// the cancel flags of the jobs running here, by id
     cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
-    /// set by `shutdown`: workers put their jobs back on the queue
-    stopping: Arc<AtomicBool>,
-    /// set once they have: streams send what was stored up to then, and end
-    stopped: AtomicBool,
-    workers: Mutex<Vec<JoinHandle<()>>>,
+    shutdown: Arc<Shutdown>,
 }
 
 /// Events a stream reads at once.
@@ -118,9 +116,7 @@ impl Service {
             queue_size: config.queue,
             capacity: config.capacity,
             cancels: Arc::default(),
-            stopping: Arc::default(),
-            stopped: AtomicBool::new(false),
-            workers: Mutex::default(),
+            shutdown: Arc::default(),
         });
         // the workers' names in the store: this host and process, and the thread
         let host = std::fs::read_to_string("/etc/hostname").map_or_else(|_| "host".into(), |h| h.trim().to_string());
@@ -130,29 +126,22 @@ impl Service {
                     name: format!("{host}:{}:{k}", std::process::id()),
                     store: service.store.clone(),
                     cancels: service.cancels.clone(),
-                    stopping: service.stopping.clone(),
+                    shutdown: service.shutdown.clone(),
                     capacity: config.capacity,
                     lease: config.lease,
                 };
                 std::thread::spawn(move || pool.work())
             })
             .collect();
-        *service.workers.lock().unwrap_or_else(|e| e.into_inner()) = handles;
+        service.shutdown.hold(handles);
         service
     }
 
     /// Stops taking jobs, ends the event streams and stops the solvers; their jobs go
     /// back on the queue for the next start. Returns when every worker has stopped.
     pub fn shutdown(&self) {
-        self.stopping.store(true, Ordering::Relaxed);
-        self.store.ring();
-        let handles = std::mem::take(&mut *self.workers.lock().unwrap_or_else(|e| e.into_inner()));
-        for handle in handles {
-            let _ = handle.join();
-        }
-        // streams wake, send the re-queued jobs' last events and end
-        self.stopped.store(true, Ordering::SeqCst);
-        self.store.wake();
+        // streams wake at the end, send the re-queued jobs' last events and end
+        self.shutdown.run(|| self.store.ring(), || self.store.wake());
     }
 
     /// Validates and queues a spec given as JSON text. With an idempotency key, the
@@ -309,7 +298,7 @@ impl Service {
             loop {
                 // read before the batch, so that the batch holds what a stopped
                 // server stored last (the `queued` of its interrupted jobs)
-                let stopped = s.stopped.load(Ordering::SeqCst);
+                let stopped = s.shutdown.stopped();
                 appended.borrow_and_update();
                 let (s2, id2) = (s.clone(), id.clone());
                 let Ok(batch) = blocking(move || Ok(s2.store.events_after(&id2, after, BATCH)?)).await else { return };

@@ -146,7 +146,7 @@ impl Service {
             if tx.send(last.clone()).await.is_err() {
                 return;
             }
-            while !last.finished && !s.stopped.load(std::sync::atomic::Ordering::SeqCst) {
+            while !last.finished && !s.shutdown.stopped() {
                 let _ = tokio::time::timeout(super::IDLE, appended.changed()).await;
                 appended.borrow_and_update();
                 let (s2, id2) = (s.clone(), id.clone());

@@ -8,6 +8,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use super::error_code::ErrorCode;
+use super::shutdown::Shutdown;
 use crate::job::{self, Control, ErrorReport, Progress};
 use crate::results;
 use crate::scene::init::PackingError;
@@ -42,7 +43,7 @@ pub(super) struct Pool {
     pub(super) name: String,
     pub(super) store: Arc<dyn Store>,
     pub(super) cancels: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
-    pub(super) stopping: Arc<AtomicBool>,
+    pub(super) shutdown: Arc<Shutdown>,
     pub(super) capacity: Capacity,
     pub(super) lease: Duration,
 }
@@ -50,7 +51,7 @@ pub(super) struct Pool {
 impl Pool {
     /// Claims jobs from the store and runs them to the end, until shutdown.
     pub(super) fn work(&self) {
-        while !self.stopping.load(Ordering::Relaxed) {
+        while !self.shutdown.stopping() {
             let record = match self.store.claim(&self.name, self.lease) {
                 Ok(Some(record)) => record,
                 Ok(None) => {
@@ -77,7 +78,7 @@ impl Pool {
                     store: self.store.as_ref(),
                     worker: &self.name,
                     record: &record,
-                    stopping: &self.stopping,
+                    shutdown: &self.shutdown,
                     cancel: &flag,
                     lost: &lost,
                 };
@@ -117,8 +118,8 @@ struct Job<'a> {
     store: &'a dyn Store,
     worker: &'a str,
     record: &'a JobRecord,
-    /// the server is stopping: a write that keeps failing is left to the next start
-    stopping: &'a AtomicBool,
+    /// when the server is stopping, a write that keeps failing is left to the next start
+    shutdown: &'a Shutdown,
     /// its owner canceled it (here or on another server)
     cancel: &'a AtomicBool,
     /// its lease ran out and another worker may hold it: this one writes nothing more
@@ -164,7 +165,7 @@ impl Job<'_> {
     /// Whether a retried write should stop trying: the server is stopping (the job
     /// runs again at the next start) or the lease is lost (it is another's now).
     fn interrupted(&self) -> bool {
-        self.stopping.load(Ordering::Relaxed) || self.lost.load(Ordering::Relaxed)
+        self.shutdown.stopping() || self.lost.load(Ordering::Relaxed)
     }
 
     /// Tries `write` with growing pauses while its error is one to `retry` and
@@ -229,7 +230,7 @@ impl Job<'_> {
 
     /// Interrupted by shutdown and not also canceled by its owner.
     fn shut_down(&self) -> bool {
-        self.stopping.load(Ordering::Relaxed) && !self.cancel.load(Ordering::Relaxed)
+        self.shutdown.stopping() && !self.cancel.load(Ordering::Relaxed)
     }
 
     /// Interrupted by shutdown, not by its owner: it runs again at the next start.
@@ -342,7 +343,7 @@ impl Streaming {
             events.push(JobEvent::Progress(*p));
         }
         logged(id, "append_events", store.append_events(id, worker, &events));
-        if job.cancel.load(Ordering::Relaxed) || job.stopping.load(Ordering::Relaxed) {
+        if job.cancel.load(Ordering::Relaxed) || job.shutdown.stopping() {
             Control::Cancel
         } else {
             Control::Continue
@@ -365,8 +366,8 @@ mod tests {
         let record = store.claim("w", Duration::from_secs(10)).unwrap().unwrap();
         let id = record.id.clone();
         let panic = std::panic::catch_unwind(|| panic!("bins of {} s", 0.0)).unwrap_err();
-        let (stopping, cancel, lost) = (AtomicBool::new(false), AtomicBool::new(false), AtomicBool::new(false));
-        Job { store: &store, worker: "w", record: &record, stopping: &stopping, cancel: &cancel, lost: &lost }
+        let (shutdown, cancel, lost) = (Shutdown::default(), AtomicBool::new(false), AtomicBool::new(false));
+        Job { store: &store, worker: "w", record: &record, shutdown: &shutdown, cancel: &cancel, lost: &lost }
             .fail_panicked(panic.as_ref());
         let record = store.get(&id).unwrap().unwrap();
         assert_eq!(record.status, JobStatus::Failed);
