@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use super::probes::Snapshots;
 use super::progress::{eta_seconds, Control, Progress, RecentRate, Update};
-use super::record::{output_limit, window_mean, Recorder, SampleMeans, Transducer};
+use super::record::{output_limit, Recorder, SampleMeans, Transducer};
 use super::report::*;
 use super::schedule::{fraction_done, halfway, next_sample_stop};
 use crate::engine::boundary::Boundary;
@@ -251,7 +251,7 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             stress,
             transducer,
             stress_analysis,
-            profile_mean: window_mean(&self.snapshots.profiles, self.scene.units.t_star(since), bins),
+            profile_mean: super::mean_profile(&self.snapshots.profiles, self.scene.units.t_star(since), bins),
             q6: self.snapshots.q6,
             profiles: self.snapshots.profiles,
             free_times: self.recorder.free.density(),

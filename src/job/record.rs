@@ -5,7 +5,6 @@
 use nalgebra::Matrix3;
 
 use super::probes::Snapshots;
-use super::report::ProfileRow;
 use crate::engine::boundary::{wrap_distance, Plate};
 use crate::engine::walls::Couette;
 use crate::engine::{Observer, WallRecord};
@@ -112,29 +111,6 @@ impl Observer for Recorder {
             }
         }
     }
-}
-
-/// The mean over the snapshots from `from_t_star` on of profiles of `bins` layers;
-/// a layer's velocity, Q6 and solid-like share over the snapshots that have them.
-pub(super) fn window_mean(profiles: &[ProfileRow], from_t_star: f64, bins: usize) -> Vec<ProfileRow> {
-    let snapshots: Vec<&[ProfileRow]> =
-        profiles.chunks(bins.max(1)).filter(|s| s.first().is_some_and(|r| r.t_star >= from_t_star)).collect();
-    let Some(first) = snapshots.first() else { return Vec::new() };
-    let n = snapshots.len() as f64;
-    let mid = 0.5 * (first[0].t_star + snapshots[snapshots.len() - 1][0].t_star);
-    let mean_of = |values: Vec<f64>| (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64);
-    (0..first.len())
-        .map(|k| ProfileRow {
-            t_star: mid,
-            z_star: first[k].z_star,
-            solid_fraction: snapshots.iter().map(|s| s[k].solid_fraction).sum::<f64>() / n,
-            vx_star: mean_of(snapshots.iter().filter_map(|s| s[k].vx_star).collect()),
-            temperature_star: mean_of(snapshots.iter().filter_map(|s| s[k].temperature_star).collect()),
-            q6: mean_of(snapshots.iter().filter_map(|s| s[k].q6).collect()),
-            solid_like: mean_of(snapshots.iter().filter_map(|s| s[k].solid_like).collect()),
-            centres: snapshots.iter().map(|s| s[k].centres).sum::<f64>() / n,
-        })
-        .collect()
 }
 
 /// Which bound on a job's output (spec::MAX_*) its series have reached, if any.

@@ -52,29 +52,10 @@ impl Run {
     }
 
     /// The profiles averaged over the snapshots from `from_t_star` on (velocity and
-    /// Q6 over the snapshots that have them).
+    /// Q6 over the snapshots that have them), as the run averages its own.
     pub fn profile_mean(&self, from_t_star: f64) -> Vec<ProfileRow> {
-        let later: Vec<&ProfileRow> = self.profiles.iter().filter(|r| r.t_star >= from_t_star).collect();
-        let mut layers: Vec<f64> = later.iter().map(|r| r.z_star).collect();
-        layers.sort_by(f64::total_cmp);
-        layers.dedup();
-        let mean = |xs: Vec<f64>| (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64);
-        layers
-            .into_iter()
-            .map(|z| {
-                let rows: Vec<&&ProfileRow> = later.iter().filter(|r| r.z_star == z).collect();
-                ProfileRow {
-                    t_star: from_t_star,
-                    z_star: z,
-                    solid_fraction: mean(rows.iter().map(|r| r.solid_fraction).collect()).unwrap_or(0.0),
-                    vx_star: mean(rows.iter().filter_map(|r| r.vx_star).collect()),
-                    temperature_star: mean(rows.iter().filter_map(|r| r.temperature_star).collect()),
-                    q6: mean(rows.iter().filter_map(|r| r.q6).collect()),
-                    solid_like: mean(rows.iter().filter_map(|r| r.solid_like).collect()),
-                    centres: mean(rows.iter().map(|r| r.centres).collect()).unwrap_or(0.0),
-                }
-            })
-            .collect()
+        let layers = self.profiles.iter().take_while(|r| r.t_star == self.profiles[0].t_star).count();
+        crate::job::mean_profile(&self.profiles, from_t_star, layers)
     }
 }
 
