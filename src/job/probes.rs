@@ -6,7 +6,7 @@ use crate::engine::boundary::Boundary;
 use crate::engine::field::Field;
 use crate::engine::lists::Search;
 use crate::engine::{Engine, Particle, Surface};
-use crate::observe::bond_order::{for_each_bond, solid_like, BondOrder, SolidRule};
+use crate::observe::bond_order::{slab_bond_order, solid_like, SolidRule};
 use crate::observe::profiles;
 use crate::physics::Vec3;
 use crate::scene::{Derived, Units};
@@ -102,12 +102,7 @@ impl Snapshots {
             let zs = g.z_star(z);
             zs >= g.q6_z_star[0] && zs <= g.q6_z_star[1]
         };
-        let mut q = BondOrder::new(6);
-        for_each_bond(&state.positions, boundary, g.cutoff, |bond, mid| {
-            if in_slab(mid.z) {
-                q.add(bond);
-            }
-        });
+        let q = slab_bond_order(&state.positions, boundary, g.cutoff, in_slab);
         let (mut centres, mut solid) = (0usize, 0usize);
         for (r, &s) in state.positions.iter().zip(&state.solid) {
             if in_slab(r.z) {

@@ -148,6 +148,23 @@ pub fn for_each_bond(positions: &[Vec3], boundary: &impl Boundary, cutoff: f64, 
     for_each_pair(positions, boundary, cutoff, |i, _, d| visit(d, &(positions[i] + 0.5 * d)));
 }
 
+/// Q6 of the bonds closer than `cutoff` whose midpoints' heights `in_slab` takes:
+/// the bond order of a slab of the gap.
+pub fn slab_bond_order(
+    positions: &[Vec3],
+    boundary: &impl Boundary,
+    cutoff: f64,
+    in_slab: impl Fn(f64) -> bool,
+) -> BondOrder {
+    let mut q = BondOrder::new(6);
+    for_each_bond(positions, boundary, cutoff, |bond, mid| {
+        if in_slab(mid.z) {
+            q.add(bond);
+        }
+    });
+    q
+}
+
 /// A particle's own bond order: Steinhardt q4 and q6 over its bonds (fcc: 0.191 and
 /// 0.575, hcp: 0.097 and 0.485).
 #[derive(Clone, Copy, Debug, PartialEq)]

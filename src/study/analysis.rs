@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use super::readback::Run;
 use crate::engine::walls::Couette;
 use crate::job::ProfileRow;
-use crate::observe::bond_order::{for_each_bond, local_order, solid_like, BondOrder, SolidRule};
+use crate::observe::bond_order::{local_order, slab_bond_order, solid_like, SolidRule};
 use crate::observe::spectrum;
 use crate::physics::Vec3;
 use crate::scene::Snapshot;
@@ -45,13 +45,11 @@ pub(super) fn fixed(x: f64, digits: usize) -> String {
 /// final state, with their count.
 pub(super) fn slab_q6(state: &Snapshot, sigma: f64, z_star: [f64; 2]) -> (Option<f64>, u64) {
     let (positions, cell, lx) = in_box(state, sigma);
-    let mut q = BondOrder::new(6);
-    for_each_bond(&positions, &cell, 1.2 * sigma, |bond, mid| {
-        let z = (mid.z - 0.5 * state.lengths[2]) / lx;
-        if z >= z_star[0] && z <= z_star[1] {
-            q.add(bond);
-        }
-    });
+    let in_slab = |z: f64| {
+        let z = (z - 0.5 * state.lengths[2]) / lx;
+        z >= z_star[0] && z <= z_star[1]
+    };
+    let q = slab_bond_order(&positions, &cell, 1.2 * sigma, in_slab);
     (q.value(), q.bonds())
 }
 
