@@ -5,10 +5,12 @@
 //! `.ci/run` installs Chromium and playwright-core and sets GRANFLOW_E2E=1, which
 //! makes a missing browser a failure; elsewhere the test says it skipped.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use granflow::service::{http, Config, Service};
+use granflow::service::{Config, Service};
 use serde_json::Value;
 
 fn browser_ready(e2e: &Path) -> Result<(), String> {
@@ -30,16 +32,9 @@ async fn dashboard_submits_a_job_and_plots_its_stream() {
         eprintln!("SKIPPED dashboard end-to-end test: {why}");
         return;
     }
-    let data = std::env::temp_dir().join(format!("granflow-e2e-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
-    let service: Arc<Service> = Service::start(&data, Config { workers: 1, ..Config::default() }).unwrap();
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}/", listener.local_addr().unwrap());
-    tokio::spawn(async move {
-        axum::serve(listener, http::router(service, http::Access { loopback: true, ..Default::default() }))
-            .await
-            .unwrap()
-    });
+    let data = common::server::data_dir("e2e", "stream");
+    let server = common::server::start(&data, Config { workers: 1, ..Config::default() }, None).await;
+    let url = format!("{}/", server.http);
 
     // the screenshot stays out of git, under target/
     let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard.png");
@@ -94,13 +89,9 @@ async fn a_page_of_another_origin_cannot_submit_or_cancel() {
         eprintln!("SKIPPED cross-origin browser test: {why}");
         return;
     }
-    let data = std::env::temp_dir().join(format!("granflow-e2e-origin-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
-    let service: Arc<Service> = Service::start(&data, Config { workers: 0, ..Config::default() }).unwrap();
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}/", listener.local_addr().unwrap());
-    let access = http::Access { loopback: true, ..Default::default() };
-    tokio::spawn(async move { axum::serve(listener, http::router(service, access)).await.unwrap() });
+    let data = common::server::data_dir("e2e", "origin");
+    let server = common::server::start(&data, Config { workers: 0, ..Config::default() }, None).await;
+    let url = format!("{}/", server.http);
     let output = tokio::process::Command::new("node")
         .arg(e2e.join("cross_origin.mjs"))
         .arg(&url)
@@ -130,8 +121,7 @@ async fn the_job_list_shows_the_active_jobs_first_and_pages_back() {
         eprintln!("SKIPPED job list browser test: {why}");
         return;
     }
-    let data = std::env::temp_dir().join(format!("granflow-e2e-list-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
+    let data = common::server::data_dir("e2e", "list");
     let service: Arc<Service> = Service::start(&data, Config { workers: 1, ..Config::default() }).unwrap();
     let tiny = r#"{"scene": {"kind": "box", "particles": 100, "solid_fraction": 0.2, "diameter": 1.0},
                    "run": {"until": {"collisions_per_particle": 1}}}"#;
@@ -148,16 +138,8 @@ async fn the_job_list_shows_the_active_jobs_first_and_pages_back() {
     let running = service.submit(long, None).unwrap().id;
     service.submit(tiny, None).unwrap();
     service.submit(tiny, None).unwrap();
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}/", listener.local_addr().unwrap());
-    let access = http::Access { loopback: true, ..Default::default() };
-    let served = service.clone();
-    tokio::spawn(async move { axum::serve(listener, http::router(served, access)).await.unwrap() });
-    let guarded_listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let guarded_url = format!("http://{}/", guarded_listener.local_addr().unwrap());
-    let access = http::Access { loopback: true, token: Some("s3cret".into()) };
-    let guarded = service.clone();
-    tokio::spawn(async move { axum::serve(guarded_listener, http::router(guarded, access)).await.unwrap() });
+    let url = format!("{}/", common::server::serve_service(service.clone(), None).await.http);
+    let guarded_url = format!("{}/", common::server::serve_service(service.clone(), Some("s3cret")).await.http);
     let output = tokio::process::Command::new("node")
         .arg(e2e.join("job_list.mjs"))
         .arg(&url)

@@ -2,24 +2,16 @@
 //! runs one job per point with its axes' values, its table and CSV hold every point;
 //! a sweep with bad points queues nothing and names each; cancel and delete.
 
-use std::sync::Arc;
+mod common;
+
 use std::time::Duration;
 
-use granflow::service::{http, Config, Service};
+use granflow::service::Config;
 use serde_json::{json, Value};
 
 async fn start(name: &str, workers: usize) -> String {
-    let data = std::env::temp_dir().join(format!("granflow-sweeps-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
-    let service: Arc<Service> = Service::start(&data, Config { workers, ..Config::default() }).expect("store opens");
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let base = format!("http://{}", listener.local_addr().unwrap());
-    tokio::spawn(async move {
-        axum::serve(listener, http::router(service, http::Access { loopback: true, ..Default::default() }))
-            .await
-            .unwrap()
-    });
-    base
+    let data = common::server::data_dir("sweeps", name);
+    common::server::start(&data, Config { workers, ..Config::default() }, None).await.http
 }
 
 /// An elastic box of 300 spheres: a fraction of a second a run.

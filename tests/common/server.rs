@@ -31,6 +31,16 @@ pub async fn start(data: &Path, config: Config, token: Option<&str>) -> TestServ
 /// `start` with connection limits of the test's own.
 pub async fn start_limited(data: &Path, config: Config, token: Option<&str>, limits: ConnectionLimits) -> TestServer {
     let service: Arc<Service> = Service::start(data, config).expect("store opens");
+    serve_limited(service, token, limits).await
+}
+
+/// Serves a service already started (one service may be served twice, e.g. with
+/// and without a token).
+pub async fn serve_service(service: Arc<Service>, token: Option<&str>) -> TestServer {
+    serve_limited(service, token, ConnectionLimits::default()).await
+}
+
+async fn serve_limited(service: Arc<Service>, token: Option<&str>, limits: ConnectionLimits) -> TestServer {
     let http = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let grpc = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let (http_addr, grpc_addr) = (http.local_addr().unwrap(), grpc.local_addr().unwrap());
