@@ -70,9 +70,10 @@ struct Run<'a, B: Boundary, S: Surface, F: Field, N: Search> {
     means: SampleMeans,
     first: Sample,
     body: Body,
-    /// t* per second (γ/2) and P* per pascal (1/ρσ²γ²)
-    /// 1/ρσ²γ², 1/Pa
+    /// P* per pascal, 1/ρσ²γ²
     p_star_scale: f64,
+    /// stress bins and Q6 rows already handed to `on_progress`
+    streamed: (usize, usize),
     started: Instant,
 }
 
@@ -107,6 +108,7 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             means: SampleMeans::default(),
             body,
             p_star_scale,
+            streamed: (0, 0),
             started,
         };
         run.series.push(run.series_row(&run.first));
@@ -140,8 +142,6 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
         let scene = self.scene;
         let half = halfway(scene.stop);
         let mut averaging = false;
-        // stress bins and Q6 rows already handed to `on_progress`
-        let mut streamed = (0usize, 0usize);
         let mut next_sample = next_sample_stop(scene.sampling, 0.0, 0);
         let mut recent = RecentRate::default();
         loop {
@@ -180,10 +180,10 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             let progress = self.progress(&mut recent);
             let stress = self.recorder.stress.as_ref();
             let stress_now = stress
-                .map(|s| s.rows_from(streamed.0, t, self.p_star_scale, self.scene.units.t_star_rate))
+                .map(|s| s.rows_from(self.streamed.0, t, self.p_star_scale, self.scene.units.t_star_rate))
                 .unwrap_or_default();
-            let update = Update { progress, stress: &stress_now, q6: &self.snapshots.q6[streamed.1..] };
-            streamed = (streamed.0 + stress_now.len(), self.snapshots.q6.len());
+            let update = Update { progress, stress: &stress_now, q6: &self.snapshots.q6[self.streamed.1..] };
+            self.streamed = (self.streamed.0 + stress_now.len(), self.snapshots.q6.len());
             if on_progress(&update) == Control::Cancel {
                 return Ending::Canceled;
             }
@@ -256,6 +256,7 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             profiles: self.snapshots.profiles,
             free_times: self.recorder.free.density(),
             final_state,
+            streamed_stress: self.streamed.0,
         }
     }
 

@@ -302,6 +302,9 @@ pub struct Outcome {
     /// (τ/τm, density) over the window
     pub free_times: Vec<(f64, f64)>,
     pub final_state: Snapshot,
+    /// the stress bins already handed to the progress callback as updates: the
+    /// rest, `stress[streamed_stress..]`, a stream has not seen
+    pub streamed_stress: usize,
 }
 
 impl Outcome {
@@ -318,6 +321,7 @@ impl Outcome {
             profile_mean: Vec::new(),
             free_times: Vec::new(),
             final_state: Snapshot::default(),
+            streamed_stress: 0,
         }
     }
 }

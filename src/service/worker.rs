@@ -204,7 +204,7 @@ impl Job<'_> {
             Ok(r) => r,
             Err(message) => return self.fail("restart", message),
         };
-        let mut streaming = Streaming { last: Instant::now(), stress_rows: 0, fraction: 0.0 };
+        let mut streaming = Streaming { last: Instant::now(), fraction: 0.0 };
         let outcome = job::run(&spec, capacity, restart.as_ref(), &mut |u| streaming.update(self, u));
         // another worker holds the job now: this run's end is not its to write
         if self.lost.load(Ordering::Relaxed) {
@@ -294,7 +294,7 @@ impl Job<'_> {
         logged(id, "set_progress", self.store.set_progress(id, self.worker, &progress));
         let code = error.map_or("", |e| e.code.as_str());
         tracing::info!(job = %id, status = status.as_str(), code, wall_seconds = progress.wall_seconds, "finished");
-        let rest = &outcome.stress[streaming.stress_rows.min(outcome.stress.len())..];
+        let rest = &outcome.stress[outcome.streamed_stress.min(outcome.stress.len())..];
         let mut last_events = Vec::new();
         if !rest.is_empty() {
             last_events.push(JobEvent::Stress(StressBatch::new(rest)));
@@ -318,8 +318,6 @@ enum Kept {
 struct Streaming {
     /// when progress was last written
     last: Instant,
-    /// the stress rows sent as events
-    stress_rows: usize,
     /// the fraction reached, for the last word of a run that did not finish
     fraction: f64,
 }
@@ -334,7 +332,6 @@ impl Streaming {
         let mut events = Vec::new();
         if !u.stress.is_empty() {
             events.push(JobEvent::Stress(StressBatch::new(u.stress)));
-            self.stress_rows += u.stress.len();
         }
         events.extend(u.q6.iter().map(|q| JobEvent::Q6(*q)));
         if self.last.elapsed().as_secs_f64() >= 0.25 {

@@ -88,8 +88,15 @@ impl JobEvent {
     /// An event from its stored kind and data; None for a kind or data this
     /// version does not know.
     pub fn decode(kind: &str, data: &str) -> Option<Self> {
-        let data: serde_json::Value = serde_json::from_str(data).ok()?;
-        serde_json::from_value(serde_json::json!({ "kind": kind, "data": data })).ok()
+        // straight from the stored text to the typed event
+        match kind {
+            "progress" => serde_json::from_str(data).ok().map(JobEvent::Progress),
+            "stress" => serde_json::from_str(data).ok().map(JobEvent::Stress),
+            "q6" => serde_json::from_str(data).ok().map(JobEvent::Q6),
+            "status" => serde_json::from_str(data).ok().map(JobEvent::Status),
+            "done" => serde_json::from_str(data).ok().map(JobEvent::Done),
+            _ => None,
+        }
     }
 }
 
