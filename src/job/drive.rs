@@ -251,7 +251,7 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             stress,
             transducer,
             stress_analysis,
-            profile_mean: super::mean_profile(&self.snapshots.profiles, self.scene.units.t_star(since), bins),
+            profile_mean: super::report::mean_profile(&self.snapshots.profiles, self.scene.units.t_star(since), bins),
             q6: self.snapshots.q6,
             profiles: self.snapshots.profiles,
             free_times: self.recorder.free.density(),

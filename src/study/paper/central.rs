@@ -3,10 +3,11 @@
 //! beside the crystal and beside the quasi-fluid feel?
 
 use super::cases::{AREA_PREFIX, CENTRAL_REPLICAS, MATERIALS, WIDE_TRANSDUCER};
-use super::claims::{Claim, Measure, Ours, Rule};
+use super::claims::{Claim, Measure, Ours};
 use super::panels::{pdf_panel, profile_panel};
 use super::report::Report;
 use super::start::crystal_of;
+use super::statements;
 use crate::observe::wall_stress::{plate_stress, StressRow};
 use crate::study::analysis::{
     by_layers, fixed, melts, peak_over_mean, q6_plateau, rebinned, run_half_t_star, solid_plateau, Side,
@@ -124,19 +125,17 @@ fn claims(r: &mut Report, m: &Material, runs: &[RunBeside]) {
     let fate = Claim::new(
         if rough { "fig. 4a" } else { "fig. 5c–d" },
         &format!("{label} from the ordered start, γ = 4 s⁻¹: the crystal"),
-        if rough { "melts" } else { "keeps its order" },
-        Rule::Outcome(if rough { "melts" } else { "keeps its order" }),
+        if rough { statements::ROUGH_MELTS } else { statements::SMOOTH_KEEPS },
         outcomes(runs, |run, _| melts(run).map(str::to_string)),
         format!("{measured}; melts: its solid-like share over the second half below half its start"),
     );
     r.claim(fate);
     if rough {
-        let paper = if m.mu > 0.2 { 0.422 } else { 0.414 };
+        let paper = if m.mu > 0.2 { statements::GLASS_PLATEAU } else { statements::STEEL_PLATEAU };
         r.claim(Claim::new(
             "fig. 4a",
             &format!("Q6 plateau of {label}"),
-            &paper.to_string(),
-            Rule::Near { value: paper, tolerance: 0.01 },
+            paper,
             over(runs, |run, _| q6_plateau(run).map(|p| p.0)),
             measured.clone(),
         ));
@@ -145,8 +144,7 @@ fn claims(r: &mut Report, m: &Material, runs: &[RunBeside]) {
     r.claim(Claim::new(
         if rough { "fig. 4b–c" } else { "fig. 5a–b" },
         &format!("{label}: PDF of P* on the plate beside the crystal"),
-        if rough { "Gaussian" } else { "exponential" },
-        Rule::Outcome(if rough { "gaussian" } else { "exponential" }),
+        if rough { statements::GAUSSIAN } else { statements::EXPONENTIAL },
         outcomes(runs, |run, top| Some(family(&rebinned(&beside(run, true, top), 5)))),
         whole.clone(),
     ));
@@ -154,8 +152,7 @@ fn claims(r: &mut Report, m: &Material, runs: &[RunBeside]) {
         r.claim(Claim::new(
             "fig. 5e–f",
             &format!("{label}: PDF of P* on the plate beside the quasi-fluid"),
-            "Gaussian",
-            Rule::Outcome("gaussian"),
+            statements::GAUSSIAN,
             outcomes(runs, |run, top| Some(family(&rebinned(&beside(run, false, top), 5)))),
             whole.clone(),
         ));
@@ -163,8 +160,7 @@ fn claims(r: &mut Report, m: &Material, runs: &[RunBeside]) {
         r.claim(Claim::new(
             "fig. 5a",
             &format!("{label}: largest P* over its mean on the plate beside the crystal"),
-            "about 5 (experiments: about 10)",
-            Rule::AtLeast(4.0),
+            statements::PEAK_CRYSTAL,
             over(runs, |run, top| peak_over_mean(&transducer(run, top)).map(|p| p.0)),
             format!(
                 "{} replicas, the 1 cm transducer, Δt* = 0.01, largest over mean in each fifth of the second half",

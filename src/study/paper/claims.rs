@@ -5,6 +5,8 @@
 
 use serde::Serialize;
 
+pub(super) use super::statements::{Paper, Rule};
+
 /// A measured number over independent runs: their mean, and the standard error of
 /// that mean (over runs, or over one run's block means where there is one run).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -46,32 +48,6 @@ impl Measure {
             format!("{:.digits$} ± {:.digits$}{runs}", self.mean, self.error)
         } else {
             format!("{:.3}{runs}", self.mean)
-        }
-    }
-}
-
-/// How ours is judged against the paper.
-#[derive(Clone, Debug, PartialEq)]
-pub(super) enum Rule {
-    /// |ours − value| ≤ tolerance + 2 standard errors
-    Near { value: f64, tolerance: f64 },
-    /// ours ≥ value − 2 standard errors
-    AtLeast(f64),
-    /// ours ≤ value + 2 standard errors
-    AtMost(f64),
-    /// the most common outcome over the runs is this one (a PDF's family, melts or
-    /// keeps its order, the plate the crystal forms on)
-    Outcome(&'static str),
-}
-
-impl Rule {
-    /// The rule in words, for the table.
-    fn words(&self) -> String {
-        match self {
-            Rule::Near { value, tolerance } => format!("within {tolerance} + 2 s.e. of {value}"),
-            Rule::AtLeast(v) => format!("at least {v} (2 s.e.)"),
-            Rule::AtMost(v) => format!("at most {v} (2 s.e.)"),
-            Rule::Outcome(o) => format!("most runs: {o}"),
         }
     }
 }
@@ -175,7 +151,8 @@ fn tally(outcomes: &[String]) -> String {
 }
 
 impl Claim {
-    pub(super) fn new(figure: &str, statement: &str, paper: &str, rule: Rule, ours: Ours, measured: String) -> Claim {
+    pub(super) fn new(figure: &str, statement: &str, paper: Paper, ours: Ours, measured: String) -> Claim {
+        let Paper { says, rule } = paper;
         let verdict = verdict(&rule, &ours);
         let (text, value) = match &ours {
             Ours::Number(m) => (m.text(), Some(*m)),
@@ -185,7 +162,7 @@ impl Claim {
         Claim {
             figure: figure.into(),
             statement: statement.into(),
-            paper: paper.into(),
+            paper: says.into(),
             rule: rule.words(),
             ours: text,
             value,

@@ -3,9 +3,10 @@
 
 use super::cases::SHEAR_RATES;
 use super::central::{material_runs, window};
-use super::claims::{Claim, Measure, Ours, Rule};
+use super::claims::{Claim, Measure, Ours};
 use super::panels::{profile_panel, projection_panel, scalogram, stress_panels};
 use super::report::Report;
+use super::statements;
 use crate::job::Status;
 use crate::observe::wall_stress::plate_stress;
 use crate::study::analysis::{
@@ -92,8 +93,7 @@ pub(super) fn shear_rates(r: &mut Report) -> Result<(), StudyError> {
     r.claim(Claim::new(
         "fig. 7",
         "smooth e0 0.84 at γ = 6 s⁻¹: the ordered structure disappears",
-        "melts",
-        Rule::Outcome("melts"),
+        statements::MELTS,
         one(melt, |run| melts(run).map(str::to_string)),
         "one run from r1's crystal, t* = 150".into(),
     ));
@@ -102,8 +102,7 @@ pub(super) fn shear_rates(r: &mut Report) -> Result<(), StudyError> {
             r.claim(Claim::new(
                 "fig. 6",
                 &format!("smooth e0 {e0} at γ = {g} s⁻¹: solid and quasi-fluid coexist"),
-                "keeps its order",
-                Rule::Outcome("keeps its order"),
+                statements::SMOOTH_KEEPS,
                 one(r.run(&format!("fig6-gamma{g}-e{e0}")), |run| melts(run).map(str::to_string)),
                 "one run from r1's crystal, t* = 150".into(),
             ));
@@ -165,7 +164,7 @@ pub(super) fn periodicity(r: &mut Report) -> Result<(), StudyError> {
                             top: bool,
                             label: &str,
                             panels: [&str; 2],
-                            claims: (&'static str, &'static str, bool)| {
+                            claims: (&'static str, statements::Paper, bool)| {
         let [panel, scalogram_panel] = panels;
         let dt = run.spec.observe.stress_bin_t_star;
         let (t_star, signal) = window_signal(run, top);
@@ -190,8 +189,14 @@ pub(super) fn periodicity(r: &mut Report) -> Result<(), StudyError> {
         (prominence, ridge_persistence(&ridge), figure, paper, periodic)
     };
     let rows = [
-        spectrum_row(smooth, smooth_top, "smooth e0 0.93", ["(a)", "(c)"], ("figs. 8a, 9b", "periodic", true)),
-        spectrum_row(steel, steel_top, "rough steel", ["(b)", "(d)"], ("figs. 8b, 9c", "white noise", false)),
+        spectrum_row(
+            smooth,
+            smooth_top,
+            "smooth e0 0.93",
+            ["(a)", "(c)"],
+            ("figs. 8a, 9b", statements::PERIODIC, true),
+        ),
+        spectrum_row(steel, steel_top, "rough steel", ["(b)", "(d)"], ("figs. 8b, 9c", statements::WHITE, false)),
     ];
     for (prominence, ridge, figure, paper, periodic) in rows {
         let what = if periodic { "smooth e0 0.93" } else { "rough steel" };
@@ -199,7 +204,6 @@ pub(super) fn periodicity(r: &mut Report) -> Result<(), StudyError> {
             figure,
             &format!("{what}: spectrum of P* beside the crystal (its largest line over the median power, in units of white noise's largest, ln m / ln 2)"),
             paper,
-            if periodic { Rule::AtLeast(3.0) } else { Rule::AtMost(3.0) },
             prominence.map_or(Ours::Missing("no spectrum".into()), |p| Ours::Number(Measure { mean: p.0, error: f64::NAN, runs: 1 })),
             format!(
                 "first replica, second half; the largest line at f* = {}; the ridge of its transform holds its scale (within 10 %) for {} of the time (the test sawtooth: {})",
@@ -238,8 +242,7 @@ pub(super) fn gravity(r: &mut Report) -> Result<(), StudyError> {
         r.claim(Claim::new(
             &format!("fig. {fig}"),
             &format!("{label}: the bed settles within t* ≈ {}", if fig == "10" { 3 } else { 2 }),
-            if fig == "10" { "3" } else { "2" },
-            Rule::AtMost(if fig == "10" { 3.0 } else { 2.0 }),
+            if fig == "10" { statements::SETTLES_SMOOTH } else { statements::SETTLES_ROUGH },
             settling_t_star(run).map_or(Ours::Missing("no fall".into()), |t| {
                 Ours::Number(Measure { mean: t, error: f64::NAN, runs: 1 })
             }),
@@ -249,8 +252,7 @@ pub(super) fn gravity(r: &mut Report) -> Result<(), StudyError> {
             r.claim(Claim::new(
                 "fig. 10",
                 "smooth: 3–4 layers flow over the settled solid (layers with V*x > 0.05)",
-                "3–4",
-                Rule::Near { value: 3.5, tolerance: 0.5 },
+                statements::FLOWING_LAYERS,
                 Ours::Number(Measure { mean: flowing, error: f64::NAN, runs: 1 }),
                 format!("{measured}, the second half, by the particles' layers"),
             ));
@@ -258,8 +260,7 @@ pub(super) fn gravity(r: &mut Report) -> Result<(), StudyError> {
             r.claim(Claim::new(
                 "fig. 10",
                 &format!("smooth: Q6 in 0.1 < Z* < 0.2 at the end ({bonds} bonds; the paper: N0 ≈ 2550)"),
-                "0.065",
-                Rule::Near { value: 0.065, tolerance: 0.02 },
+                statements::GRAVITY_Q6,
                 q6.map_or(Ours::Missing("no bonds".into()), |q| {
                     Ours::Number(Measure { mean: q, error: f64::NAN, runs: 1 })
                 }),
@@ -269,8 +270,7 @@ pub(super) fn gravity(r: &mut Report) -> Result<(), StudyError> {
         r.claim(Claim::new(
             &format!("fig. {fig}"),
             &format!("{label}: PDF of P* on the bottom plate"),
-            "exponential",
-            Rule::Outcome("exponential"),
+            statements::EXPONENTIAL,
             one(Some(run), |run| family(run, false)),
             format!("{measured}, the second half"),
         ));
@@ -278,8 +278,7 @@ pub(super) fn gravity(r: &mut Report) -> Result<(), StudyError> {
         r.claim(Claim::new(
             "sec. 4",
             &format!("{label}: the largest P* on the bottom plate over its mean (the paper's conclusion for its gravity runs)"),
-            "about 5",
-            Rule::AtLeast(4.0),
+            statements::PEAK_BOTTOM,
             number(Some(run), |_| peak_over_mean(&bottom)),
             format!("{measured}, the second half, whole plate, largest over mean in each fifth"),
         ));
@@ -309,8 +308,7 @@ pub(super) fn load(r: &mut Report) -> Result<(), StudyError> {
     r.claim(Claim::new(
         "fig. 12",
         "under a constant load of 400 N the bottom-plate PDF is as at fixed volume",
-        "Gaussian",
-        Rule::Outcome("gaussian"),
+        statements::GAUSSIAN,
         if testable {
             one(Some(run), |run| family(run, false))
         } else {
@@ -345,8 +343,7 @@ pub(super) fn free_times(r: &mut Report) -> Result<(), StudyError> {
     r.claim(Claim::new(
         "fig. 1",
         "share of free times shorter than the contact duration",
-        "less than 3 %",
-        Rule::AtMost(0.03),
+        statements::SHORT_FREE_TIMES,
         Ours::Number(Measure { mean: shorter, error: f64::NAN, runs: 1 }),
         "smooth e0 0.93 from r1's crystal, second half; each free time against the Hertz duration of the impact that ends it".into(),
     ));

@@ -19,6 +19,7 @@ mod panels;
 mod probes;
 mod report;
 mod start;
+mod statements;
 
 use super::readback::read_run;
 use super::{Ended, Plan, StudyError};

@@ -2,9 +2,10 @@
 //! crystals, replica by replica (figs. 2–3, section 3.1).
 
 use super::cases::{LENGTHS_MM, REPLICAS};
-use super::claims::{Claim, Measure, Ours, Rule};
+use super::claims::{Claim, Measure, Ours};
 use super::panels::{profile_panel, projection_panel};
 use super::report::Report;
+use super::statements;
 use crate::physics::kinetic::sphere_volume;
 use crate::study::analysis::{by_layers, crystal, fixed, q6_plateau, q6_series, slab_q6, structure, Crystal, Side};
 use crate::study::figures::{Mark, Panel, Series, PALETTE};
@@ -156,8 +157,7 @@ fn claims(r: &mut Report, runs: &[(String, &Run)]) {
     r.claim(Claim::new(
         "sec. 3.1",
         "Q6 of the ordered region at the start",
-        "0.5712 (fcc: 0.574)",
-        Rule::Near { value: 0.5712, tolerance: 0.01 },
+        statements::START_Q6,
         Measure::over(&q6s).map_or(Ours::Missing("no crystal".into()), Ours::Number),
         measured.clone(),
     ));
@@ -172,8 +172,7 @@ fn claims(r: &mut Report, runs: &[(String, &Run)]) {
     r.claim(Claim::new(
         "sec. 3.1, fig. 2a",
         "the ordered solid forms at the upper or the lower plate, beside a quasi-fluid (not through the whole gap)",
-        "one plate",
-        Rule::Outcome("one plate"),
+        statements::START_ONE_PLATE,
         Ours::Outcomes(sides),
         format!(
             "{} replicas: {}",
@@ -185,8 +184,7 @@ fn claims(r: &mut Report, runs: &[(String, &Run)]) {
     r.claim(Claim::new(
         "sec. 3.1, fig. 3",
         "extent of the ordered region in Z* (0.01 ≤ Z* ≤ 0.2)",
-        "0.19",
-        Rule::Near { value: 0.19, tolerance: 0.04 },
+        statements::START_EXTENT,
         Measure::over(&thickness).map_or(Ours::Missing("no crystal".into()), Ours::Number),
         format!("{measured}; from its lowest to its highest layer of centres (tolerance: one layer, 0.04)"),
     ));
@@ -203,8 +201,7 @@ fn claims(r: &mut Report, runs: &[(String, &Run)]) {
     r.claim(Claim::new(
         "sec. 3.1",
         "beside the solid, a quasi-fluid: solid-like share of the centres outside the crystal",
-        "(a fluid: few)",
-        Rule::AtMost(0.2),
+        statements::START_FLUID,
         Measure::over(&outside).map_or(Ours::Missing("no crystal".into()), Ours::Number),
         measured,
     ));
