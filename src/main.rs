@@ -541,19 +541,19 @@ fn validate(path: &Path) -> ExitCode {
     }
 }
 
-fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
-    let spec = match read_spec(path) {
-        Ok(s) => s,
-        Err(code) => return code,
-    };
-    // a bar on a terminal (none when stderr is a file or pipe, or with --quiet)
+/// A bar on a terminal (none when stderr is a file or pipe, or with --quiet).
+fn progress_bar(quiet: bool) -> ProgressBar {
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
     bar.set_style(
         ProgressStyle::with_template("{bar:36.cyan/blue} {percent:>3} %  {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    // SIGTERM or SIGINT cancels the run, which then writes its files as `canceled`;
-    // a second one exits at once
+    bar
+}
+
+/// Set by SIGTERM or SIGINT, which cancel the run (it then writes its files as
+/// `canceled`); a second one exits at once.
+fn cancel_on_signal() -> Arc<AtomicBool> {
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         let registered = signal_hook::flag::register_conditional_shutdown(signal, 1, Arc::clone(&stop))
@@ -562,6 +562,16 @@ fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
             eprintln!("cannot catch signal {signal}: {e}");
         }
     }
+    stop
+}
+
+fn run(path: &Path, out: &Path, quiet: bool) -> ExitCode {
+    let spec = match read_spec(path) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let bar = progress_bar(quiet);
+    let stop = cancel_on_signal();
     let mut report = |u: &job::Update| {
         if stop.load(Ordering::Relaxed) {
             return Control::Cancel;

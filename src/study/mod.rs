@@ -385,9 +385,9 @@ pub fn run_only(
     Ok(chosen.iter().zip(before).map(|(&c, earlier)| if c { ran.next().unwrap_or(earlier) } else { earlier }).collect())
 }
 
-/// Runs every case on `workers` threads, each after the case it starts from. A case
-/// whose start failed fails too.
-pub fn run(cases: &[Case], runs: &Path, workers: usize, log: &(dyn Fn(&str) + Sync)) -> Result<Ended, StudyError> {
+/// For each case, the index of the case it starts from (None: from random, a file,
+/// or nothing of this study); an error for a start that is no case and no file.
+fn dependencies(cases: &[Case], runs: &Path) -> Result<Vec<Option<usize>>, StudyError> {
     let index = |name: &str| cases.iter().position(|c| c.name == name);
     let mut after = Vec::with_capacity(cases.len());
     for case in cases {
@@ -406,6 +406,13 @@ pub fn run(cases: &[Case], runs: &Path, workers: usize, log: &(dyn Fn(&str) + Sy
             _ => after.push(None),
         }
     }
+    Ok(after)
+}
+
+/// Runs every case on `workers` threads, each after the case it starts from. A case
+/// whose start failed fails too.
+pub fn run(cases: &[Case], runs: &Path, workers: usize, log: &(dyn Fn(&str) + Sync)) -> Result<Ended, StudyError> {
+    let after = dependencies(cases, runs)?;
     std::fs::create_dir_all(runs).map_err(io(runs))?;
     let slots = Mutex::new(cases.iter().map(|_| Slot::Waiting).collect::<Vec<_>>());
     let changed = Condvar::new();

@@ -134,6 +134,25 @@ pub(super) fn sawtooth() -> (Vec<f64>, Vec<f64>, f64) {
     (t, x, dt)
 }
 
+/// Fig. 9's test of the transform: a sawtooth whose period steps, and its
+/// scalogram; how long its ridge holds its scale before the step.
+fn test_signal() -> (Vec<Panel>, Option<(f64, f64)>) {
+    let (t, x, dt_saw) = sawtooth();
+    let (saw_panel, saw_ridge) = scalogram(&t, &x, dt_saw, "(b) its transform: the ridge steps at t* = 10");
+    let saw = ridge_persistence(&saw_ridge[..1000]);
+    let signal = t.iter().copied().zip(x.iter().copied()).skip(800).take(400).collect();
+    let panels = vec![
+        Panel::plot(
+            "(a) test signal: a sawtooth whose period steps 0.4 → 0.56 at t* = 10",
+            "t*",
+            "signal",
+            vec![Series::new("", PALETTE[1], Mark::Line, signal)],
+        ),
+        saw_panel,
+    ];
+    (panels, saw)
+}
+
 /// Figs. 8–9: the spectrum and the Morlet transform of P* on the plate beside the
 /// crystal, smooth e0 0.93 against rough steel (first replicas).
 pub(super) fn periodicity(r: &mut Report) -> Result<(), StudyError> {
@@ -142,23 +161,7 @@ pub(super) fn periodicity(r: &mut Report) -> Result<(), StudyError> {
     else {
         return Ok(());
     };
-    let (t, x, dt_saw) = sawtooth();
-    let (saw_panel, saw_ridge) = scalogram(&t, &x, dt_saw, "(b) its transform: the ridge steps at t* = 10");
-    let saw = ridge_persistence(&saw_ridge[..1000]);
-    let mut scalograms = vec![
-        Panel::plot(
-            "(a) test signal: a sawtooth whose period steps 0.4 → 0.56 at t* = 10",
-            "t*",
-            "signal",
-            vec![Series::new(
-                "",
-                PALETTE[1],
-                Mark::Line,
-                t.iter().copied().zip(x.iter().copied()).skip(800).take(400).collect(),
-            )],
-        ),
-        saw_panel,
-    ];
+    let (mut scalograms, saw) = test_signal();
     let mut spectra = Vec::new();
     let mut spectrum_row = |run: &Run,
                             top: bool,
