@@ -85,7 +85,7 @@ pub(super) fn markdown(r: &Report, ended: &Ended, quick: bool, out: &Path) -> St
     );
     let _ = writeln!(md, "Contents: [the paper's statements beside ours](#the-papers-statements-beside-ours), [the cell](#the-cell), [findings](#findings-where-ours-differs-from-the-paper-and-why), [tables](#tables), [figures](#figures), [runs](#runs).\n");
     let _ = writeln!(md, "## The paper's statements beside ours\n");
-    let _ = writeln!(md, "Each verdict is computed from the rule beside it (`src/study/paper/claims.rs`); \"s.e.\" is the standard error over the replicas, or of five block means over the second half of a single run.\n");
+    let _ = writeln!(md, "Each verdict is computed from the rule beside it (the paper's values and the rules in `src/study/paper/statements.rs`, the verdicts in `claims.rs`); \"s.e.\" is the standard error over the replicas, or of five block means over the second half of a single run.\n");
     let _ =
         writeln!(md, "| where | statement | paper | ours (measured on) | rule | verdict |\n|---|---|---|---|---|---|");
     for c in &r.claims {
