@@ -76,6 +76,19 @@ pub enum StudyError {
     SeriesMissing { runs: PathBuf, cases: usize, lost: Vec<String> },
 }
 
+/// The same scene with `particles` spheres, for a study's `--quick` check of its
+/// pipeline: as many hemispheres as fit on the smaller plates, and the same load
+/// per area.
+pub(super) fn smaller_cell(spec: &mut JobSpec, particles: u64) {
+    let s = &mut spec.scene;
+    let ratio = particles as f64 / s.particles as f64;
+    s.particles = particles;
+    s.wall_spheres_per_side = None;
+    if let Some(load) = &mut s.load {
+        load.force *= ratio;
+    }
+}
+
 /// `patch` written over `base`, objects field by field (how a case is one base
 /// spec changed in a few fields).
 pub(super) fn merge(base: &mut serde_json::Value, patch: &serde_json::Value) {

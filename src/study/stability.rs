@@ -14,7 +14,7 @@ use super::document::table;
 use super::{merge, Case, Ended, Plan, StudyError};
 use crate::job::{Status, Summary};
 use crate::results::{self, write_atomic};
-use crate::spec::{Capacity, JobSpec};
+use crate::spec::{Capacity, InitialSpec, JobSpec, SceneKind, Until};
 
 /// The paper's ordered state, made by `granflow study paper` and committed.
 const ORDERED_START: &str = "docs/paper/runs/order-r1/final_state.xyz";
@@ -171,29 +171,27 @@ pub fn cases(quick: bool) -> Result<Vec<Case>, StudyError> {
         .into_iter()
         .map(|(_, name, mut spec, patch)| {
             merge(&mut spec, &patch);
+            let mut spec = JobSpec::from_json(&spec.to_string())
+                .map_err(|e| StudyError::Case { case: name.clone(), message: e.to_string() })?;
             if quick {
                 shrink(&mut spec);
             }
-            let spec = JobSpec::from_json(&spec.to_string())
-                .map_err(|e| StudyError::Case { case: name.clone(), message: e.to_string() })?;
             Ok(Case::new(name, spec))
         })
         .collect()
 }
 
-fn shrink(spec: &mut Value) {
-    let restart = spec["scene"]["initial"]["kind"] == "restart";
-    let n = spec["scene"]["particles"].as_u64().unwrap_or(1000);
-    if !restart && n > 500 {
-        // as many hemispheres as fit on the smaller plates
-        merge(spec, &json!({"scene": {"particles": 500, "wall_spheres_per_side": null}}));
+fn shrink(spec: &mut JobSpec) {
+    let restart = matches!(spec.scene.initial, InitialSpec::Restart { .. });
+    if !restart && spec.scene.particles > 500 {
+        super::smaller_cell(spec, 500);
     }
-    let until = match spec["scene"]["kind"].as_str() {
-        Some("box") => json!({"collisions_per_particle": 2}),
-        _ if restart => json!({"t_star": 0.05}),
-        _ => json!({"t_star": 0.5}),
-    };
-    merge(spec, &json!({"run": {"until": until, "max_wall_seconds": 10.0}}));
+    spec.run.until = Some(match spec.scene.kind {
+        SceneKind::Box => Until::CollisionsPerParticle(2.0),
+        _ if restart => Until::TStar(0.05),
+        _ => Until::TStar(0.5),
+    });
+    spec.run.max_wall_seconds = Some(10.0);
 }
 
 fn sci(x: Option<f64>) -> String {

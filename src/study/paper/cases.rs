@@ -138,14 +138,8 @@ pub fn cases(quick: bool) -> Result<Vec<Case>, StudyError> {
 pub(super) const QUICK_PARTICLES: u64 = 700;
 
 fn shrink(spec: &mut JobSpec) {
+    crate::study::smaller_cell(spec, QUICK_PARTICLES);
     let s = &mut spec.scene;
-    let ratio = QUICK_PARTICLES as f64 / s.particles as f64;
-    s.particles = QUICK_PARTICLES;
-    // as many hemispheres as fit on the smaller plates, and the same load per area
-    s.wall_spheres_per_side = None;
-    if let Some(load) = &mut s.load {
-        load.force *= ratio;
-    }
     // the small cell packs no fluid beside a crystal as dense as the full one does
     if let InitialSpec::Layered { .. } = s.initial {
         s.solid_fraction = s.solid_fraction.min(0.45);
