@@ -124,24 +124,14 @@ fn relax(
 ) -> Result<Vec<Vec3>, Option<(f64, usize)>> {
     let l = boundary.lengths();
     let slab_height = slab.as_ref().map(|s| s.height);
-    let mut x: Vec<Vec3> = (0..n)
-        .map(|_| {
-            let (x, y) = (rng.gen::<f64>() * l[0], rng.gen::<f64>() * l[1]);
-            let z = match &slab {
-                Some(s) => s.start_height(rng),
-                None => rng.gen::<f64>() * l[2],
-            };
-            Vec3::new(x, y, z)
-        })
-        .collect();
+    let mut x = random_starts(n, l, slab.as_ref(), rng);
     x.extend_from_slice(fixed);
     let total = x.len();
     let mut v = vec![Vec3::zeros(); n];
     let mut f = vec![Vec3::zeros(); total];
     let mut grid = CellGrid::new(l, 1.0, total);
     let mut cell_of = vec![0usize; total];
-    let (dt_max, alpha_start): (f64, f64) = (0.2, 0.1);
-    let (mut dt, mut alpha, mut since_uphill): (f64, f64, usize) = (0.05, alpha_start, 0);
+    let mut fire = Fire::new();
     let mut worst = f64::INFINITY;
     let overlaps = |x: &[Vec3], grid: &mut CellGrid, cell_of: &mut [usize], f: &mut [Vec3]| {
         forces(x, n, boundary, slab_height, grid, cell_of, f)
@@ -173,24 +163,7 @@ fn relax(
             v = order.iter().map(|&i| v[i]).collect();
             worst = overlaps(&x, &mut grid, &mut cell_of, &mut f);
         }
-        let power: f64 = f[..n].iter().zip(&v).map(|(f, v)| f.dot(v)).sum();
-        let f_norm = f[..n].iter().map(|f| f.norm_squared()).sum::<f64>().sqrt();
-        let v_norm = v.iter().map(|v| v.norm_squared()).sum::<f64>().sqrt();
-        if power > 0.0 {
-            for (v, f) in v.iter_mut().zip(&f) {
-                *v = (1.0 - alpha) * *v + alpha * v_norm / f_norm.max(f64::MIN_POSITIVE) * f;
-            }
-            since_uphill += 1;
-            if since_uphill > 5 {
-                dt = (dt * 1.1).min(dt_max);
-                alpha *= 0.99;
-            }
-        } else {
-            since_uphill = 0;
-            dt *= 0.5;
-            alpha = alpha_start;
-            v.iter_mut().for_each(|v| *v = Vec3::zeros());
-        }
+        let dt = fire.mix(&mut v, &f[..n]);
         for ((x, v), f) in x.iter_mut().zip(v.iter_mut()).zip(&f) {
             *v += dt * f;
             *x += dt * *v;
@@ -200,6 +173,61 @@ fn relax(
         }
     }
     Err(Some((worst, MAX_STEPS)))
+}
+
+/// `n` centres drawn uniformly in the box (heights in the slab's fluid, if given).
+fn random_starts(n: usize, l: [f64; 3], slab: Option<&SlabLimits>, rng: &mut ChaCha8Rng) -> Vec<Vec3> {
+    (0..n)
+        .map(|_| {
+            let (x, y) = (rng.gen::<f64>() * l[0], rng.gen::<f64>() * l[1]);
+            let z = match slab {
+                Some(s) => s.start_height(rng),
+                None => rng.gen::<f64>() * l[2],
+            };
+            Vec3::new(x, y, z)
+        })
+        .collect()
+}
+
+/// FIRE's state (Bitzek et al. 2006): the time step and the mixing of the
+/// velocities toward the forces.
+struct Fire {
+    dt: f64,
+    alpha: f64,
+    since_uphill: usize,
+}
+
+impl Fire {
+    const DT_MAX: f64 = 0.2;
+    const ALPHA_START: f64 = 0.1;
+
+    fn new() -> Fire {
+        Fire { dt: 0.05, alpha: Fire::ALPHA_START, since_uphill: 0 }
+    }
+
+    /// Mixes the velocities toward the forces while the power is positive, and
+    /// stops them when it is not; the time step of the next move.
+    fn mix(&mut self, v: &mut [Vec3], f: &[Vec3]) -> f64 {
+        let power: f64 = f.iter().zip(v.iter()).map(|(f, v)| f.dot(v)).sum();
+        let f_norm = f.iter().map(|f| f.norm_squared()).sum::<f64>().sqrt();
+        let v_norm = v.iter().map(|v| v.norm_squared()).sum::<f64>().sqrt();
+        if power > 0.0 {
+            for (v, f) in v.iter_mut().zip(f) {
+                *v = (1.0 - self.alpha) * *v + self.alpha * v_norm / f_norm.max(f64::MIN_POSITIVE) * f;
+            }
+            self.since_uphill += 1;
+            if self.since_uphill > 5 {
+                self.dt = (self.dt * 1.1).min(Fire::DT_MAX);
+                self.alpha *= 0.99;
+            }
+        } else {
+            self.since_uphill = 0;
+            self.dt *= 0.5;
+            self.alpha = Fire::ALPHA_START;
+            v.iter_mut().for_each(|v| *v = Vec3::zeros());
+        }
+        self.dt
+    }
 }
 
 /// Interleaves the bits of three cell coordinates (21 bits each).
