@@ -225,6 +225,32 @@ impl Couette {
         }
     }
 
+    /// When a centre at `r` moving at `v` (under gravity `g`) meets `plate`'s plane,
+    /// where it stops σ/2 from it; at or beyond it by roundoff, only an approach
+    /// collides (now).
+    #[inline]
+    fn plane_time(&self, plate: Plate, r: &Vec3, v: &Vec3, g: f64, t: f64) -> f64 {
+        let half = 0.5 * self.sigma;
+        let (level, up) = match plate {
+            Plate::Bottom => (half, false),
+            Plate::Top => (self.plate_z(Plate::Top, t) - half, true),
+        };
+        let plate_velocity = self.plate_velocity(plate);
+        let gap = if up { level - r.z } else { r.z - level };
+        let toward = if up { v.z - plate_velocity.z } else { -v.z };
+        if gap <= 0.0 {
+            if toward > 0.0 || (toward == 0.0 && !up && g > 0.0) {
+                0.0
+            } else {
+                f64::INFINITY
+            }
+        } else {
+            // the height relative to the plate, which moves at a constant velocity
+            let vz = if up { v.z - plate_velocity.z } else { v.z };
+            level_time(r.z, vz, g, level, up)
+        }
+    }
+
     /// Lab position of wall sphere `k` of `plate` at time `t`.
     pub fn sphere_position(&self, plate: Plate, k: usize, t: f64) -> Vec3 {
         let [x, y] = self.plates[plate as usize].spheres[k];
@@ -398,30 +424,11 @@ impl Boundary for Couette {
         } else {
             return None;
         };
-        let half = 0.5 * self.sigma;
         let mut best: Option<(f64, WallHit)> = None;
         let mut horizon = horizon;
-        // the plane: the centre stops σ/2 from it
-        let (level, up) = match plate {
-            Plate::Bottom => (half, false),
-            Plate::Top => (self.plate_z(Plate::Top, t) - half, true),
-        };
         let (r, v) = (&r, &v);
         let plate_velocity = self.plate_velocity(plate);
-        let gap = if up { level - r.z } else { r.z - level };
-        let toward = if up { v.z - plate_velocity.z } else { -v.z };
-        let t_plane = if gap <= 0.0 {
-            // at or beyond the plane by roundoff: only an approach collides
-            if toward > 0.0 || (toward == 0.0 && !up && g > 0.0) {
-                0.0
-            } else {
-                f64::INFINITY
-            }
-        } else {
-            // the height relative to the plate, which moves at a constant velocity
-            let vz = if up { v.z - plate_velocity.z } else { v.z };
-            level_time(r.z, vz, g, level, up)
-        };
+        let t_plane = self.plane_time(plate, r, v, g, t);
         if t_plane < horizon {
             horizon = t_plane;
             best = Some((t_plane, WallHit { plate, sphere: PLANE }));
