@@ -11,7 +11,7 @@ use std::fs;
 use std::io;
 use std::path::Path;
 
-use crate::job::{Outcome, ProfileRow};
+use crate::job::{Outcome, ProfileRow, Q6Row};
 use crate::observe::wall_stress::StressRow;
 use crate::physics::Vec3;
 use crate::scene::Snapshot;
@@ -146,12 +146,7 @@ pub fn write(dir: &Path, outcome: &Outcome) -> io::Result<()> {
             ("collisions", |r| Cell::Count(r.collisions)),
         ],
     )?;
-    write_csv(
-        dir,
-        "free_times.csv",
-        &outcome.free_times,
-        &[("tau_over_mean", |(x, _)| Cell::Real(*x)), ("density", |(_, d)| Cell::Real(*d))],
-    )?;
+    write_csv(dir, "free_times.csv", &outcome.free_times, &FREE_TIME_COLUMNS)?;
     if outcome.summary.scene.kind == SceneKind::Couette {
         write_couette(dir, outcome)?;
         for (name, png) in couette_figures(outcome).map_err(io::Error::other)? {
@@ -177,8 +172,22 @@ const STRESS_COLUMNS: [Column<StressRow>; 6] = [
     ("p_star_bottom", |r| Cell::Real(r.p_star_bottom)),
 ];
 
-/// The columns of `profiles.csv` after its `t_star` (and of `profiles_mean.csv`).
-const PROFILE_COLUMNS: [Column<ProfileRow>; 7] = [
+/// The columns of `q6.csv`.
+const Q6_COLUMNS: [Column<Q6Row>; 5] = [
+    ("t_star", |r| Cell::Real(r.t_star)),
+    ("q6", |r| Cell::Maybe(r.q6)),
+    ("bonds", |r| Cell::Count(r.bonds)),
+    ("random_reference", |r| Cell::Maybe(r.random_reference)),
+    ("solid_like", |r| Cell::Maybe(r.solid_like)),
+];
+
+/// The columns of `free_times.csv`: τ over the mean free time, and its density.
+const FREE_TIME_COLUMNS: [Column<(f64, f64)>; 2] =
+    [("tau_over_mean", |(x, _)| Cell::Real(*x)), ("density", |(_, d)| Cell::Real(*d))];
+
+/// The columns of `profiles.csv` (and, after its `t_star`, of `profiles_mean.csv`).
+const PROFILE_COLUMNS: [Column<ProfileRow>; 8] = [
+    ("t_star", |r| Cell::Real(r.t_star)),
     ("z_star", |r| Cell::Real(r.z_star)),
     ("solid_fraction", |r| Cell::Real(r.solid_fraction)),
     ("vx_star", |r| Cell::Maybe(r.vx_star)),
@@ -188,27 +197,28 @@ const PROFILE_COLUMNS: [Column<ProfileRow>; 7] = [
     ("centres", |r| Cell::Real(r.centres)),
 ];
 
+/// The names of the columns of `q6.csv`, `profiles.csv` and `free_times.csv`, for
+/// their readers: the writers' own.
+pub fn q6_columns() -> [&'static str; 5] {
+    Q6_COLUMNS.map(|c| c.0)
+}
+
+pub fn profile_columns() -> [&'static str; 8] {
+    PROFILE_COLUMNS.map(|c| c.0)
+}
+
+pub fn free_time_columns() -> [&'static str; 2] {
+    FREE_TIME_COLUMNS.map(|c| c.0)
+}
+
 fn write_couette(dir: &Path, outcome: &Outcome) -> io::Result<()> {
     write_table(dir, "stress", &outcome.stress, &STRESS_COLUMNS)?;
     if !outcome.transducer.is_empty() {
         write_table(dir, "stress_transducer", &outcome.transducer, &STRESS_COLUMNS)?;
     }
-    write_csv(
-        dir,
-        "q6.csv",
-        &outcome.q6,
-        &[
-            ("t_star", |r| Cell::Real(r.t_star)),
-            ("q6", |r| Cell::Maybe(r.q6)),
-            ("bonds", |r| Cell::Count(r.bonds)),
-            ("random_reference", |r| Cell::Maybe(r.random_reference)),
-            ("solid_like", |r| Cell::Maybe(r.solid_like)),
-        ],
-    )?;
-    let mut profile_columns = vec![("t_star", (|r| Cell::Real(r.t_star)) as fn(&ProfileRow) -> Cell)];
-    profile_columns.extend(PROFILE_COLUMNS);
-    write_csv(dir, "profiles.csv", &outcome.profiles, &profile_columns)?;
-    write_csv(dir, "profiles_mean.csv", &outcome.profile_mean, &PROFILE_COLUMNS)?;
+    write_csv(dir, "q6.csv", &outcome.q6, &Q6_COLUMNS)?;
+    write_csv(dir, "profiles.csv", &outcome.profiles, &PROFILE_COLUMNS)?;
+    write_csv(dir, "profiles_mean.csv", &outcome.profile_mean, &PROFILE_COLUMNS[1..])?;
     let Some(a) = &outcome.stress_analysis else { return Ok(()) };
     let mut pdf_rows = Vec::new();
     for (plate, rows) in ["top", "bottom"].into_iter().zip(&a.pdf) {

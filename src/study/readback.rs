@@ -101,7 +101,7 @@ fn read(dir: &Path, name: &str) -> Result<String, StudyError> {
 pub fn read_q6(dir: &Path) -> Result<Vec<Q6Row>, StudyError> {
     let bad = |message: String| StudyError::Files { path: dir.join("q6.csv"), message };
     Ok(Table::parse(&read(dir, "q6.csv")?)
-        .and_then(|t| t.select(["t_star", "q6", "bonds", "random_reference", "solid_like"]))
+        .and_then(|t| t.select(results::q6_columns()))
         .map_err(bad)?
         .into_iter()
         .map(|[t_star, q6, bonds, random_reference, solid_like]| Q6Row {
@@ -153,7 +153,7 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
     };
     let q6 = read_q6(dir)?;
     let profiles = table("profiles.csv")?
-        .select(["t_star", "z_star", "solid_fraction", "vx_star", "q6", "temperature_star", "solid_like", "centres"])
+        .select(results::profile_columns())
         .map_err(|m| bad("profiles.csv", m))?
         .into_iter()
         .map(|[t_star, z_star, solid_fraction, vx_star, q6, temperature_star, solid_like, centres]| ProfileRow {
@@ -168,7 +168,7 @@ pub fn read_run(dir: &Path) -> Result<Run, StudyError> {
         })
         .collect();
     let free_times = table("free_times.csv")?
-        .select(["tau_over_mean", "density"])
+        .select(results::free_time_columns())
         .map_err(|m| bad("free_times.csv", m))?
         .into_iter()
         .map(|[x, d]| (value(x), value(d)))
