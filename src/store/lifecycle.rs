@@ -34,13 +34,13 @@ pub(super) trait JobTx {
     fn announce_events(&mut self) -> Result<(), StoreError>;
 }
 
+/// The reason of the marker of a crashed attempt.
+const CRASHED_ATTEMPT: &str = "an earlier attempt was interrupted by a crash";
+
 /// Whether the last event of an attempt says the job was put back on the queue (a
 /// shutdown's `queued`), which a new attempt keeps as it is; any other last event
 /// (a batch, a progress, or the `running` of an attempt that died at once) ended in
 /// a crash, and a `queued` marker that says so follows it.
-/// The reason of the marker of a crashed attempt.
-const CRASHED_ATTEMPT: &str = "an earlier attempt was interrupted by a crash";
-
 fn put_back(kind: &str, data: &str) -> bool {
     matches!(JobEvent::decode(kind, data), Some(JobEvent::Status(change)) if change.status == JobStatus::Queued)
 }

@@ -54,8 +54,7 @@ impl Run {
     /// The profiles averaged over the snapshots from `from_t_star` on (velocity and
     /// Q6 over the snapshots that have them), as the run averages its own.
     pub fn profile_mean(&self, from_t_star: f64) -> Vec<ProfileRow> {
-        let layers = self.profiles.iter().take_while(|r| r.t_star == self.profiles[0].t_star).count();
-        crate::job::mean_profile(&self.profiles, from_t_star, layers)
+        crate::job::mean_profile(&self.profiles, from_t_star, self.spec.observe.profiles.bins as usize)
     }
 }
 

@@ -227,6 +227,13 @@ fn row(name: &str, summary: &Summary) -> Vec<String> {
     ]
 }
 
+/// The row of a case whose summary does not read.
+fn unreadable(name: &str, e: &StudyError) -> Vec<String> {
+    let mut cells = vec![name.to_string(), format!("summary unreadable: {e}")];
+    cells.resize(HEADER.len(), "–".into());
+    cells
+}
+
 /// The summary of the case `name`.
 fn read_summary(runs: &Path, name: &str) -> Result<Summary, StudyError> {
     let dir = runs.join(name);
@@ -259,12 +266,11 @@ pub fn report(runs: &Path, out: &Path, ended: &Ended, quick: bool) -> Result<(),
         let axis = cases[first].0;
         let end = first + cases[first..].iter().take_while(|c| c.0 == axis).count();
         let _ = writeln!(md, "\n## {axis}\n");
-        let rows: Vec<Vec<String>> =
-            (first..end.min(ended.len())).map(|k| case_row(runs, &cases[k].1, &ended[k])).collect::<Result<_, _>>()?;
+        let rows = (first..end.min(ended.len())).map(|k| case_row(runs, &cases[k].1, &ended[k]));
         table(&mut md, &HEADER, rows);
         first = end;
     }
-    tc_table(&mut md, runs, ended)?;
+    tc_table(&mut md, runs, ended);
     let _ = writeln!(md, "\n## Refused at submission\n");
     table(
         &mut md,
@@ -300,9 +306,14 @@ fn intro(md: &mut String, out: &Path, quick: bool) {
 }
 
 /// A case's row of the matrix, or why it could not run.
-fn case_row(runs: &Path, name: &str, result: &Result<super::Finished, StudyError>) -> Result<Vec<String>, StudyError> {
-    Ok(match result {
-        Ok(_) => row(name, &read_summary(runs, name)?),
+fn case_row(runs: &Path, name: &str, result: &Result<super::Finished, StudyError>) -> Vec<String> {
+    match result {
+        // a summary that no longer reads (a field of an older version, or a number
+        // written as null) is one row's problem, not the report's
+        Ok(_) => match read_summary(runs, name) {
+            Ok(summary) => row(name, &summary),
+            Err(e) => unreadable(name, &e),
+        },
         Err(e) => {
             let why = match e {
                 StudyError::Case { message, .. } => message.clone(),
@@ -312,11 +323,11 @@ fn case_row(runs: &Path, name: &str, result: &Result<super::Finished, StudyError
             cells.resize(HEADER.len(), "–".into());
             cells
         }
-    })
+    }
 }
 
 /// The observables of the t_c sweep against t_c.
-fn tc_table(md: &mut String, runs: &Path, ended: &Ended) -> Result<(), StudyError> {
+fn tc_table(md: &mut String, runs: &Path, ended: &Ended) {
     let _ = writeln!(md, "\n### The observables against t_c\n");
     let _ = writeln!(
         md,
@@ -339,7 +350,7 @@ fn tc_table(md: &mut String, runs: &Path, ended: &Ended) -> Result<(), StudyErro
         if *axis != TC_SWEEP || result.is_err() {
             continue;
         }
-        let summary = read_summary(runs, name)?;
+        let Ok(summary) = read_summary(runs, name) else { continue };
         let cells = row(name, &summary);
         let fixed = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.4}"));
         rows.push(vec![
@@ -354,7 +365,6 @@ fn tc_table(md: &mut String, runs: &Path, ended: &Ended) -> Result<(), StudyErro
         ]);
     }
     table(md, &header, rows);
-    Ok(())
 }
 
 /// Every error a spec that must be refused gets, as one cell.
@@ -371,4 +381,29 @@ fn refusal(spec: &Value) -> String {
         Err(e) => e.to_string(),
     };
     errors.replace('|', "\\|")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A case whose summary does not read (a number written as null: serde's NaN)
+    /// is one row that says so, and the report goes on.
+    #[test]
+    fn an_unreadable_summary_is_one_row() {
+        let runs = std::env::temp_dir().join(format!("granflow-stability-row-{}", std::process::id()));
+        std::fs::create_dir_all(runs.join("bad")).unwrap();
+        std::fs::write(runs.join("bad/summary.json"), r#"{"status": "succeeded", "wall_seconds": null}"#).unwrap();
+        let finished = super::super::Finished {
+            name: "bad".into(),
+            status: Status::Succeeded,
+            error: None,
+            wall_seconds: 1.0,
+            kept: false,
+        };
+        let cells = case_row(&runs, "bad", &Ok(finished));
+        assert_eq!(cells.len(), HEADER.len());
+        assert!(cells[1].starts_with("summary unreadable"), "{cells:?}");
+        let _ = std::fs::remove_dir_all(&runs);
+    }
 }
