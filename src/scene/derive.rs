@@ -150,7 +150,7 @@ pub fn derive(spec: &JobSpec, capacity: Capacity) -> Result<Derived, Vec<FieldEr
 
 /// The neighbour lists' shell width s in σ for `spec`: its `run.shell`, or the
 /// fastest measured at its solid fraction.
-pub fn list_shell(spec: &JobSpec) -> f64 {
+pub(super) fn list_shell(spec: &JobSpec) -> f64 {
     spec.run.shell.unwrap_or_else(|| Lists::tuned(spec.scene.solid_fraction).shell)
 }
 
