@@ -44,6 +44,13 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
             Some(Payload::Q6(q)) => println!("t* {:>8.3}  Q6 {:?} over {} bonds", q.t_star, q.q6, q.bonds),
+            Some(Payload::Profile(p)) => {
+                let mean = p.solid_fraction.iter().sum::<f64>() / p.solid_fraction.len().max(1) as f64;
+                println!("t* {:>8.3}  {} layers, mean φ {mean:.3}", p.t_star, p.z_star.len());
+            }
+            Some(Payload::Positions(p)) => {
+                println!("t* {:>8.3}  {} centres (every {})", p.t_star, p.z_star.len(), p.every)
+            }
             Some(Payload::Status(s)) => println!("status {:?} {:?}", s.status(), s.error),
             Some(Payload::Done(_)) | None => break,
         }

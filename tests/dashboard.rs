@@ -78,6 +78,53 @@ async fn dashboard_submits_a_job_and_plots_its_stream() {
     assert_eq!(seen["sweep_rows"], 4);
 }
 
+/// The structure view: a Couette job with a crystal slab streams its layer profiles
+/// and snapshots; while it runs the profile panel moves from one t* to a later one
+/// with the crystal's Q6 in it, and the Y–Z projection draws at most the streamed
+/// centres; when it has finished, its figures and a link per file show.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn dashboard_shows_the_structure_as_it_runs() {
+    let e2e = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/e2e");
+    if let Err(why) = browser_ready(&e2e) {
+        assert!(std::env::var("GRANFLOW_E2E").is_err(), "GRANFLOW_E2E is set but {why}");
+        eprintln!("SKIPPED dashboard structure test: {why}");
+        return;
+    }
+    let data = common::server::data_dir("e2e", "structure");
+    let server = common::server::start(&data, Config { workers: 1, ..Config::default() }, None).await;
+    let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard-structure.png");
+    let output = tokio::process::Command::new("node")
+        .arg(e2e.join("structure.mjs"))
+        .arg(format!("{}/", server.http))
+        .arg(&shot)
+        .output()
+        .await
+        .expect("node runs");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let seen: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|_| {
+        panic!("browser script: {stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+    });
+    eprintln!("browser saw: {seen}\nscreenshot: {}", shot.display());
+    assert!(seen.get("failure").is_none(), "{seen}");
+    assert_eq!(seen["page_errors"], serde_json::json!([]), "the page logged errors");
+    let (first, second) = (&seen["first"], &seen["second"]);
+    assert_eq!((first["status"].as_str(), second["status"].as_str()), (Some("running"), Some("running")), "{seen}");
+    // profiles every t* = 1 of 100 layers: the panel moved on while the job ran
+    assert!(second["t_star"].as_f64() > first["t_star"].as_f64(), "{seen}");
+    assert_ne!(first["label"], second["label"]);
+    assert_eq!((first["layers"].as_u64(), second["layers"].as_u64()), (Some(100), Some(100)));
+    // the fcc slab's layers: Q6 near the crystal's 0.57, φ above the fluid's
+    assert!(second["q6_max"].as_f64().unwrap() > 0.45, "{seen}");
+    let projection = &second["projection"];
+    assert_eq!(projection["drawn"], 1432, "4296 centres, 1 in 3: at most the preset's 2000");
+    let solid = projection["solid_like"].as_f64().unwrap();
+    assert!(solid > 0.2 && solid < 0.9, "the slab is solid-like, the fluid around it not: {solid}");
+    let files: Vec<&str> = seen["files"].as_array().unwrap().iter().filter_map(|f| f.as_str()).collect();
+    assert!(files.contains(&"summary.json") && files.contains(&"profiles.csv"), "{files:?}");
+    let figures = seen["figures"].as_array().unwrap();
+    assert!(figures.len() >= 3 && figures.iter().all(|f| f[1].as_u64() > Some(0)), "{figures:?}");
+}
+
 /// A page of another local origin cannot submit or cancel jobs on a server without a
 /// token: in Chromium its `no-cors` fetch of a text/plain spec and its form POST to
 /// a job's cancel are answered 403, and the server holds no job afterwards.

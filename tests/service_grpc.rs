@@ -115,8 +115,12 @@ async fn submit_watch_resume_and_fetch_results() {
     // gets exactly the rest
     let first = watch(&mut c, &job.id, 0, 5).await;
     let rest = watch(&mut c, &job.id, first.last().unwrap().seq, usize::MAX).await;
+    // (compared as their bytes: a profile's empty layers are NaN, which equals nothing)
+    let bytes = |events: &[proto::JobEvent]| events.iter().map(prost::Message::encode_to_vec).collect::<Vec<_>>();
     let joined: Vec<_> = first.into_iter().chain(rest).collect();
-    assert_eq!(joined, live);
+    assert_eq!(bytes(&joined), bytes(&live));
+    let profiles = live.iter().filter(|e| matches!(e.payload, Some(Payload::Profile(_)))).count();
+    assert_eq!(profiles, 1, "the default profiles every t* = 5: the start's only");
 
     // results: the summary, and a CSV file in several chunks' worth of order
     let chunks: Vec<proto::ResultChunk> = c

@@ -72,8 +72,8 @@ struct Run<'a, B: Boundary, S: Surface, F: Field, N: Search> {
     body: Body,
     /// P* per pascal, 1/ρσ²γ²
     p_star_scale: f64,
-    /// stress bins and Q6 rows already handed to `on_progress`
-    streamed: (usize, usize),
+    /// what was already handed to `on_progress`
+    streamed: Streamed,
     started: Instant,
 }
 
@@ -108,7 +108,7 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             means: SampleMeans::default(),
             body,
             p_star_scale,
-            streamed: (0, 0),
+            streamed: Streamed::default(),
             started,
         };
         run.series.push(run.series_row(&run.first));
@@ -180,10 +180,23 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             let progress = self.progress(&mut recent);
             let stress = self.recorder.stress.as_ref();
             let stress_now = stress
-                .map(|s| s.rows_from(self.streamed.0, t, self.p_star_scale, self.scene.units.t_star_rate))
+                .map(|s| s.rows_from(self.streamed.stress, t, self.p_star_scale, self.scene.units.t_star_rate))
                 .unwrap_or_default();
-            let update = Update { progress, stress: &stress_now, q6: &self.snapshots.q6[self.streamed.1..] };
-            self.streamed = (self.streamed.0 + stress_now.len(), self.snapshots.q6.len());
+            let snapshots = &self.snapshots;
+            let new_positions = snapshots.positions_taken > self.streamed.positions;
+            let update = Update {
+                progress,
+                stress: &stress_now,
+                q6: &snapshots.q6[self.streamed.q6..],
+                profiles: &snapshots.profiles[self.streamed.profiles..],
+                positions: snapshots.positions.as_ref().filter(|_| new_positions),
+            };
+            self.streamed = Streamed {
+                stress: self.streamed.stress + stress_now.len(),
+                q6: snapshots.q6.len(),
+                profiles: snapshots.profiles.len(),
+                positions: snapshots.positions_taken,
+            };
             if on_progress(&update) == Control::Cancel {
                 return Ending::Canceled;
             }
@@ -254,9 +267,10 @@ impl<'a, B: Boundary, S: Surface, F: Field, N: Search> Run<'a, B, S, F, N> {
             profile_mean: super::report::mean_profile(&self.snapshots.profiles, self.scene.units.t_star(since), bins),
             q6: self.snapshots.q6,
             profiles: self.snapshots.profiles,
+            positions: self.snapshots.positions,
             free_times: self.recorder.free.density(),
             final_state,
-            streamed_stress: self.streamed.0,
+            streamed: self.streamed,
         }
     }
 

@@ -1,7 +1,7 @@
 //! The observables of a Couette run taken from snapshots of its state, on their own
 //! schedule: Q6 in a slab of the gap and the layer profiles.
 
-use super::report::{ProfileRow, Q6Row};
+use super::report::{PositionsRow, ProfileRow, Q6Row};
 use crate::engine::boundary::Boundary;
 use crate::engine::field::Field;
 use crate::engine::lists::Search;
@@ -22,6 +22,10 @@ pub(super) struct Snapshots {
     profiles_every: f64,
     pub(super) next_profile: f64,
     pub(super) profiles: Vec<ProfileRow>,
+    /// the latest decimated snapshot (`observe.profiles.positions`), and how many
+    /// were taken: only the latest is kept
+    pub(super) positions: Option<PositionsRow>,
+    pub(super) positions_taken: usize,
 }
 
 /// What a snapshot needs of the scene and the spec.
@@ -34,6 +38,8 @@ struct SnapshotGeometry {
     q6_z_star: [f64; 2],
     solid: SolidRule,
     bins: usize,
+    /// the most centres a streamed snapshot holds (none: no snapshots)
+    positions: Option<usize>,
 }
 
 impl Snapshots {
@@ -49,6 +55,7 @@ impl Snapshots {
                 q6_z_star: o.q6.z_star,
                 solid: SolidRule { dot: o.q6.solid_dot, connections: o.q6.solid_connections },
                 bins: o.profiles.bins as usize,
+                positions: o.profiles.positions.map(|p| p as usize),
             },
             q6_every: units.time(o.q6.every_t_star),
             next_q6: f64::INFINITY,
@@ -57,6 +64,8 @@ impl Snapshots {
             profiles_every: units.time(o.profiles.every_t_star),
             next_profile: f64::INFINITY,
             profiles: Vec::new(),
+            positions: None,
+            positions_taken: 0,
         }
     }
 
@@ -135,6 +144,12 @@ impl Snapshots {
             boundary,
             g.cutoff,
         );
+        if let Some(most) = g.positions {
+            self.positions = Some(g.positions_row(t, most, particles, state));
+            self.positions_taken += 1;
+        }
+        let g = &self.geometry;
+        let d = &g.derived;
         self.profiles.extend(rows.into_iter().map(|layer| ProfileRow {
             t_star: g.units.t_star(t),
             z_star: g.z_star(layer.z),
@@ -167,5 +182,20 @@ impl SnapshotGeometry {
     /// Z* = z/Lx from mid-gap (the paper's axis) of a box height.
     fn z_star(&self, z: f64) -> f64 {
         (z - 0.5 * self.derived.lz) / self.derived.lx
+    }
+
+    /// Every k-th sphere of a snapshot, k the least that keeps at most `most`.
+    fn positions_row(&self, t: f64, most: usize, particles: &[Particle], state: &State) -> PositionsRow {
+        let every = particles.len().div_ceil(most).max(1);
+        let (lx, u) = (self.derived.lx, self.derived.plate_speed);
+        let taken = || (0..particles.len()).step_by(every);
+        PositionsRow {
+            t_star: self.units.t_star(t),
+            every: every as u32,
+            y_star: taken().map(|i| (state.positions[i].y / lx) as f32).collect(),
+            z_star: taken().map(|i| self.z_star(state.positions[i].z) as f32).collect(),
+            vx_star: taken().map(|i| (particles[i].v.x / u) as f32).collect(),
+            solid_like: taken().map(|i| state.solid[i]).collect(),
+        }
     }
 }

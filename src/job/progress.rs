@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::report::{Q6Row, Status, Summary};
+use super::report::{PositionsRow, ProfileRow, Q6Row, Status, Summary};
 use crate::observe::wall_stress::StressRow;
 
 /// Where a running job is: what the CLI's bar shows, the store keeps and the
@@ -78,6 +78,10 @@ pub struct Update<'a> {
     pub progress: Progress,
     pub stress: &'a [StressRow],
     pub q6: &'a [Q6Row],
+    /// the layers of the profile times completed since the last update
+    pub profiles: &'a [ProfileRow],
+    /// the latest decimated snapshot, when one was taken since the last update
+    pub positions: Option<&'a PositionsRow>,
 }
 
 impl Update<'_> {
@@ -93,7 +97,7 @@ impl Update<'_> {
             wall_seconds,
             eta_seconds: None,
         };
-        Update { progress, stress: &[], q6: &[] }
+        Update { progress, stress: &[], q6: &[], profiles: &[], positions: None }
     }
 }
 

@@ -287,6 +287,30 @@ pub struct ProfileRow {
     pub centres: f64,
 }
 
+/// How much of a run's stress bins, Q6 rows, profile layers and snapshots its
+/// updates have handed on.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Streamed {
+    pub stress: usize,
+    pub q6: usize,
+    pub profiles: usize,
+    pub positions: usize,
+}
+
+/// A decimated snapshot of the sphere centres at a profile time, for a live Y–Z
+/// projection: every `every`-th sphere, in the profiles' axes (Y* = y/Lx, Z* from
+/// mid-gap over Lx), with V*x and whether it is solid-like (single precision: a
+/// picture, not a result).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct PositionsRow {
+    pub t_star: f64,
+    pub every: u32,
+    pub y_star: Vec<f32>,
+    pub z_star: Vec<f32>,
+    pub vx_star: Vec<f32>,
+    pub solid_like: Vec<bool>,
+}
+
 #[derive(Clone, Debug)]
 pub struct Outcome {
     pub summary: Summary,
@@ -297,14 +321,16 @@ pub struct Outcome {
     pub stress_analysis: Option<StressAnalysis>,
     pub q6: Vec<Q6Row>,
     pub profiles: Vec<ProfileRow>,
+    /// the latest decimated snapshot (`observe.profiles.positions`)
+    pub positions: Option<PositionsRow>,
     /// the profiles averaged over the snapshots of the window (t_star: its middle)
     pub profile_mean: Vec<ProfileRow>,
     /// (τ/τm, density) over the window
     pub free_times: Vec<(f64, f64)>,
     pub final_state: Snapshot,
-    /// the stress bins already handed to the progress callback as updates: the
-    /// rest, `stress[streamed_stress..]`, a stream has not seen
-    pub streamed_stress: usize,
+    /// what `on_progress` was handed of the stress bins, Q6 rows, profile layers
+    /// and snapshots: a stream has not seen the rest
+    pub streamed: Streamed,
 }
 
 impl Outcome {
@@ -318,10 +344,11 @@ impl Outcome {
             stress_analysis: None,
             q6: Vec::new(),
             profiles: Vec::new(),
+            positions: None,
             profile_mean: Vec::new(),
             free_times: Vec::new(),
             final_state: Snapshot::default(),
-            streamed_stress: 0,
+            streamed: Streamed::default(),
         }
     }
 }

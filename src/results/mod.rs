@@ -207,6 +207,17 @@ pub fn profile_columns() -> [&'static str; 8] {
     PROFILE_COLUMNS.map(|c| c.0)
 }
 
+/// A profile row's values in the order of `profile_columns` (none where the CSV's
+/// cell is empty), for the live stream.
+pub fn profile_values(row: &ProfileRow) -> [Option<f64>; 8] {
+    PROFILE_COLUMNS.map(|(_, value)| match value(row) {
+        Cell::Real(x) => Some(x),
+        Cell::Maybe(x) => x,
+        Cell::Count(n) => Some(n as f64),
+        Cell::Name(_) => None,
+    })
+}
+
 pub fn free_time_columns() -> [&'static str; 2] {
     FREE_TIME_COLUMNS.map(|c| c.0)
 }

@@ -47,10 +47,24 @@ async fn asset(Path(file): Path<String>) -> Response {
     }
 }
 
-/// The presets as one JSON object, in the order above.
+/// The most centres a preset's snapshots stream, for the structure view.
+const PRESET_POSITIONS: u32 = 2000;
+
+/// The presets as one JSON object, in the order above. Those with layer profiles
+/// also stream a decimated snapshot at each profile time, so the page can draw the
+/// Y–Z projection (added here: the paper's ordering spec is also the paper study's,
+/// whose cases it must not change).
 fn presets() -> String {
-    let entries: Vec<String> =
-        PRESETS.iter().map(|(name, spec)| format!("{}: {}", serde_json::json!(name), spec.trim())).collect();
+    let profiles = "\"profiles\": {";
+    let with_positions = format!("{profiles}\"positions\": {PRESET_POSITIONS}, ");
+    let entries: Vec<String> = PRESETS
+        .iter()
+        .map(|(name, spec)| {
+            let spec =
+                if spec.contains("\"positions\"") { spec.to_string() } else { spec.replace(profiles, &with_positions) };
+            format!("{}: {}", serde_json::json!(name), spec.trim())
+        })
+        .collect();
     format!("{{{}}}", entries.join(",\n"))
 }
 
@@ -68,5 +82,9 @@ mod tests {
             let parsed = JobSpec::from_json(spec).unwrap_or_else(|e| panic!("{name}: {e:?}"));
             parsed.validate(Capacity::default()).unwrap_or_else(|e| panic!("{name}: {e:?}"));
         }
+        // the paper's ordering run streams its snapshots for the structure view
+        let order = JobSpec::from_json(&all["paper-order"].to_string()).unwrap();
+        assert_eq!(order.observe.profiles.positions, Some(PRESET_POSITIONS));
+        order.validate(Capacity::default()).unwrap();
     }
 }

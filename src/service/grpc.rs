@@ -332,6 +332,30 @@ fn event(stored: &StoredEvent) -> Option<proto::JobEvent> {
             random_reference: q.random_reference,
             solid_like: q.solid_like,
         }),
+        JobEvent::Profile(batch) => {
+            let column = |name: &str| {
+                let k = batch.columns.iter().position(|c| c == name);
+                batch.rows.iter().map(|r| k.and_then(|k| r[k]).unwrap_or(f64::NAN)).collect()
+            };
+            Payload::Profile(proto::ProfileSample {
+                t_star: batch.t_star,
+                z_star: column("z_star"),
+                solid_fraction: column("solid_fraction"),
+                vx_star: column("vx_star"),
+                q6: column("q6"),
+                temperature_star: column("temperature_star"),
+                solid_like: column("solid_like"),
+                centres: column("centres"),
+            })
+        }
+        JobEvent::Positions(p) => Payload::Positions(proto::PositionsSample {
+            t_star: p.t_star,
+            every: p.every,
+            y_star: p.y_star,
+            z_star: p.z_star,
+            vx_star: p.vx_star,
+            solid_like: p.solid_like,
+        }),
         JobEvent::Status(change) => Payload::Status(proto::StatusChange {
             status: to_proto_status(change.status).into(),
             error: change.error.as_ref().map(error),

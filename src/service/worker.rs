@@ -14,7 +14,7 @@ use crate::results;
 use crate::scene::init::PackingError;
 use crate::scene::{SceneError, Snapshot};
 use crate::spec::{Capacity, InitialSpec, JobSpec};
-use crate::store::events::{JobEvent, StressBatch};
+use crate::store::events::{JobEvent, ProfileBatch, StressBatch};
 use crate::store::jobs::{Heartbeat, JobRecord, JobStatus, Store, StoreError};
 
 /// The longest a worker waits for work before it looks again (submits here ring it
@@ -284,7 +284,8 @@ impl Job<'_> {
         }
     }
 
-    /// The run's last word: its progress, the stress rows not yet streamed, its end.
+    /// The run's last word: its progress, the stress, Q6 and profile rows not yet
+    /// streamed, its end.
     fn report_end(&self, outcome: &job::Outcome, streaming: &Streaming) {
         let id = &self.record.id;
         let status = JobStatus::from(outcome.summary.status);
@@ -294,11 +295,18 @@ impl Job<'_> {
         logged(id, "set_progress", self.store.set_progress(id, self.worker, &progress));
         let code = error.map_or("", |e| e.code.as_str());
         tracing::info!(job = %id, status = status.as_str(), code, wall_seconds = progress.wall_seconds, "finished");
-        let rest = &outcome.stress[outcome.streamed_stress.min(outcome.stress.len())..];
+        let sent = outcome.streamed;
+        let rest = &outcome.stress[sent.stress.min(outcome.stress.len())..];
         let mut last_events = Vec::new();
         if !rest.is_empty() {
             last_events.push(JobEvent::Stress(StressBatch::new(rest)));
         }
+        last_events.extend(outcome.q6.iter().skip(sent.q6).map(|q| JobEvent::Q6(*q)));
+        let profiles = &outcome.profiles[sent.profiles.min(outcome.profiles.len())..];
+        last_events.extend(ProfileBatch::per_time(profiles).into_iter().map(JobEvent::Profile));
+        // the snapshot of the last profile time, if the run ended as it was taken
+        let unsent = outcome.positions.as_ref().filter(|_| outcome.profiles.len() > sent.profiles);
+        last_events.extend(unsent.map(|p| JobEvent::Positions(p.clone())));
         last_events.push(JobEvent::Progress(progress));
         self.finish(status, error, &last_events);
     }
@@ -334,6 +342,8 @@ impl Streaming {
             events.push(JobEvent::Stress(StressBatch::new(u.stress)));
         }
         events.extend(u.q6.iter().map(|q| JobEvent::Q6(*q)));
+        events.extend(ProfileBatch::per_time(u.profiles).into_iter().map(JobEvent::Profile));
+        events.extend(u.positions.map(|p| JobEvent::Positions(p.clone())));
         if self.last.elapsed().as_secs_f64() >= 0.25 {
             self.last = Instant::now();
             logged(id, "set_progress", store.set_progress(id, worker, p));

@@ -9,7 +9,7 @@ mod validate;
 
 pub use validate::{
     Capacity, FieldError, ParseError, MAX_PROFILE_BINS, MAX_PROFILE_ROWS, MAX_RANDOM_SOLID_FRACTION,
-    MAX_RANDOM_SOLID_FRACTION_WITH_WALLS, MAX_SAMPLES, MAX_SNAPSHOTS, MAX_STRESS_BINS,
+    MAX_RANDOM_SOLID_FRACTION_WITH_WALLS, MAX_SAMPLES, MAX_SNAPSHOTS, MAX_STREAMED_POSITIONS, MAX_STRESS_BINS,
 };
 
 /// A job: what to simulate, with what material, for how long, and what to measure.
@@ -416,11 +416,15 @@ pub struct ProfilesSpec {
     /// layers across the gap
     #[serde(default = "defaults::profiles_bins")]
     pub bins: u32,
+    /// the most sphere centres streamed at each profile time (every k-th sphere),
+    /// for a live Y–Z projection; none: no positions are streamed
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub positions: Option<u32>,
 }
 
 impl Default for ProfilesSpec {
     fn default() -> Self {
-        ProfilesSpec { every_t_star: defaults::profiles_every(), bins: defaults::profiles_bins() }
+        ProfilesSpec { every_t_star: defaults::profiles_every(), bins: defaults::profiles_bins(), positions: None }
     }
 }
 

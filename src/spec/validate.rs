@@ -15,6 +15,8 @@ pub const MAX_SNAPSHOTS: f64 = 1e5;
 pub const MAX_PROFILE_ROWS: f64 = 5e6;
 /// layers of one profile
 pub const MAX_PROFILE_BINS: u32 = 10_000;
+/// The most sphere centres one streamed snapshot holds (about 25 bytes each).
+pub const MAX_STREAMED_POSITIONS: u32 = 5_000;
 /// samples of the energy and temperature series
 pub const MAX_SAMPLES: f64 = 1e6;
 
@@ -161,6 +163,11 @@ impl JobSpec {
         }
         c.range("observe.profiles.every_t_star", o.profiles.every_t_star, 0.0, 1e9, true);
         at_most(c, "observe.profiles.every_t_star", o.profiles.every_t_star, t_star, MAX_SNAPSHOTS, "profiles");
+        if let Some(most) = o.profiles.positions {
+            if most == 0 || most > MAX_STREAMED_POSITIONS {
+                c.fail("observe.profiles.positions", most, format!("1 to {MAX_STREAMED_POSITIONS}, or null for none"));
+            }
+        }
         if o.profiles.bins == 0 || o.profiles.bins > MAX_PROFILE_BINS {
             c.fail("observe.profiles.bins", o.profiles.bins, format!("1 to {MAX_PROFILE_BINS}"));
         } else {
@@ -421,6 +428,8 @@ mod tests {
         assert!(errors("{}").is_empty());
         for (observe, path) in [
             (r#"{"profiles": {"bins": 0}}"#, "observe.profiles.bins"),
+            (r#"{"profiles": {"positions": 0}}"#, "observe.profiles.positions"),
+            (r#"{"profiles": {"positions": 5001}}"#, "observe.profiles.positions"),
             (r#"{"profiles": {"bins": 4294967295}}"#, "observe.profiles.bins"),
             (r#"{"profiles": {"bins": 10000, "every_t_star": 0.1}}"#, "observe.profiles.bins"),
             (r#"{"profiles": {"every_t_star": 0}}"#, "observe.profiles.every_t_star"),

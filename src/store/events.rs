@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::status::JobStatus;
-use crate::job::{ErrorReport, Progress, Q6Row};
+use crate::job::{ErrorReport, PositionsRow, ProfileRow, Progress, Q6Row};
 use crate::observe::wall_stress::StressRow;
 
 /// One event of a job's stream. Its kind is the SSE event name, its content the
@@ -15,6 +15,8 @@ pub enum JobEvent {
     Progress(Progress),
     Stress(StressBatch),
     Q6(Q6Row),
+    Profile(ProfileBatch),
+    Positions(PositionsRow),
     Status(StatusChange),
     /// the last event of a finished job
     Done(Done),
@@ -33,6 +35,29 @@ impl StressBatch {
             columns: ["t_star", "p_star_top", "p_star_bottom"].map(String::from).to_vec(),
             rows: rows.iter().map(|r| [r.t_star, r.p_star_top, r.p_star_bottom]).collect(),
         }
+    }
+}
+
+/// The layers of one profile time: rows of profiles.csv's columns after its `t_star`
+/// (null where a layer has no value), from the bottom plate up.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProfileBatch {
+    pub t_star: f64,
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<Option<f64>>>,
+}
+
+impl ProfileBatch {
+    /// One batch per profile time of `rows` (a run's layers, time after time).
+    pub fn per_time(rows: &[ProfileRow]) -> Vec<ProfileBatch> {
+        let columns: Vec<String> = crate::results::profile_columns()[1..].iter().map(|c| c.to_string()).collect();
+        rows.chunk_by(|a, b| a.t_star == b.t_star)
+            .map(|layers| ProfileBatch {
+                t_star: layers[0].t_star,
+                columns: columns.clone(),
+                rows: layers.iter().map(|l| crate::results::profile_values(l)[1..].to_vec()).collect(),
+            })
+            .collect()
     }
 }
 
@@ -67,6 +92,8 @@ impl JobEvent {
             JobEvent::Progress(_) => "progress",
             JobEvent::Stress(_) => "stress",
             JobEvent::Q6(_) => "q6",
+            JobEvent::Profile(_) => "profile",
+            JobEvent::Positions(_) => "positions",
             JobEvent::Status(_) => "status",
             JobEvent::Done(_) => "done",
         }
@@ -78,6 +105,8 @@ impl JobEvent {
             JobEvent::Progress(p) => serde_json::to_string(p),
             JobEvent::Stress(s) => serde_json::to_string(s),
             JobEvent::Q6(q) => serde_json::to_string(q),
+            JobEvent::Profile(p) => serde_json::to_string(p),
+            JobEvent::Positions(p) => serde_json::to_string(p),
             JobEvent::Status(s) => serde_json::to_string(s),
             JobEvent::Done(d) => serde_json::to_string(d),
         };
@@ -93,6 +122,8 @@ impl JobEvent {
             "progress" => serde_json::from_str(data).ok().map(JobEvent::Progress),
             "stress" => serde_json::from_str(data).ok().map(JobEvent::Stress),
             "q6" => serde_json::from_str(data).ok().map(JobEvent::Q6),
+            "profile" => serde_json::from_str(data).ok().map(JobEvent::Profile),
+            "positions" => serde_json::from_str(data).ok().map(JobEvent::Positions),
             "status" => serde_json::from_str(data).ok().map(JobEvent::Status),
             "done" => serde_json::from_str(data).ok().map(JobEvent::Done),
             _ => None,
@@ -132,6 +163,19 @@ mod tests {
                 random_reference: Some(0.1),
                 solid_like: Some(0.25),
             }),
+            JobEvent::Profile(ProfileBatch {
+                t_star: 2.0,
+                columns: vec!["z_star".into(), "vx_star".into()],
+                rows: vec![vec![Some(-0.25), None], vec![Some(0.0), Some(0.5)]],
+            }),
+            JobEvent::Positions(PositionsRow {
+                t_star: 2.0,
+                every: 3,
+                y_star: vec![0.1],
+                z_star: vec![-0.2],
+                vx_star: vec![0.75],
+                solid_like: vec![true],
+            }),
             JobEvent::Status(failed),
             StatusChange::queued_because("server stopped"),
             JobEvent::Done(Done {}),
@@ -141,5 +185,30 @@ mod tests {
         }
         assert_eq!(StatusChange::to(JobStatus::Running).data(), r#"{"status":"running"}"#);
         assert_eq!(JobEvent::decode("sparkle", "{}"), None);
+    }
+
+    /// A run's layers, time after time, make one batch per time with profiles.csv's
+    /// columns after t_star, each row the CSV's values.
+    #[test]
+    fn profile_batches_split_by_time_with_the_csvs_columns() {
+        let layer = |t_star: f64, z_star: f64, vx_star: Option<f64>| ProfileRow {
+            t_star,
+            z_star,
+            solid_fraction: 0.5,
+            vx_star,
+            temperature_star: None,
+            q6: Some(0.4),
+            solid_like: Some(0.25),
+            centres: 3.0,
+        };
+        let rows = [layer(0.0, -0.1, None), layer(0.0, 0.1, Some(0.5)), layer(5.0, -0.1, Some(-0.5))];
+        let batches = ProfileBatch::per_time(&rows);
+        assert_eq!(batches.len(), 2);
+        assert_eq!((batches[0].t_star, batches[0].rows.len(), batches[1].rows.len()), (0.0, 2, 1));
+        assert_eq!(batches[0].columns, crate::results::profile_columns()[1..]);
+        let vx = batches[0].columns.iter().position(|c| c == "vx_star").unwrap();
+        assert_eq!((batches[0].rows[0][vx], batches[0].rows[1][vx]), (None, Some(0.5)));
+        assert_eq!(batches[1].rows[0], [Some(-0.1), Some(0.5), Some(-0.5), Some(0.4), None, Some(0.25), Some(3.0)]);
+        assert!(ProfileBatch::per_time(&[]).is_empty());
     }
 }

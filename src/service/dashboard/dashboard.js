@@ -10,6 +10,10 @@ const state = {
   stream: null,
   stress: [[], [], []],
   q6: [[], []],
+  // the latest layer profiles and decimated snapshot, and how many profiles came
+  layers: null,
+  positions: null,
+  profiles: 0,
   dirty: false,
   done: false,
   sweep: null,
@@ -200,7 +204,9 @@ async function validate() {
 // from the last event id after a dropped connection
 function watch(id) {
   if (state.stream) state.stream.abort();
-  Object.assign(state, { job: id, stress: [[], [], []], q6: [[], []], dirty: true, done: false });
+  Object.assign(state, { job: id, stress: [[], [], []], q6: [[], []], layers: null, positions: null, profiles: 0, dirty: true, done: false });
+  $("profile-time").textContent = "none yet";
+  $("positions-time").textContent = "none: set observe.profiles.positions";
   $("job-id").textContent = id;
   // the job's own address: a link to /#job-… opens it with its plots
   if (location.hash !== "#" + id) history.replaceState(null, "", "#" + id);
@@ -261,6 +267,13 @@ function handle(kind, data) {
   } else if (kind === "q6") {
     state.q6[0].push(data.t_star); state.q6[1].push(data.q6);
     state.dirty = true;
+  } else if (kind === "profile") {
+    state.layers = data;
+    state.profiles += 1;
+    state.dirty = true;
+  } else if (kind === "positions") {
+    state.positions = data;
+    state.dirty = true;
   } else if (kind === "progress") {
     const eta = data.eta_seconds == null ? "" : ` · ETA ${data.eta_seconds.toFixed(0)} s`;
     const t = data.t_star == null ? `t ${data.t.toPrecision(4)}` : `t* ${data.t_star.toFixed(3)}`;
@@ -294,6 +307,44 @@ async function showFinal(id) {
     $("final").hidden = false;
     $("scalogram").src = URL.createObjectURL(await png.blob());
   }
+  showFiles(id);
+}
+
+// A finished job's figures (the PNGs it wrote, fetched with the token) and links to
+// every result file.
+async function showFiles(id) {
+  const r = await api(`v1/jobs/${id}/files`);
+  if (!r.ok || state.job !== id) return;
+  $("final").hidden = false;
+  const blob = async (name) => URL.createObjectURL(await (await fetch(`v1/jobs/${id}/results/${name}`, { headers: authHeaders() })).blob());
+  const figures = r.body.files.filter((f) => f.kind === "figure" && f.name !== "wavelet.png");
+  $("figures").replaceChildren(...await Promise.all(figures.map(async (f) => {
+    const figure = document.createElement("figure");
+    const img = document.createElement("img");
+    img.alt = f.name;
+    img.src = await blob(f.name);
+    const caption = document.createElement("figcaption");
+    caption.textContent = f.name;
+    figure.append(img, caption);
+    return figure;
+  })));
+  $("files").replaceChildren(...r.body.files.map((f) => {
+    const li = document.createElement("li");
+    const a = document.createElement("a");
+    a.href = `v1/jobs/${id}/results/${f.name}`;
+    a.textContent = f.name;
+    a.download = f.name;
+    // the link carries no token: fetch the file with it, then hand the bytes over
+    a.addEventListener("click", async (e) => {
+      e.preventDefault();
+      const save = document.createElement("a");
+      save.href = await blob(f.name);
+      save.download = f.name;
+      save.click();
+    });
+    li.append(a, ` ${f.kind}, ${f.bytes.toLocaleString()} bytes`);
+    return li;
+  }));
 }
 
 // ---- plots
@@ -339,6 +390,80 @@ function draw() {
   ], [{ label: "P*" }, { label: "probability density" }]).setData(pdf(state.stress[1], state.stress[2], 60));
   $("stress-count").textContent = state.stress[0].length;
   $("q6-count").textContent = state.q6[0].length;
+  drawLayers();
+  drawProjection();
+}
+
+// the latest profile event's layers: φ and Q6 on one scale, V*x on the other
+function drawLayers() {
+  const p = state.layers;
+  if (!p) return;
+  const column = (name) => { const k = p.columns.indexOf(name); return p.rows.map((r) => r[k]); };
+  ensurePlot("layers", "plot-layers", [
+    { label: "Z*" },
+    { label: "solid fraction", stroke: "#2a9d8f", scale: "phi" },
+    { label: "V*x", stroke: "#e76f51", scale: "v" },
+    { label: "Q6", stroke: "#264653", scale: "phi" },
+  ], [{ label: "Z* = z/Lx (from mid-gap)" }, { scale: "phi", label: "φ, Q6 (dimensionless)" }, { scale: "v", side: 1, label: "V*x = vx/U" }])
+    .setData([column("z_star"), column("solid_fraction"), column("vx_star"), column("q6")]);
+  $("profile-time").textContent = `t* = ${p.t_star.toFixed(2)}, ${p.rows.length} layers, profile ${state.profiles}`;
+}
+
+// V*x from −1 (blue) through 0 (white) to +1 (red)
+function velocityColour(v) {
+  const f = Math.max(-1, Math.min(1, v));
+  const [r, g, b] = f >= 0 ? [255, 255 * (1 - f), 255 * (1 - f)] : [255 * (1 + f), 255 * (1 + f), 255];
+  return `rgb(${Math.round(r)}, ${Math.round(g)}, ${Math.round(b)})`;
+}
+
+// The snapshot's centres in the Y–Z plane (the paper's fig. 3): Y* = y/Lx across,
+// Z* up, each dot coloured by V*x or by whether it is solid-like.
+function drawProjection() {
+  const s = state.positions;
+  const canvas = $("projection");
+  const g = canvas.getContext("2d");
+  g.clearRect(0, 0, canvas.width, canvas.height);
+  if (!s) return;
+  const [left, bottom, top, right] = [56, 58, 8, 12];
+  const zs = s.z_star, ys = s.y_star;
+  let [zlo, zhi] = [Math.min(...zs), Math.max(...zs)];
+  const margin = 0.02 * (zhi - zlo || 1);
+  [zlo, zhi] = [zlo - margin, zhi + margin];
+  const ylo = 0, yhi = Math.max(1, ...ys);
+  // one scale for both axes: the cell as it is, its layers undistorted
+  const scale = Math.min((canvas.width - left - right) / (yhi - ylo), (canvas.height - top - bottom) / (zhi - zlo));
+  const [w, h] = [scale * (yhi - ylo), scale * (zhi - zlo)];
+  const px = (y) => left + scale * (y - ylo);
+  const pz = (z) => top + h - scale * (z - zlo);
+  const tick = (x) => (Math.abs(x) < 5e-4 ? 0 : x).toFixed(3);
+  const bySolid = $("colour-by").value === "solid";
+  for (let k = 0; k < zs.length; k++) {
+    g.fillStyle = bySolid ? (s.solid_like[k] ? "#1d3557" : "#c9ccd1") : velocityColour(s.vx_star[k]);
+    g.beginPath();
+    g.arc(px(ys[k]), pz(zs[k]), 2.6, 0, 2 * Math.PI);
+    g.fill();
+  }
+  g.strokeStyle = "#888";
+  g.strokeRect(left, top, w, h);
+  g.fillStyle = "#333";
+  g.font = "12px system-ui";
+  g.textAlign = "center";
+  for (const y of [ylo, (ylo + yhi) / 2, yhi]) g.fillText(y.toFixed(2), px(y), top + h + 14);
+  g.fillText("Y* = y/Lx", left + w / 2, top + h + 32);
+  g.textAlign = "right";
+  for (const z of [zlo, (zlo + zhi) / 2, zhi]) g.fillText(tick(z), left - 4, pz(z) + 4);
+  g.save();
+  g.translate(12, top + h / 2);
+  g.rotate(-Math.PI / 2);
+  g.textAlign = "center";
+  g.fillText("Z* = z/Lx", 0, 0);
+  g.restore();
+  g.textAlign = "left";
+  const legend = bySolid ? "dark: solid-like, grey: fluid" : "V*x = vx/U: blue −1, white 0, red +1";
+  g.fillText(legend, left, top + h + 50);
+  $("positions-time").textContent = `t* = ${s.t_star.toFixed(2)}, ${zs.length} centres, 1 in ${s.every}`;
+  const solid = s.solid_like.filter(Boolean).length;
+  window.granflow.projection = { t_star: s.t_star, drawn: zs.length, solid_like: solid / zs.length };
 }
 
 // ---- sweeps: the spec above as the base, a table of the points, and a heat map of
@@ -482,6 +607,7 @@ $("submit").addEventListener("click", submit);
 $("validate").addEventListener("click", validate);
 $("submit-sweep").addEventListener("click", submitSweep);
 for (const id of ["heat-value", "heat-x", "heat-y"]) $(id).addEventListener("change", drawHeatmap);
+$("colour-by").addEventListener("change", drawProjection);
 $("cancel").addEventListener("click", () => state.job && api(`v1/jobs/${state.job}/cancel`, { method: "POST" }));
 setInterval(draw, 250);
 setInterval(refreshJobs, 2000);
