@@ -340,6 +340,59 @@ async fn event_stream_replays_and_resumes_without_gaps() {
     }
 }
 
+/// A job that restarts from one not yet finished is accepted as `waiting`, runs
+/// once that one has succeeded (a chain of three on one worker, each from the
+/// state its start left), and fails with `dependency_failed` when its start is
+/// canceled; a restart from a failed or canceled job is refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_waits_for_the_job_it_restarts_from() {
+    let server = start(&data_dir("chain"), 1).await;
+    let client = reqwest::Client::new();
+    let jobs = format!("{}/v1/jobs", server.http);
+    let submit = |spec: Value| {
+        let (client, jobs) = (client.clone(), jobs.clone());
+        async move {
+            let r = client.post(&jobs).json(&spec).send().await.unwrap();
+            assert_eq!(r.status(), 202);
+            r.json::<Value>().await.unwrap()
+        }
+    };
+    let after = |id: &Value, t_star: f64| {
+        let mut spec = small_couette(t_star, json!({}));
+        spec["scene"]["initial"] = json!({"kind": "restart", "job": id});
+        spec
+    };
+    let first = submit(small_couette(20.0, json!({}))).await;
+    let second = submit(after(&first["id"], 2.0)).await;
+    let third = submit(after(&second["id"], 2.0)).await;
+    assert_eq!((second["status"].as_str(), third["status"].as_str()), (Some("waiting"), Some("waiting")));
+    let url = |job: &Value| format!("{jobs}/{}", job["id"].as_str().unwrap());
+    let done = wait_for(&client, &url(&third), |s| s == "succeeded" || s == "failed").await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    let summary = |job: &Value| {
+        let (client, u) = (client.clone(), url(job));
+        async move { client.get(format!("{u}/results")).send().await.unwrap().json::<Value>().await.unwrap() }
+    };
+    for job in [&second, &third] {
+        let s = summary(job).await;
+        assert_eq!((s["status"].as_str(), s["t_star"].as_f64()), (Some("succeeded"), Some(2.0)), "{s}");
+    }
+    // the second's log says when and why it was queued
+    let log = client.get(format!("{}/events", url(&second))).send().await.unwrap().text().await.unwrap();
+    let reason = format!("job {}, its start, succeeded", first["id"].as_str().unwrap());
+    assert!(log.contains(&reason), "{log}");
+
+    // a start that is canceled fails the job waiting for it
+    let long = submit(small_couette(5000.0, json!({}))).await;
+    let waiting = submit(after(&long["id"], 1.0)).await;
+    assert_eq!(waiting["status"], "waiting");
+    client.post(format!("{}/cancel", url(&long))).send().await.unwrap();
+    let failed = wait_for(&client, &url(&waiting), |s| s == "failed").await;
+    assert_eq!(failed["error"]["code"], "dependency_failed", "{failed}");
+    let refused = client.post(&jobs).json(&after(&long["id"], 1.0)).send().await.unwrap();
+    assert_eq!(refused.status(), 422, "a canceled job is no start");
+}
+
 /// What a browser would send for a page of another origin is refused as 403
 /// `forbidden`, and nothing is queued: a POST whose `Origin` is another site's (a
 /// text/plain body, as a `no-cors` fetch sends it), a cancel by form, and on this

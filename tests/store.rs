@@ -260,6 +260,99 @@ fn an_append_wakes_subscribers(store: &dyn Store) {
     }
 }
 
+/// A spec that restarts from job `id`.
+fn restart_of(id: &str) -> serde_json::Value {
+    json!({"scene": {"initial": {"kind": "restart", "job": id}}})
+}
+
+fn status_of(store: &dyn Store, id: &str) -> JobStatus {
+    store.get(id).unwrap().unwrap().status
+}
+
+/// The last status event of a job's log.
+fn last_change(store: &dyn Store, id: &str) -> StatusChange {
+    let log = store.events_after(id, 0, 100).unwrap();
+    log.iter()
+        .rev()
+        .find_map(|e| match JobEvent::decode(&e.kind, &e.data) {
+            Some(JobEvent::Status(change)) => Some(change),
+            _ => None,
+        })
+        .expect("a status event")
+}
+
+/// A chain of three: each job waits until the one it restarts from succeeds, then
+/// is queued (its log says why); a claim never hands out a waiting job; a job that
+/// restarts from one that has succeeded is queued at once.
+fn a_chain_runs_in_order(store: &dyn Store) {
+    let a = store.insert(&json!({}), None).unwrap().0;
+    let b = store.insert(&restart_of(&a.id), None).unwrap().0;
+    let c = store.insert(&restart_of(&b.id), None).unwrap().0;
+    assert_eq!((a.status, b.status, c.status), (JobStatus::Queued, JobStatus::Waiting, JobStatus::Waiting));
+    assert_eq!(store.claim("w", LONG).unwrap().unwrap().id, a.id);
+    assert!(store.claim("w", LONG).unwrap().is_none(), "only waiting jobs are left");
+    store.finish(&a.id, "w", JobStatus::Succeeded, None, &[]).unwrap();
+    assert_eq!((status_of(store, &b.id), status_of(store, &c.id)), (JobStatus::Queued, JobStatus::Waiting));
+    assert!(last_change(store, &b.id).reason.unwrap().contains(&a.id));
+    assert_eq!(store.claim("w", LONG).unwrap().unwrap().id, b.id);
+    store.finish(&b.id, "w", JobStatus::Succeeded, None, &[]).unwrap();
+    assert_eq!(store.claim("w", LONG).unwrap().unwrap().id, c.id);
+    store.finish(&c.id, "w", JobStatus::Succeeded, None, &[]).unwrap();
+    let d = store.insert(&restart_of(&c.id), None).unwrap().0;
+    assert_eq!(d.status, JobStatus::Queued);
+    let (counts, _) = store.counts().unwrap();
+    assert_eq!(counts.iter().find(|(s, _)| *s == JobStatus::Waiting).map_or(0, |(_, n)| *n), 0);
+}
+
+/// A start job that fails fails the jobs waiting for it with `dependency_failed`
+/// naming it, and theirs naming them; each of their logs ends.
+fn a_failed_start_fails_its_dependents(store: &dyn Store) {
+    let a = store.insert(&json!({}), None).unwrap().0.id;
+    let b = store.insert(&restart_of(&a), None).unwrap().0.id;
+    let c = store.insert(&restart_of(&b), None).unwrap().0.id;
+    let sweep = store.insert_sweep(&json!({}), &[restart_of(&a), json!({})]).unwrap().1;
+    assert_eq!((status_of(store, &sweep[0]), status_of(store, &sweep[1])), (JobStatus::Waiting, JobStatus::Queued));
+    store.claim("w", LONG).unwrap().unwrap();
+    let error = granflow::job::ErrorReport { code: "stalled".into(), message: "m".into() };
+    store.finish(&a, "w", JobStatus::Failed, Some(&error), &[]).unwrap();
+    for (job, start) in [(&b, &a), (&c, &b), (&sweep[0], &a)] {
+        let record = store.get(job).unwrap().unwrap();
+        let e = record.error.unwrap();
+        assert_eq!((record.status, e.code.as_str()), (JobStatus::Failed, "dependency_failed"), "{job}");
+        assert!(e.message.contains(start.as_str()) && e.message.contains("failed"), "{}", e.message);
+        assert!(store.has_ended(job).unwrap());
+    }
+    assert_eq!(status_of(store, &sweep[1]), JobStatus::Queued, "a point that restarts from nothing runs");
+}
+
+/// Canceling the middle of a chain cancels it at once and fails the job after it;
+/// the first runs on.
+fn canceling_the_middle_of_a_chain(store: &dyn Store) {
+    let a = store.insert(&json!({}), None).unwrap().0.id;
+    let b = store.insert(&restart_of(&a), None).unwrap().0.id;
+    let c = store.insert(&restart_of(&b), None).unwrap().0.id;
+    assert!(store.cancel(&b).unwrap(), "a waiting job is canceled at once");
+    assert_eq!(status_of(store, &b), JobStatus::Canceled);
+    let e = store.get(&c).unwrap().unwrap().error.unwrap();
+    assert!(e.code == "dependency_failed" && e.message.contains(&b) && e.message.contains("canceled"), "{e:?}");
+    assert_eq!(store.claim("w", LONG).unwrap().unwrap().id, a);
+    store.finish(&a, "w", JobStatus::Succeeded, None, &[]).unwrap();
+    assert!(store.claim("w", LONG).unwrap().is_none());
+}
+
+/// The start job's worker dies: it is claimed again once its lease runs out, and
+/// the job after it waits through the rerun, queued when it succeeds.
+fn a_crashed_start_keeps_its_dependents_waiting(store: &dyn Store) {
+    let a = store.insert(&json!({}), None).unwrap().0.id;
+    let b = store.insert(&restart_of(&a), None).unwrap().0.id;
+    store.claim("dies", Duration::from_millis(100)).unwrap().unwrap();
+    std::thread::sleep(Duration::from_millis(250));
+    assert_eq!(store.claim("second", LONG).unwrap().unwrap().id, a, "the crashed start runs again");
+    assert_eq!(status_of(store, &b), JobStatus::Waiting);
+    store.finish(&a, "second", JobStatus::Succeeded, None, &[]).unwrap();
+    assert_eq!(store.claim("third", LONG).unwrap().unwrap().id, b);
+}
+
 fn sqlite(name: &str) -> Arc<dyn Store> {
     let dir = std::env::temp_dir().join(format!("granflow-store-suite-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -292,6 +385,10 @@ macro_rules! on_both {
 }
 
 on_both! {
+    a_chain_runs_in_order: plain,
+    a_failed_start_fails_its_dependents: plain,
+    canceling_the_middle_of_a_chain: plain,
+    a_crashed_start_keeps_its_dependents_waiting: plain,
     ids_are_never_reused: plain,
     one_idempotency_key_makes_one_job: shared,
     counts_and_lists: plain,

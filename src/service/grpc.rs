@@ -271,6 +271,7 @@ fn sweep(record: &super::sweeps::SweepRecord) -> proto::Sweep {
 
 fn to_proto_status(status: JobStatus) -> proto::JobStatus {
     match status {
+        JobStatus::Waiting => proto::JobStatus::Waiting,
         JobStatus::Queued => proto::JobStatus::Queued,
         JobStatus::Running => proto::JobStatus::Running,
         JobStatus::Succeeded => proto::JobStatus::Succeeded,
@@ -282,6 +283,7 @@ fn to_proto_status(status: JobStatus) -> proto::JobStatus {
 fn from_proto_status(status: proto::JobStatus) -> Option<JobStatus> {
     match status {
         proto::JobStatus::Unspecified => None,
+        proto::JobStatus::Waiting => Some(JobStatus::Waiting),
         proto::JobStatus::Queued => Some(JobStatus::Queued),
         proto::JobStatus::Running => Some(JobStatus::Running),
         proto::JobStatus::Succeeded => Some(JobStatus::Succeeded),

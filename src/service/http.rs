@@ -225,7 +225,7 @@ async fn list(State(s): Shared, Query(q): Query<ListQuery>) -> Result<Response, 
     let names = q.status.as_deref().unwrap_or("").split(',').filter(|n| !n.is_empty());
     let statuses =
         names.map(|n| JobStatus::parse(n).ok_or(n)).collect::<Result<Vec<JobStatus>, &str>>().map_err(|n| {
-            let allowed = "a comma-separated list of queued, running, succeeded, failed, canceled".into();
+            let allowed = "a comma-separated list of waiting, queued, running, succeeded, failed, canceled".into();
             ServiceError::Invalid(vec![FieldError { path: "status".into(), value: json!(n), allowed }])
         })?;
     let limit = q.limit.unwrap_or(50).clamp(1, 1000);

@@ -171,8 +171,10 @@ impl Service {
         Ok(record)
     }
 
-    /// A restart names a finished job of this store, never a file, whose final
-    /// state fits the spec's scene (its particles, its box, its plates).
+    /// A restart names a job of this store, never a file: one that succeeded, whose
+    /// final state fits the spec's scene (its particles, its box, its plates), or
+    /// one that may still succeed (waiting, queued, running), which the new job waits
+    /// for; its state is checked when the new job runs.
     fn check_restart(&self, spec: &JobSpec, derived: &crate::scene::Derived) -> Result<(), ServiceError> {
         let InitialSpec::Restart { job, path, .. } = &spec.scene.initial else { return Ok(()) };
         let invalid = |value: serde_json::Value, allowed: &str| {
@@ -182,10 +184,20 @@ impl Service {
             return Err(invalid(serde_json::json!(path), "a job id (\"job\"): the service reads no file paths"));
         }
         let id = job.as_deref().unwrap_or("");
-        let finished = self.store.get(id)?.is_some_and(|r| r.status.finished());
-        let ready = finished && self.store.result(id, "final_state.xyz")?.is_some();
-        if !ready || id.contains('/') || id.starts_with('.') {
-            return Err(invalid(serde_json::json!(id), "the id of a finished job of this server"));
+        let allowed = "the id of a job of this server that has succeeded, or that is waiting, queued or running";
+        let status = self.store.get(id)?.map(|r| r.status);
+        if id.contains('/')
+            || id.starts_with('.')
+            || !status.is_some_and(|s| !s.finished() || s == JobStatus::Succeeded)
+        {
+            return Err(invalid(serde_json::json!(id), allowed));
+        }
+        if status != Some(JobStatus::Succeeded) {
+            // the job waits for its start, whose state is checked when it runs
+            return Ok(());
+        }
+        if self.store.result(id, "final_state.xyz")?.is_none() {
+            return Err(invalid(serde_json::json!(id), allowed));
         }
         let bytes = self.store.result(id, "final_state.xyz")?.unwrap_or_default();
         let state = results::read_extended_xyz(&String::from_utf8_lossy(&bytes))
@@ -203,7 +215,7 @@ impl Service {
 
     /// The one check of a spec for every door (submit and validate, HTTP and gRPC):
     /// it parses, every value is in range, the scene can be built from it, and a
-    /// restart names a finished job of this server.
+    /// restart names a job of this server that has succeeded or may still.
     fn checked(&self, body: &str) -> Result<(JobSpec, crate::scene::Derived), ServiceError> {
         let mut spec = JobSpec::from_json(body)?;
         let derived = crate::scene::derive(&spec, self.capacity).map_err(ServiceError::Invalid)?;

@@ -87,6 +87,22 @@ impl StoredEvent {
     }
 }
 
+/// The job a spec restarts from (`scene.initial.job`), as the stores read it: a job
+/// whose start has not succeeded yet waits for it.
+pub fn start_job(spec: &serde_json::Value) -> Option<&str> {
+    let initial = &spec["scene"]["initial"];
+    (initial["kind"] == "restart").then(|| initial["job"].as_str()).flatten()
+}
+
+/// The status a new job starts in, from its start job's (none: no start job, or one
+/// that does not exist): waiting while that may still succeed.
+pub fn first_status(start: Option<JobStatus>) -> JobStatus {
+    match start {
+        Some(JobStatus::Waiting | JobStatus::Queued | JobStatus::Running) => JobStatus::Waiting,
+        _ => JobStatus::Queued,
+    }
+}
+
 /// Crashes (leases that ran out) a job may be running at before it is failed
 /// instead of run again.
 pub const MAX_CRASHES: u32 = 3;
@@ -104,8 +120,9 @@ pub enum Heartbeat {
 /// blocking threads. Writes of a running job's worker name it (`worker`) and fail
 /// with `LeaseLost` once another may hold the job.
 pub trait Store: Send + Sync {
-    /// Adds a queued job and returns its record, and true; or, when a job already
-    /// holds `idempotency_key`, returns that one, and false.
+    /// Adds a job and returns its record, and true; or, when a job already holds
+    /// `idempotency_key`, returns that one, and false. A job that restarts from a job
+    /// not yet succeeded (`start_job`) is `waiting` until that one ends; else queued.
     fn insert(&self, spec: &serde_json::Value, idempotency_key: Option<&str>) -> Result<(JobRecord, bool), StoreError>;
     fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError>;
     /// How many jobs each status has, and the events per second of the running ones.
@@ -117,7 +134,8 @@ pub trait Store: Send + Sync {
     /// space even where the database cannot record the delete).
     fn delete(&self, id: &str) -> Result<(), StoreError>;
 
-    /// Adds a sweep and one queued job per point, all or none; returns the sweep's id
+    /// Adds a sweep and one job per point (queued, or waiting as `insert`'s), all or
+    /// none; returns the sweep's id
     /// and its jobs' ids in the points' order.
     fn insert_sweep(
         &self,

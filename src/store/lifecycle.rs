@@ -22,6 +22,8 @@ pub(super) trait JobTx {
     fn set_ended(&mut self, id: &str, status: JobStatus, error: Option<&str>) -> Result<(), StoreError>;
     /// the job's status, locked until the transaction ends where the database can
     fn status(&mut self, id: &str) -> Result<Option<JobStatus>, StoreError>;
+    /// the waiting jobs that restart from `id`, oldest first
+    fn dependents(&mut self, id: &str) -> Result<Vec<String>, StoreError>;
     fn request_cancel(&mut self, id: &str) -> Result<(), StoreError>;
     fn record(&mut self, id: &str) -> Result<JobRecord, StoreError>;
     /// the job's last event: its seq, kind and data
@@ -82,7 +84,8 @@ fn start_attempt(tx: &mut impl JobTx, id: &str) -> Result<(), StoreError> {
 }
 
 /// Ends a job: its status and error, then the last events, the status change and
-/// `done`.
+/// `done`. The jobs waiting for it are queued if it succeeded, and fail otherwise
+/// (and theirs with them).
 pub(super) fn finish(
     tx: &mut impl JobTx,
     id: &str,
@@ -93,7 +96,24 @@ pub(super) fn finish(
     tx.set_ended(id, status, error.and_then(|e| serde_json::to_string(e).ok()).as_deref())?;
     let change = JobEvent::Status(StatusChange { status, error: error.cloned(), reason: None });
     let events: Vec<JobEvent> = last_events.iter().cloned().chain([change, JobEvent::Done(Done {})]).collect();
-    append(tx, id, &events)
+    append(tx, id, &events)?;
+    for dependent in tx.dependents(id)? {
+        if status == JobStatus::Succeeded {
+            tx.set_queued(&dependent)?;
+            append(tx, &dependent, &[StatusChange::queued_because(&format!("job {id}, its start, succeeded"))])?;
+        } else {
+            finish(tx, &dependent, JobStatus::Failed, Some(&start_failed(id, status)), &[])?;
+        }
+    }
+    Ok(())
+}
+
+/// The error of a job whose start job ended without succeeding.
+pub(super) fn start_failed(start: &str, status: JobStatus) -> ErrorReport {
+    ErrorReport {
+        code: "dependency_failed".into(),
+        message: format!("job {start}, the job it restarts from, {}: it has no state to start from", status.as_str()),
+    }
 }
 
 /// Fails a job that was running at its `MAX_CRASHES`th crash (it may be their
@@ -127,11 +147,11 @@ pub(super) fn claim(
     Ok(None)
 }
 
-/// Cancels a queued job at once (true); a running one is asked to stop at its next
-/// heartbeat (false), an ended one is left as it is.
+/// Cancels a waiting or queued job at once (true); a running one is asked to stop
+/// at its next heartbeat (false), an ended one is left as it is.
 pub(super) fn cancel(tx: &mut impl JobTx, id: &str) -> Result<bool, StoreError> {
     match tx.status(id)? {
-        Some(JobStatus::Queued) => {
+        Some(JobStatus::Waiting | JobStatus::Queued) => {
             finish(tx, id, JobStatus::Canceled, None, &[])?;
             Ok(true)
         }

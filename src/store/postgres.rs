@@ -15,7 +15,9 @@ use postgres::{GenericClient, NoTls, Row, Transaction};
 use r2d2_postgres::PostgresConnectionManager;
 
 use super::events::JobEvent;
-use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, RECORD};
+use super::jobs::{
+    first_status, start_job, Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, RECORD,
+};
 use super::lifecycle::{self, JobTx};
 use crate::job::{ErrorReport, Progress};
 
@@ -58,6 +60,9 @@ const MIGRATIONS: &[&str] = &[
         id TEXT UNIQUE NOT NULL,
         spec TEXT NOT NULL
     );",
+    // 2: the job a job restarts from, which it waits for
+    "ALTER TABLE jobs ADD COLUMN parent TEXT;
+    CREATE INDEX jobs_by_parent ON jobs (parent) WHERE parent IS NOT NULL;",
 ];
 
 /// Channels of NOTIFY: events appended (streams wake), work to claim (workers wake).
@@ -223,21 +228,31 @@ fn record(r: &Row) -> JobRecord {
     JobRecord::from_columns(r.get(0), r.get(1), r.get(2), r.get(3), r.get(4))
 }
 
+/// Adds a job, queued or waiting for its start job (whose row is locked, so its end
+/// and this insert come one after the other), and returns its id and status; none
+/// when a job already holds the idempotency key.
 fn insert_job(
     tx: &mut Transaction,
     spec: &serde_json::Value,
     idempotency_key: Option<&str>,
     point: Option<(&str, usize)>,
-) -> Result<Option<String>, postgres::Error> {
+) -> Result<Option<(String, JobStatus)>, postgres::Error> {
+    let parent = start_job(spec);
+    let start = match parent {
+        Some(p) => tx.query_opt("SELECT status FROM jobs WHERE id = $1 FOR SHARE", &[&p])?,
+        None => None,
+    };
+    let status = first_status(start.and_then(|r| JobStatus::parse(r.get(0))));
     let seq: i64 = tx.query_one("SELECT nextval(pg_get_serial_sequence('jobs', 'seq'))", &[])?.get(0);
     let id = format!("job-{seq:08}");
     let (sweep, point) = (point.map(|p| p.0), point.map(|p| p.1 as i32));
     let inserted = tx.execute(
-        "INSERT INTO jobs (seq, id, status, spec, idempotency_key, sweep, point) VALUES ($1, $2, 'queued', $3, $4, $5, $6)
+        "INSERT INTO jobs (seq, id, status, spec, idempotency_key, sweep, point, parent)
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8)
          ON CONFLICT (idempotency_key) DO NOTHING",
-        &[&seq, &id, &spec.to_string(), &idempotency_key, &sweep, &point],
+        &[&seq, &id, &status.as_str(), &spec.to_string(), &idempotency_key, &sweep, &point, &parent],
     )?;
-    Ok((inserted == 1).then_some(id))
+    Ok((inserted == 1).then_some((id, status)))
 }
 
 /// PostgreSQL's statements of a job's lifecycle: rows locked as they are read, so
@@ -289,6 +304,12 @@ impl JobTx for Transaction<'_> {
         Ok(row.and_then(|r| JobStatus::parse(r.get(0))))
     }
 
+    fn dependents(&mut self, id: &str) -> Result<Vec<String>, StoreError> {
+        let rows =
+            self.query("SELECT id FROM jobs WHERE parent = $1 AND status = 'waiting' ORDER BY seq FOR UPDATE", &[&id])?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
+
     fn request_cancel(&mut self, id: &str) -> Result<(), StoreError> {
         self.execute("UPDATE jobs SET cancel_requested = TRUE WHERE id = $1", &[&id])?;
         Ok(())
@@ -335,14 +356,14 @@ impl Store for PostgresStore {
     fn insert(&self, spec: &serde_json::Value, idempotency_key: Option<&str>) -> Result<(JobRecord, bool), StoreError> {
         let mut client = self.client()?;
         let mut tx = client.transaction()?;
-        let Some(id) = insert_job(&mut tx, spec, idempotency_key, None)? else {
+        let Some((id, status)) = insert_job(&mut tx, spec, idempotency_key, None)? else {
             drop(tx);
             let row = client.query_one(&format!("{RECORD} WHERE idempotency_key = $1"), &[&idempotency_key])?;
             return Ok((record(&row), false));
         };
         notify(&mut tx, WORK)?;
         tx.commit()?;
-        Ok((JobRecord { id, status: JobStatus::Queued, spec: spec.clone(), progress: None, error: None }, true))
+        Ok((JobRecord { id, status, spec: spec.clone(), progress: None, error: None }, true))
     }
 
     fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
@@ -397,7 +418,7 @@ impl Store for PostgresStore {
         tx.execute("INSERT INTO sweeps (seq, id, spec) VALUES ($1, $2, $3)", &[&seq, &id, &sweep.to_string()])?;
         let mut jobs = Vec::with_capacity(points.len());
         for (k, spec) in points.iter().enumerate() {
-            jobs.extend(insert_job(&mut tx, spec, None, Some((&id, k)))?);
+            jobs.extend(insert_job(&mut tx, spec, None, Some((&id, k)))?.map(|(job, _)| job));
         }
         notify(&mut tx, WORK)?;
         tx.commit()?;

@@ -5,14 +5,17 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::time::{Duration, SystemTime};
+use std::time::Duration;
 
 use rusqlite::{params, Connection, OptionalExtension, Transaction};
 
 use super::events::JobEvent;
 use super::jobs::{Bell, Heartbeat, JobRecord, JobStatus, Store, StoreError, StoredEvent, RECORD};
-use super::lifecycle::{self, JobTx};
+use super::lifecycle;
 use crate::job::{ErrorReport, Progress};
+
+mod statements;
+use statements::{insert_job, now, record};
 
 pub struct SqliteStore {
     conn: Mutex<Connection>,
@@ -22,11 +25,6 @@ pub struct SqliteStore {
     /// bumped after every append: streams wait on it instead of polling
     appended: tokio::sync::watch::Sender<u64>,
     work: Bell,
-}
-
-/// Seconds since 1970: one process holds the leases, so its clock is the only one.
-fn now() -> f64 {
-    SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
 }
 
 impl SqliteStore {
@@ -65,6 +63,7 @@ impl SqliteStore {
                 "ALTER TABLE jobs ADD COLUMN owner TEXT; ALTER TABLE jobs ADD COLUMN lease_until REAL;
                  ALTER TABLE jobs ADD COLUMN cancel_requested INTEGER NOT NULL DEFAULT 0;",
             ),
+            ("parent", "ALTER TABLE jobs ADD COLUMN parent TEXT;"),
         ] {
             if conn.prepare(&format!("SELECT {column} FROM jobs LIMIT 0")).is_err() {
                 conn.execute_batch(added)?;
@@ -163,11 +162,11 @@ impl Store for SqliteStore {
             }
         }
         let tx = conn.unchecked_transaction()?;
-        let id = insert_job(&tx, spec, idempotency_key, None)?;
+        let (id, status) = insert_job(&tx, spec, idempotency_key, None)?;
         tx.commit()?;
         drop(conn);
         self.work.ring();
-        Ok((JobRecord { id, status: JobStatus::Queued, spec: spec.clone(), progress: None, error: None }, true))
+        Ok((JobRecord { id, status, spec: spec.clone(), progress: None, error: None }, true))
     }
 
     fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
@@ -241,7 +240,7 @@ impl Store for SqliteStore {
         let jobs = points
             .iter()
             .enumerate()
-            .map(|(k, spec)| insert_job(&tx, spec, None, Some((&id, k))))
+            .map(|(k, spec)| insert_job(&tx, spec, None, Some((&id, k))).map(|(job, _)| job))
             .collect::<rusqlite::Result<Vec<_>>>()?;
         tx.commit()?;
         drop(conn);
@@ -421,118 +420,6 @@ impl Store for SqliteStore {
         files.sort();
         Ok(files)
     }
-}
-
-/// Adds a queued job (of a sweep's point, if given) and returns its id. Ids count up
-/// from the highest ever given (SQLite's AUTOINCREMENT sequence).
-fn insert_job(
-    tx: &Transaction,
-    spec: &serde_json::Value,
-    idempotency_key: Option<&str>,
-    point: Option<(&str, usize)>,
-) -> rusqlite::Result<String> {
-    let next: i64 = tx.query_row(
-        "SELECT MAX(COALESCE((SELECT seq FROM sqlite_sequence WHERE name = 'jobs'), 0), COALESCE(MAX(seq), 0)) + 1 FROM jobs",
-        [],
-        |r| r.get(0),
-    )?;
-    let id = format!("job-{next:08}");
-    tx.execute(
-        "INSERT INTO jobs (seq, id, status, spec, idempotency_key, sweep, point) VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6)",
-        params![next, id, spec.to_string(), idempotency_key, point.map(|p| p.0), point.map(|p| p.1 as i64)],
-    )?;
-    Ok(id)
-}
-
-/// The embedded store's statements of a job's lifecycle. Its one connection is
-/// behind a lock, so no row lock is needed.
-impl JobTx for Transaction<'_> {
-    fn next_claimable(&mut self) -> Result<Option<(String, JobStatus, u32)>, StoreError> {
-        let next: Option<(String, String, u32)> = self
-            .query_row(
-                "SELECT id, status, crashes FROM jobs
-                 WHERE status = 'queued' OR (status = 'running' AND lease_until < ?1) ORDER BY seq LIMIT 1",
-                [now()],
-                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
-            )
-            .optional()?;
-        Ok(next.map(|(id, status, crashes)| (id, JobStatus::parse(&status).unwrap_or(JobStatus::Failed), crashes)))
-    }
-
-    fn count_crash(&mut self, id: &str) -> Result<(), StoreError> {
-        self.execute("UPDATE jobs SET crashes = crashes + 1 WHERE id = ?1", [id])?;
-        Ok(())
-    }
-
-    fn set_running(&mut self, id: &str, worker: &str, lease: Duration) -> Result<(), StoreError> {
-        self.execute(
-            "UPDATE jobs SET status = 'running', error = NULL, owner = ?2, lease_until = ?3, cancel_requested = 0
-             WHERE id = ?1",
-            params![id, worker, now() + lease.as_secs_f64()],
-        )?;
-        Ok(())
-    }
-
-    fn set_queued(&mut self, id: &str) -> Result<(), StoreError> {
-        self.execute("UPDATE jobs SET status = 'queued', owner = NULL, lease_until = NULL WHERE id = ?1", [id])?;
-        Ok(())
-    }
-
-    fn set_ended(&mut self, id: &str, status: JobStatus, error: Option<&str>) -> Result<(), StoreError> {
-        self.execute(
-            "UPDATE jobs SET status = ?2, error = ?3, owner = NULL, lease_until = NULL WHERE id = ?1",
-            params![id, status.as_str(), error],
-        )?;
-        Ok(())
-    }
-
-    fn status(&mut self, id: &str) -> Result<Option<JobStatus>, StoreError> {
-        let status: Option<String> =
-            self.query_row("SELECT status FROM jobs WHERE id = ?1", [id], |r| r.get(0)).optional()?;
-        Ok(status.and_then(|s| JobStatus::parse(&s)))
-    }
-
-    fn request_cancel(&mut self, id: &str) -> Result<(), StoreError> {
-        self.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ?1", [id])?;
-        Ok(())
-    }
-
-    fn record(&mut self, id: &str) -> Result<JobRecord, StoreError> {
-        Ok(self.query_row(&format!("{RECORD} WHERE id = ?1"), [id], record)?)
-    }
-
-    fn last_event(&mut self, id: &str) -> Result<Option<(i64, String, String)>, StoreError> {
-        let sql = "SELECT seq, kind, data FROM events WHERE job = ?1 ORDER BY seq DESC LIMIT 1";
-        Ok(self.query_row(sql, [id], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?))).optional()?)
-    }
-
-    fn insert_event(&mut self, id: &str, seq: i64, event: &JobEvent) -> Result<(), StoreError> {
-        self.execute(
-            "INSERT INTO events (job, seq, kind, data) VALUES (?1, ?2, ?3, ?4)",
-            params![id, seq, event.kind(), event.data()],
-        )?;
-        Ok(())
-    }
-
-    fn delete_events(&mut self, id: &str, seq: i64, inclusive: bool) -> Result<(), StoreError> {
-        let sql = if inclusive {
-            "DELETE FROM events WHERE job = ?1 AND seq <= ?2"
-        } else {
-            "DELETE FROM events WHERE job = ?1 AND seq < ?2"
-        };
-        self.execute(sql, params![id, seq])?;
-        Ok(())
-    }
-
-    fn announce_events(&mut self) -> Result<(), StoreError> {
-        Ok(())
-    }
-}
-
-fn record(r: &rusqlite::Row) -> rusqlite::Result<JobRecord> {
-    let status: String = r.get(1)?;
-    let spec: String = r.get(2)?;
-    Ok(JobRecord::from_columns(r.get(0)?, &status, &spec, r.get(3)?, r.get(4)?))
 }
 
 #[cfg(test)]

@@ -142,7 +142,7 @@ function refusal(r) {
 async function refreshJobs() {
   const finishedPage = state.older.length ? `&after=${state.older[state.older.length - 1]}` : "";
   const [active, finished] = await Promise.all([
-    api("v1/jobs?status=queued,running&limit=50"),
+    api("v1/jobs?status=waiting,queued,running&limit=50"),
     api("v1/jobs?status=succeeded,failed,canceled&limit=50" + finishedPage),
   ]);
   for (const r of [active, finished]) {
