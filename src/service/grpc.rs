@@ -361,6 +361,7 @@ fn event(stored: &StoredEvent) -> Option<proto::JobEvent> {
         JobEvent::Status(change) => Payload::Status(proto::StatusChange {
             status: to_proto_status(change.status).into(),
             error: change.error.as_ref().map(error),
+            reason: change.reason,
         }),
         JobEvent::Done(_) => Payload::Done(proto::Done {}),
     };

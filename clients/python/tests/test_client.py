@@ -2,6 +2,7 @@
 
 import json
 import pathlib
+import pickle
 import socket
 import threading
 
@@ -135,6 +136,9 @@ def test_files_download_and_summary(client, tmp_path):
     assert summary.status == "succeeded" and summary.collisions > 0
     assert summary.t_star == pytest.approx(10.0)
     assert job.frame("stress.parquet").shape == job.frame("stress").shape
+    with pytest.raises(GranflowError) as no_table:
+        job.frame("summary.json")
+    assert no_table.value.code == "invalid" and "profiles" in no_table.value.message
 
 
 def test_a_refused_spec_names_its_field_and_range(client):
@@ -146,6 +150,7 @@ def test_a_refused_spec_names_its_field_and_range(client):
         e = refused.value
         assert (e.code, e.status, e.path) == ("invalid", 422, "scene.solid_fraction")
         assert e.errors[0].value == 0.9 and e.allowed
+        assert pickle.loads(pickle.dumps(e)) == e, "it crosses process boundaries whole"
     with pytest.raises(GranflowError) as missing:
         client.job("job-does-not-exist").status()
     assert (missing.value.code, missing.value.status) == ("not_found", 404)

@@ -316,7 +316,10 @@ async function showFiles(id) {
   const r = await api(`v1/jobs/${id}/files`);
   if (!r.ok || state.job !== id) return;
   $("final").hidden = false;
-  const blob = async (name) => URL.createObjectURL(await (await fetch(`v1/jobs/${id}/results/${name}`, { headers: authHeaders() })).blob());
+  const blob = async (name) => {
+    const r = await fetch(`v1/jobs/${id}/results/${encodeURIComponent(name)}`, { headers: authHeaders() });
+    return r.ok ? URL.createObjectURL(await r.blob()) : "";
+  };
   const figures = r.body.files.filter((f) => f.kind === "figure" && f.name !== "wavelet.png");
   $("figures").replaceChildren(...await Promise.all(figures.map(async (f) => {
     const figure = document.createElement("figure");

@@ -8,6 +8,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Iterable, Iterator, List, Mapping, Optional, Union
+from urllib.parse import quote
 
 import httpx
 
@@ -105,7 +106,11 @@ class Client:
         return response
 
     def _json(self, method: str, path: str, **kwargs: Any) -> Any:
-        return self._request(method, path, **kwargs).json()
+        response = self._request(method, path, **kwargs)
+        try:
+            return response.json()
+        except ValueError as e:
+            raise GranflowError(code="malformed", message=f"{method} {path}: the answer is not JSON ({e})") from e
 
     # -- jobs -------------------------------------------------------------------
 
@@ -181,8 +186,11 @@ class Job:
     def stream(self, after: int = 0, retries: int = 5, retry_delay: float = 0.5) -> Iterator[Event]:
         """The job's events, replayed from the start (or after event ``after``), then live,
         until ``Done``. A dropped connection is resumed where it broke (Last-Event-ID):
-        no event is lost or repeated. ``retries`` connections in a row that bring nothing
-        new raise GranflowError."""
+        no event is lost or repeated. When ``retries`` reconnections in a row bring
+        nothing new, it raises GranflowError. A job its server put back on the queue
+        (a stop, a crash) runs again from its start: the stream then carries
+        ``Status("queued", reason=…)`` and the new attempt's rows from t* = 0, so drop
+        what you gathered from the attempt before."""
         last, failures = after, 0
         while True:
             got_any = False
@@ -215,6 +223,8 @@ class Job:
                         body = None
                     raise GranflowError.from_answer(r.status_code, body, r.text)
                 yield from _sse(r.iter_lines())
+        except ValueError as e:
+            raise GranflowError(code="malformed", message=f"the stream of {self.id}: {e}") from e
         except httpx.HTTPError as e:
             raise GranflowError(code="unreachable", message=f"the stream of {self.id}: {e}") from e
 
@@ -224,11 +234,12 @@ class Job:
 
     def content(self, name: str) -> bytes:
         """One result file's bytes."""
-        return self._client._request("GET", f"/v1/jobs/{self.id}/results/{name}").content
+        return self._client._request("GET", f"/v1/jobs/{self.id}/results/{quote(name, safe='')}").content
 
     def download(self, name: str, directory: Union[str, Path] = ".") -> Path:
-        """Writes one result file into ``directory`` and returns its path."""
-        path = Path(directory) / name
+        """Writes one result file into ``directory`` (under its own name, never a path
+        elsewhere) and returns its path."""
+        path = Path(directory) / Path(name).name
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(self.content(name))
         return path
@@ -239,8 +250,11 @@ class Job:
         import pandas as pd
 
         file = FRAMES.get(name, name)
+        if not file.endswith((".csv", ".parquet")):
+            tables = ", ".join(FRAMES)
+            raise GranflowError(code="invalid", message=f"{name!r} is no table: one of {tables}, or a .csv or .parquet file")
         data = io.BytesIO(self.content(file))
-        return pd.read_parquet(data) if file.endswith(".parquet") else pd.read_csv(data, **_EXACT)
+        return pd.read_parquet(data) if file.endswith(".parquet") else pd.read_csv(data, **_exact())
 
     def summary(self) -> Summary:
         return Summary.from_json(self._client._json("GET", f"/v1/jobs/{self.id}/results"))
@@ -282,20 +296,15 @@ class Sweep:
         if columns is not None:
             params["columns"] = ",".join(columns)
         text = self._client._request("GET", f"/v1/sweeps/{self.id}/table", params=params).text
-        return pd.read_csv(io.StringIO(text), **_EXACT)
+        return pd.read_csv(io.StringIO(text), **_exact())
 
 
 def _exact() -> Dict[str, str]:
     """read_csv's options that give every number as the file wrote it, to the bit
     (pandas 3 does by default and deprecates the option)."""
-    try:
-        import pandas as pd
-    except ImportError:
-        return {}
+    import pandas as pd
+
     return {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
-
-
-_EXACT = _exact()
 
 
 def _text(spec: Spec) -> str:

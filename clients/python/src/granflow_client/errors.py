@@ -34,6 +34,10 @@ class GranflowError(Exception):
     def __post_init__(self) -> None:
         super().__init__(str(self))
 
+    def __reduce__(self):
+        # pickled whole (multiprocessing hands errors between processes)
+        return (type(self), (self.code, self.message, self.status, self.errors, self.where))
+
     def __str__(self) -> str:
         fields = "; ".join(f"{e.path} = {e.value!r}: {e.allowed}" for e in self.errors)
         return f"{self.code} ({self.status}): {self.message}" + (f" [{fields}]" if fields else "")
