@@ -216,3 +216,33 @@ async fn a_sweep_is_canceled_whole() {
     assert_eq!(done["status"]["canceled"], 4, "{done}");
     assert_eq!(client.delete(&url).send().await.unwrap().status(), 204);
 }
+
+/// Replicas as a plain sweep of a chained spec: a sweep whose base restarts from a
+/// job still running has every point `waiting`, then runs them all from that job's
+/// final state once it has succeeded, each perturbed replica its own trajectory.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_sweep_of_replicas_waits_for_the_job_it_restarts_from() {
+    let base = start("replicas", 2).await;
+    let client = reqwest::Client::new();
+    let start: Value =
+        client.post(format!("{base}/v1/jobs")).json(&small_box(20_000.0)).send().await.unwrap().json().await.unwrap();
+    let mut replica = small_box(20.0);
+    replica["scene"]["initial"] = json!({"kind": "restart", "job": start["id"]});
+    let body = json!({"base": replica, "axes": {"scene.initial.perturb": [1e-4, 2e-4], "run.seed": {"count": 2}}});
+    let r = client.post(format!("{base}/v1/sweeps")).json(&body).send().await.unwrap();
+    assert_eq!(r.status(), 202);
+    let location = r.headers()["location"].to_str().unwrap().to_string();
+    let sweep: Value = client.get(format!("{base}{location}")).send().await.unwrap().json().await.unwrap();
+    assert_eq!(sweep["status"]["waiting"], 4, "{sweep}");
+    let done = wait_finished(&client, &format!("{base}{location}")).await;
+    assert_eq!(done["status"]["succeeded"], 4, "{done}");
+    let url = format!("{base}{location}/table?columns=collisions,pressure_reduced");
+    let table: Value = client.get(&url).send().await.unwrap().json().await.unwrap();
+    let rows = table["rows"].as_array().unwrap();
+    let at = |name: &str| table["columns"].as_array().unwrap().iter().position(|c| c == name).unwrap();
+    assert!(rows.iter().all(|r| r[at("collisions")] == 300 * 20 / 2), "{table}");
+    let mut pressures: Vec<f64> = rows.iter().map(|r| r[at("pressure_reduced")].as_f64().unwrap()).collect();
+    pressures.sort_by(f64::total_cmp);
+    pressures.dedup();
+    assert_eq!(pressures.len(), 4, "four replicas, four trajectories: {table}");
+}
