@@ -24,6 +24,28 @@ fn browser_ready(e2e: &Path) -> Result<(), String> {
     Ok(())
 }
 
+/// Runs a browser script of tests/e2e on the page at `url` and returns what it saw
+/// (its JSON), after checking it neither failed nor met a page error; its
+/// screenshot stays out of git, under target/.
+async fn browse(e2e: &Path, script: &str, url: &str, screenshot: &str) -> Value {
+    let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(screenshot);
+    let output = tokio::process::Command::new("node")
+        .arg(e2e.join(script))
+        .arg(url)
+        .arg(&shot)
+        .output()
+        .await
+        .expect("node runs");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let seen: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|_| {
+        panic!("browser script: {stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+    });
+    eprintln!("browser saw: {seen}\nscreenshot: {}", shot.display());
+    assert!(seen.get("failure").is_none(), "{seen}");
+    assert_eq!(seen["page_errors"], serde_json::json!([]), "the page logged errors");
+    seen
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn dashboard_submits_a_job_and_plots_its_stream() {
     let e2e = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/e2e");
@@ -36,22 +58,7 @@ async fn dashboard_submits_a_job_and_plots_its_stream() {
     let server = common::server::start(&data, Config { workers: 1, ..Config::default() }, None).await;
     let url = format!("{}/", server.http);
 
-    // the screenshot stays out of git, under target/
-    let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard.png");
-    let output = tokio::process::Command::new("node")
-        .arg(e2e.join("dashboard.mjs"))
-        .arg(&url)
-        .arg(&shot)
-        .output()
-        .await
-        .expect("node runs");
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let seen: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|_| {
-        panic!("browser script: {stdout}\n{}", String::from_utf8_lossy(&output.stderr));
-    });
-    eprintln!("browser saw: {seen}\nscreenshot: {}", shot.display());
-    assert!(seen.get("failure").is_none(), "{seen}");
-    assert_eq!(seen["page_errors"], serde_json::json!([]), "the page logged errors");
+    let seen = browse(&e2e, "dashboard.mjs", &url, "dashboard.png").await;
     let field_error = seen["field_error"].as_str().unwrap();
     assert!(field_error.contains("0.9") && field_error.contains("allowed"), "{field_error}");
     assert_eq!(seen["status"], "succeeded");
@@ -92,21 +99,7 @@ async fn dashboard_shows_the_structure_as_it_runs() {
     }
     let data = common::server::data_dir("e2e", "structure");
     let server = common::server::start(&data, Config { workers: 1, ..Config::default() }, None).await;
-    let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard-structure.png");
-    let output = tokio::process::Command::new("node")
-        .arg(e2e.join("structure.mjs"))
-        .arg(format!("{}/", server.http))
-        .arg(&shot)
-        .output()
-        .await
-        .expect("node runs");
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let seen: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|_| {
-        panic!("browser script: {stdout}\n{}", String::from_utf8_lossy(&output.stderr));
-    });
-    eprintln!("browser saw: {seen}\nscreenshot: {}", shot.display());
-    assert!(seen.get("failure").is_none(), "{seen}");
-    assert_eq!(seen["page_errors"], serde_json::json!([]), "the page logged errors");
+    let seen = browse(&e2e, "structure.mjs", &format!("{}/", server.http), "dashboard-structure.png").await;
     let (first, second) = (&seen["first"], &seen["second"]);
     assert_eq!((first["status"].as_str(), second["status"].as_str()), (Some("running"), Some("running")), "{seen}");
     // profiles every t* = 1 of 100 layers: the panel moved on while the job ran

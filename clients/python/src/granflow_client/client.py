@@ -172,12 +172,7 @@ class Job:
 
     def wait(self, timeout: Optional[float] = None, poll: float = 0.25) -> str:
         """Waits until the job has finished and returns its status; TimeoutError after ``timeout`` s."""
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while (status := self.status()) not in FINISHED:
-            if deadline is not None and time.monotonic() >= deadline:
-                raise TimeoutError(f"job {self.id} still {status} after {timeout} s")
-            time.sleep(poll)
-        return status
+        return _poll(self.status, lambda status: status in FINISHED, timeout, poll, f"job {self.id}")
 
     def cancel(self) -> str:
         self.record = self._client._json("POST", f"/v1/jobs/{self.id}/cancel")
@@ -277,12 +272,7 @@ class Sweep:
         return self.record
 
     def wait(self, timeout: Optional[float] = None, poll: float = 0.5) -> Dict[str, Any]:
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while not (record := self.status()).get("finished"):
-            if deadline is not None and time.monotonic() >= deadline:
-                raise TimeoutError(f"sweep {self.id} not finished after {timeout} s")
-            time.sleep(poll)
-        return record
+        return _poll(self.status, lambda record: record.get("finished"), timeout, poll, f"sweep {self.id}")
 
     def cancel(self) -> Dict[str, Any]:
         self.record = self._client._json("POST", f"/v1/sweeps/{self.id}/cancel")
@@ -297,6 +287,16 @@ class Sweep:
             params["columns"] = ",".join(columns)
         text = self._client._request("GET", f"/v1/sweeps/{self.id}/table", params=params).text
         return pd.read_csv(io.StringIO(text), **_exact())
+
+
+def _poll(fetch, done, timeout: Optional[float], poll: float, what: str):
+    """Fetches until `done` holds for the answer, which it returns; TimeoutError after `timeout` s."""
+    deadline = None if timeout is None else time.monotonic() + timeout
+    while not done(answer := fetch()):
+        if deadline is not None and time.monotonic() >= deadline:
+            raise TimeoutError(f"{what} has not finished after {timeout} s")
+        time.sleep(poll)
+    return answer
 
 
 def _exact() -> Dict[str, str]:
