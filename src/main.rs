@@ -186,6 +186,12 @@ struct StudyOptions {
     /// from); the report covers every case that has run.
     #[arg(long, value_name = "PREFIX")]
     only: Option<String>,
+    /// Run the cases as jobs of this shared store (postgres://…), for the
+    /// `granflow worker`s on it, each after the case it starts from; their results
+    /// are copied here and reported as a local run's. Run again, it submits nothing
+    /// that is in the store for the same spec: it follows those jobs.
+    #[arg(long, value_name = "DSN")]
+    store: Option<String>,
 }
 
 /// Exit codes: 0 success, 1 the run failed or was stopped, 2 bad input.
@@ -238,11 +244,18 @@ fn main() -> ExitCode {
 }
 
 fn run_study(plan: &study::Plan, out: &Path, options: StudyOptions) -> ExitCode {
+    if let Some(location) = options.store.as_deref().filter(|l| !l.contains("://")) {
+        eprintln!(
+            "--store {location}: a study runs on a shared store's workers (postgres://…); without --store it runs here"
+        );
+        return ExitCode::from(2);
+    }
     let how = study::Conduct {
         jobs: options.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         quick: options.quick,
         report_only: options.report_only,
         only: options.only,
+        store: options.store,
     };
     let log = |line: &str| eprintln!("{line}");
     match study::conduct(plan, out, &how, &log) {

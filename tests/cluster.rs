@@ -264,3 +264,143 @@ async fn a_stream_on_one_server_follows_a_job_run_by_another_process() {
         assert!(p.wait_exit(Duration::from_secs(20)).success(), "{:?}", p.lines());
     }
 }
+
+/// The summary's fields that time the run, at any depth (they differ from run to
+/// run): the rest of it is the run's result.
+const TIMINGS: [&str; 4] = ["wall_seconds", "events_per_second", "collisions_per_second", "peak_memory_bytes"];
+
+fn untimed(value: &mut Value) {
+    match value {
+        Value::Object(fields) => {
+            fields.retain(|k, _| !TIMINGS.contains(&k.as_str()));
+            fields.values_mut().for_each(untimed);
+        }
+        Value::Array(items) => items.iter_mut().for_each(untimed),
+        _ => {}
+    }
+}
+
+/// Every file of a study's runs folder by case and name, the summaries without their
+/// timings.
+fn case_files(runs: &std::path::Path) -> std::collections::BTreeMap<(String, String), Vec<u8>> {
+    let mut files = std::collections::BTreeMap::new();
+    for case in std::fs::read_dir(runs).unwrap() {
+        let case = case.unwrap();
+        for file in std::fs::read_dir(case.path()).unwrap() {
+            let file = file.unwrap();
+            let name = file.file_name().to_string_lossy().into_owned();
+            let mut bytes = std::fs::read(file.path()).unwrap();
+            if name == "summary.json" {
+                let mut summary: Value = serde_json::from_slice(&bytes).unwrap();
+                untimed(&mut summary);
+                bytes = serde_json::to_vec_pretty(&summary).unwrap();
+            }
+            files.insert((case.file_name().to_string_lossy().into_owned(), name), bytes);
+        }
+    }
+    files
+}
+
+/// The quick paper study through the store: `granflow study paper --quick --store`
+/// submits its cases with their dependencies, three worker processes run them, and
+/// one of them is killed (SIGKILL) while it runs a case: the others finish the
+/// study. Every case's files are the bytes of the same study run here on threads
+/// (the summaries but for their timings), and so are the report's statements and
+/// figures; a server on the store shows the study's cases by status; run again,
+/// the submitter submits nothing and writes the same report.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_quick_paper_study_runs_on_three_workers_as_it_runs_here() {
+    let Some(schema) = pg::Schema::fresh("study") else { return };
+    let store = schema.url();
+    let root = std::env::temp_dir().join(format!("granflow-cluster-study-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let (here, there) = (root.join("here"), root.join("there"));
+    let started = Instant::now();
+    let local = Process::spawn(&["study", "paper", "--quick", "--jobs", "2", "--out", here.to_str().unwrap()]);
+    let local_exit = { local }.wait_exit(Duration::from_secs(900));
+    let local_seconds = started.elapsed().as_secs_f64();
+
+    let client = reqwest::Client::new();
+    let (_server, base) = server(&client, &store).await;
+    let mut workers: Vec<Process> = (0..3).map(|_| worker(&store, &[])).collect();
+    let started = Instant::now();
+    let args = ["study", "paper", "--quick", "--out", there.to_str().unwrap(), "--store", &store];
+    let mut submitter = Process::spawn(&args);
+    let study = format!("{base}/v1/studies/paper-quick");
+    // a worker dies while it runs a case, once a few cases have ended
+    let killed = loop {
+        assert!(started.elapsed() < Duration::from_secs(600), "no case to kill: {:?}", submitter.lines());
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let now = get(&client, &study).await;
+        if now["status"]["succeeded"].as_u64().unwrap_or(0) < 3 {
+            continue;
+        }
+        let mut running = None;
+        for (k, w) in workers.iter().enumerate() {
+            if let Some(job) = w.ran().last() {
+                if get(&client, &format!("{base}/v1/jobs/{job}")).await["status"] == "running" {
+                    running = Some((k, job.clone()));
+                }
+            }
+        }
+        if let Some(found) = running {
+            break found;
+        }
+    };
+    let mut dead = workers.remove(killed.0);
+    dead.child.kill().unwrap();
+    dead.wait_exit(Duration::from_secs(5));
+    let exit = submitter.wait_exit(Duration::from_secs(900));
+    let store_seconds = started.elapsed().as_secs_f64();
+    assert_eq!(exit.code(), local_exit.code(), "{:?}", submitter.lines());
+    eprintln!(
+        "the quick paper study: {local_seconds:.0} s here on 2 threads, {store_seconds:.0} s on 3 workers (one killed)"
+    );
+
+    // the killed worker's case ran again on another, to the end
+    let rerun: Value = get(&client, &format!("{base}/v1/jobs/{}", killed.1)).await;
+    assert!(rerun["status"] == "succeeded" || rerun["status"] == "failed", "{rerun}");
+    assert!(workers.iter().any(|w| w.ran().contains(&killed.1)), "job {} was not claimed again", killed.1);
+
+    let (ours, theirs) = (case_files(&here.join("runs")), case_files(&there.join("runs")));
+    assert_eq!(ours.keys().collect::<Vec<_>>(), theirs.keys().collect::<Vec<_>>(), "the same cases and files");
+    for (file, bytes) in &ours {
+        assert!(&theirs[file] == bytes, "{file:?} differs between the local and the store's run");
+    }
+    assert_eq!(
+        std::fs::read(here.join("statements.json")).unwrap(),
+        std::fs::read(there.join("statements.json")).unwrap()
+    );
+    for figure in std::fs::read_dir(here.join("figures")).unwrap() {
+        let name = figure.unwrap().file_name();
+        let (a, b) =
+            (std::fs::read(here.join("figures").join(&name)), std::fs::read(there.join("figures").join(&name)));
+        assert!(a.unwrap() == b.unwrap(), "figure {name:?} differs");
+    }
+
+    // the study as the service shows it: every case, each ended
+    let cases = std::fs::read_dir(here.join("runs")).unwrap().count() as u64;
+    let shown = get(&client, &study).await;
+    let ended = shown["status"]["succeeded"].as_u64().unwrap() + shown["status"]["failed"].as_u64().unwrap();
+    assert_eq!(
+        (shown["cases"].as_u64(), ended, shown["finished"].clone()),
+        (Some(cases), cases, json!(true)),
+        "{shown}"
+    );
+    let listed = get(&client, &format!("{base}/v1/studies")).await;
+    assert_eq!(listed["results"][0]["name"], "paper-quick", "{listed}");
+
+    // run again: nothing is submitted, and the report is the same
+    let jobs = get(&client, &format!("{base}/v1/jobs?limit=1000")).await["results"].as_array().unwrap().len();
+    let statements = std::fs::read(there.join("statements.json")).unwrap();
+    let mut again = Process::spawn(&args);
+    assert_eq!(again.wait_exit(Duration::from_secs(120)).code(), exit.code(), "{:?}", again.lines());
+    assert_eq!(get(&client, &format!("{base}/v1/jobs?limit=1000")).await["results"].as_array().unwrap().len(), jobs);
+    assert!(
+        again.lines().iter().filter(|l| l.contains("(ended before)")).count() as u64 == cases,
+        "{:?}",
+        again.lines()
+    );
+    assert_eq!(std::fs::read(there.join("statements.json")).unwrap(), statements);
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -42,6 +42,21 @@ fn one_idempotency_key_makes_one_job(store: Arc<dyn Store>) {
     assert_eq!(store.list(&[], 100, None).unwrap().len(), 1);
 }
 
+/// Jobs are found by the start of their keys, oldest first, each with its key; a
+/// key that only contains the prefix, or a job with no key, is not among them.
+fn jobs_are_found_by_their_keys_prefix(store: &dyn Store) {
+    let (a, _) = store.insert(&json!({"a": 1}), Some("study/s/a/1")).unwrap();
+    store.insert(&json!({"x": 1}), Some("other/study/s/b/1")).unwrap();
+    store.insert(&json!({"y": 1}), None).unwrap();
+    let (b, _) = store.insert(&json!({"b": 1}), Some("study/s/b/1")).unwrap();
+    store.insert(&json!({"t": 1}), Some("study/t/a/1")).unwrap();
+    let found = store.keyed("study/s/").unwrap();
+    let keys: Vec<(&str, &str)> = found.iter().map(|(k, r)| (k.as_str(), r.id.as_str())).collect();
+    assert_eq!(keys, [("study/s/a/1", a.id.as_str()), ("study/s/b/1", b.id.as_str())]);
+    assert_eq!(store.keyed("study/").unwrap().len(), 3);
+    assert!(store.keyed("study/u/").unwrap().is_empty());
+}
+
 /// The database counts jobs by status and sums the running jobs' rates; lists filter
 /// by status and page by id.
 fn counts_and_lists(store: &dyn Store) {
@@ -390,6 +405,7 @@ on_both! {
     canceling_the_middle_of_a_chain: plain,
     a_crashed_start_keeps_its_dependents_waiting: plain,
     ids_are_never_reused: plain,
+    jobs_are_found_by_their_keys_prefix: plain,
     one_idempotency_key_makes_one_job: shared,
     counts_and_lists: plain,
     claims_heartbeats_and_cancels: plain,

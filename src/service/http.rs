@@ -106,6 +106,8 @@ pub fn router(service: Arc<Service>, access: Access) -> Router {
         .route("/v1/sweeps/{id}/cancel", post(cancel_sweep))
         .route("/v1/sweeps/{id}/table", get(sweep_table))
         .route("/v1/sweeps/{id}/events", get(sweep_events))
+        .route("/v1/studies", get(list_studies))
+        .route("/v1/studies/{name}", get(study_status))
         .layer(DefaultBodyLimit::max(crate::bounds::MAX_REQUEST_BYTES))
         .layer(axum::middleware::from_fn(move |request: axum::extract::Request, next: axum::middleware::Next| {
             let token = token.clone();
@@ -315,6 +317,16 @@ async fn cancel_sweep(State(s): Shared, Path(id): Path<String>) -> Result<Respon
 async fn remove_sweep(State(s): Shared, Path(id): Path<String>) -> Result<Response, ServiceError> {
     blocking(move || s.delete_sweep(&id)).await?;
     Ok(StatusCode::NO_CONTENT.into_response())
+}
+
+/// Every study with a job here (a study submitted with `granflow study --store`).
+async fn list_studies(State(s): Shared) -> Result<Response, ServiceError> {
+    Ok(Json(json!({"results": blocking(move || s.list_studies()).await?})).into_response())
+}
+
+/// A study's cases by status, and each case's latest job.
+async fn study_status(State(s): Shared, Path(name): Path<String>) -> Result<Response, ServiceError> {
+    Ok(Json(blocking(move || s.get_study(&name)).await?).into_response())
 }
 
 #[derive(Deserialize)]

@@ -10,6 +10,7 @@ pub mod grpc;
 pub mod http;
 pub mod server;
 mod shutdown;
+pub mod studies;
 pub mod sweeps;
 mod worker;
 

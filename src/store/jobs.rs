@@ -133,6 +133,9 @@ pub trait Store: Send + Sync {
     /// Removes a job, its log and its result files (the files first: that frees
     /// space even where the database cannot record the delete).
     fn delete(&self, id: &str) -> Result<(), StoreError>;
+    /// The jobs whose idempotency key starts with `prefix`, oldest first, each with
+    /// its key (how a study finds its cases' jobs).
+    fn keyed(&self, prefix: &str) -> Result<Vec<(String, JobRecord)>, StoreError>;
 
     /// Adds a sweep and one job per point (queued, or waiting as `insert`'s), all or
     /// none; returns the sweep's id

@@ -396,6 +396,15 @@ impl Store for PostgresStore {
         Ok(rows.iter().map(record).collect())
     }
 
+    fn keyed(&self, prefix: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
+        let rows = self.client()?.query(
+            "SELECT id, status, spec, progress, error, idempotency_key FROM jobs
+             WHERE left(idempotency_key, length($1)) = $1 ORDER BY seq",
+            &[&prefix],
+        )?;
+        Ok(rows.iter().map(|r| (r.get(5), record(r))).collect())
+    }
+
     fn delete(&self, id: &str) -> Result<(), StoreError> {
         let mut client = self.client()?;
         let mut tx = client.transaction()?;

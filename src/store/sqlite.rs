@@ -210,6 +210,16 @@ impl Store for SqliteStore {
         Ok(out)
     }
 
+    fn keyed(&self, prefix: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare(
+            "SELECT id, status, spec, progress, error, idempotency_key FROM jobs
+             WHERE substr(idempotency_key, 1, length(?1)) = ?1 ORDER BY seq",
+        )?;
+        let rows = stmt.query_map([prefix], |r| Ok((r.get::<_, String>(5)?, record(r)?)))?;
+        Ok(rows.collect::<Result<Vec<_>, _>>()?)
+    }
+
     fn delete(&self, id: &str) -> Result<(), StoreError> {
         let dir = self.scratch(id);
         if dir.exists() {

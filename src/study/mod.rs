@@ -9,6 +9,7 @@ mod figures;
 pub mod order_melt;
 pub mod paper;
 pub mod readback;
+pub mod shared;
 pub mod stability;
 pub mod sweep;
 
@@ -67,6 +68,8 @@ pub enum StudyError {
     Files { path: PathBuf, message: String },
     #[error("case {case}: {message}")]
     Case { case: String, message: String },
+    #[error("the store: {0}")]
+    Store(#[from] crate::store::jobs::StoreError),
     #[error("figure {figure}: {message}")]
     Figure { figure: String, message: String },
     #[error(
@@ -263,6 +266,32 @@ fn start_of(case: &Case, cases: &[Case], runs: &Path) -> Option<PathBuf> {
     })
 }
 
+/// Makes `dir` ready for a new run: no summary until the new run has written every
+/// file, and no series (nor gzipped copy) of an earlier spec's run left for the
+/// report to read.
+fn clear_run(dir: &Path) -> Result<(), StudyError> {
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let summary = dir.join("summary.json");
+    if summary.exists() {
+        std::fs::remove_file(&summary).map_err(io(&summary))?;
+    }
+    for name in SERIES {
+        for stale in [dir.join(name), dir.join(format!("{name}.gz"))] {
+            if stale.exists() {
+                std::fs::remove_file(&stale).map_err(io(&stale))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The case's spec as it runs, in `dir/spec.json` (how a later run knows it).
+fn write_spec(case: &Case, spec: &JobSpec, dir: &Path) -> Result<(), StudyError> {
+    let spec_json = serde_json::to_vec_pretty(spec)
+        .map_err(|e| StudyError::Case { case: case.name.clone(), message: e.to_string() })?;
+    results::write_atomic(dir, "spec.json", &spec_json).map_err(io(dir))
+}
+
 /// Runs one case into `runs/<name>/`, from the final state at `start` if given.
 fn run_case(
     case: &Case,
@@ -280,23 +309,8 @@ fn run_case(
         pack(&dir)?;
         return Ok(done);
     }
-    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-    // no summary until the new run has written every file, and no series (nor
-    // gzipped copy) of an earlier spec's run left for the report to read
-    let summary = dir.join("summary.json");
-    if summary.exists() {
-        std::fs::remove_file(&summary).map_err(io(&summary))?;
-    }
-    for name in SERIES {
-        for stale in [dir.join(name), dir.join(format!("{name}.gz"))] {
-            if stale.exists() {
-                std::fs::remove_file(&stale).map_err(io(&stale))?;
-            }
-        }
-    }
-    let spec_json = serde_json::to_vec_pretty(&spec)
-        .map_err(|e| StudyError::Case { case: case.name.clone(), message: e.to_string() })?;
-    results::write_atomic(&dir, "spec.json", &spec_json).map_err(io(&dir))?;
+    clear_run(&dir)?;
+    write_spec(case, &spec, &dir)?;
     let mut last_report = Instant::now();
     let mut progress = |u: &job::Update| {
         if last_report.elapsed().as_secs() >= 60 {
@@ -332,6 +346,8 @@ pub type Ended = Vec<Result<Finished, StudyError>>;
 
 /// What one study is made of: its cases, where its runs go, and its report.
 pub struct Plan {
+    /// the study's name (`paper`, `order-melt`, `stability`): its jobs' keys in a store
+    pub name: &'static str,
     pub cases: Vec<Case>,
     pub runs: PathBuf,
     pub report: fn(&Path, &Path, &Ended, bool) -> Result<(), StudyError>,
@@ -348,6 +364,8 @@ pub struct Conduct {
     pub report_only: bool,
     /// run only the cases whose names start with this, and those they start from
     pub only: Option<String>,
+    /// run the cases as jobs of this store (`postgres://…`) for its workers, not here
+    pub store: Option<String>,
 }
 
 /// Runs a study's cases as `how` says (or none, with `report_only`), then writes its
@@ -360,23 +378,28 @@ pub fn conduct(plan: &Plan, out: &Path, how: &Conduct, log: &(dyn Fn(&str) + Syn
             return Err(StudyError::SeriesMissing { runs: plan.runs.clone(), cases: plan.cases.len(), lost });
         }
         ended
+    } else if let Some(location) = &how.store {
+        let store = crate::store::open(location)?;
+        let study = shared::study_name(plan.name, how.quick);
+        let on_store = |cases: &[Case]| shared::run(cases, &plan.runs, &study, store.clone(), log);
+        run_only(&plan.cases, how.only.as_deref(), &plan.runs, &on_store)?
     } else {
-        run_only(&plan.cases, how.only.as_deref(), &plan.runs, how.jobs, log)?
+        run_only(&plan.cases, how.only.as_deref(), &plan.runs, &|cases| run(cases, &plan.runs, how.jobs, log))?
     };
     (plan.report)(&plan.runs, out, &ended, how.quick)?;
     Ok(ended)
 }
 
-/// `run` of the cases whose names start with `only` and of those they start from;
-/// the others end as they ended before (`ended_before`). All of them without `only`.
+/// `execute` of the cases whose names start with `only` and of those they start
+/// from; the others end as they ended before (`ended_before`). All of them without
+/// `only`.
 pub fn run_only(
     cases: &[Case],
     only: Option<&str>,
     runs: &Path,
-    workers: usize,
-    log: &(dyn Fn(&str) + Sync),
+    execute: &dyn Fn(&[Case]) -> Result<Ended, StudyError>,
 ) -> Result<Ended, StudyError> {
-    let Some(prefix) = only else { return run(cases, runs, workers, log) };
+    let Some(prefix) = only else { return execute(cases) };
     let mut chosen: Vec<bool> = cases.iter().map(|c| c.name.starts_with(prefix)).collect();
     // and what they start from, transitively
     loop {
@@ -393,7 +416,7 @@ pub fn run_only(
         }
     }
     let picked: Vec<Case> = cases.iter().zip(&chosen).filter(|(_, &c)| c).map(|(c, _)| c.clone()).collect();
-    let mut ran = run(&picked, runs, workers, log)?.into_iter();
+    let mut ran = execute(&picked)?.into_iter();
     let before = ended_before(cases, runs);
     Ok(chosen.iter().zip(before).map(|(&c, earlier)| if c { ran.next().unwrap_or(earlier) } else { earlier }).collect())
 }

@@ -77,7 +77,13 @@ fn name(point: &Point) -> String {
 /// The order/melt map with its report in `out`: its runs go to `out/order-melt-runs`, its report to
 /// `out/order-melt.md`.
 pub fn plan(out: &Path, quick: bool) -> Result<Plan, StudyError> {
-    Ok(Plan { cases: cases(quick)?, runs: out.join("order-melt-runs"), report, written: out.join("order-melt.md") })
+    Ok(Plan {
+        name: "order-melt",
+        cases: cases(quick)?,
+        runs: out.join("order-melt-runs"),
+        report,
+        written: out.join("order-melt.md"),
+    })
 }
 
 pub fn cases(quick: bool) -> Result<Vec<Case>, StudyError> {

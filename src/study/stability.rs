@@ -161,7 +161,13 @@ fn refused() -> Vec<(&'static str, Value)> {
 /// The stability matrix with its report in `out`: its runs go to `out/stability-runs`, its report to
 /// `out/stability.md`.
 pub fn plan(out: &Path, quick: bool) -> Result<Plan, StudyError> {
-    Ok(Plan { cases: cases(quick)?, runs: out.join("stability-runs"), report, written: out.join("stability.md") })
+    Ok(Plan {
+        name: "stability",
+        cases: cases(quick)?,
+        runs: out.join("stability-runs"),
+        report,
+        written: out.join("stability.md"),
+    })
 }
 
 /// The matrix's cases; `quick` shrinks each to a second or so (the pipeline, not

@@ -31,7 +31,7 @@ pub use cases::cases;
 /// The paper study with its report in `out`: its runs go to `out/runs`, its report to
 /// `out/README.md`.
 pub fn plan(out: &Path, quick: bool) -> Result<Plan, StudyError> {
-    Ok(Plan { cases: cases(quick)?, runs: out.join("runs"), report, written: out.join("README.md") })
+    Ok(Plan { name: "paper", cases: cases(quick)?, runs: out.join("runs"), report, written: out.join("README.md") })
 }
 
 /// Writes the report of the runs in `runs` into `out`: `README.md`, `figures/` and

@@ -1,0 +1,268 @@
+//! A study through a store that many workers share (`granflow study … --store`):
+//! each case is a job, submitted with the job it restarts from (it waits in the
+//! store until that one succeeds), and followed to its end; its result files are
+//! then copied into `<runs>/<case>/` beside the spec the local runner writes there,
+//! so that the report reads them as it reads a local run's. A case whose job is in
+//! the store for the same spec is not submitted again (its idempotency key names the
+//! study, the case and the spec), so a study stopped half way goes on where it
+//! stopped, and a second submitter follows the same jobs.
+
+use std::path::Path;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use super::{Case, Ended, Finished, StudyError};
+use crate::job::Status;
+use crate::results;
+use crate::service::{self, studies, Service, ServiceError};
+use crate::spec::{InitialSpec, JobSpec};
+use crate::store::jobs::{JobRecord, JobStatus, Store, StoreError};
+
+/// How often the jobs are looked at.
+const POLL: Duration = Duration::from_millis(300);
+
+/// How often the study's counts are logged.
+const REPORT_EVERY: Duration = Duration::from_secs(30);
+
+/// The key prefix of a study in a store: its name, `-quick` for the small cells.
+pub fn study_name(name: &str, quick: bool) -> String {
+    if quick {
+        format!("{name}-quick")
+    } else {
+        name.to_string()
+    }
+}
+
+enum Slot {
+    /// waits for its start's final state (or for its start to be submitted)
+    Unsubmitted,
+    /// `spec` is the case's spec as the local runner writes it (a restart from the
+    /// start case's file, not from its job)
+    Submitted {
+        job: String,
+        spec: Box<JobSpec>,
+        ended_before: bool,
+    },
+    Done {
+        job: Option<String>,
+        result: Result<Finished, String>,
+    },
+}
+
+/// When a case can be submitted.
+enum Start {
+    /// now, restarting from this job (or from nothing of this study)
+    Now(Option<String>),
+    Later,
+    Failed(String),
+}
+
+/// Runs every case as a job of `store`, each after the case it starts from, and
+/// copies each one's results into `runs/<case>/`. A case whose start failed fails
+/// too, as in the local runner.
+pub fn run(
+    cases: &[Case],
+    runs: &Path,
+    study: &str,
+    store: Arc<dyn Store>,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<Ended, StudyError> {
+    let after = super::dependencies(cases, runs)?;
+    for (case, from) in cases.iter().zip(&after) {
+        if let (None, InitialSpec::Restart { path: Some(path), .. }) = (from, &case.spec.scene.initial) {
+            return Err(StudyError::Case {
+                case: case.name.clone(),
+                message: format!(
+                    "starts from the file {path}, which the workers of a store cannot read: through a store a case starts from a case of its own study"
+                ),
+            });
+        }
+    }
+    std::fs::create_dir_all(runs).map_err(super::io(runs))?;
+    // a door to the store with the service's checks, running nothing itself
+    let service = Service::with_store(store.clone(), service::Config { workers: 0, ..Default::default() });
+    let mut slots: Vec<Slot> = cases.iter().map(|_| Slot::Unsubmitted).collect();
+    let mut reported = Instant::now();
+    loop {
+        for k in 0..cases.len() {
+            let next = match &slots[k] {
+                Slot::Unsubmitted => match start(&cases[k], after[k], &slots, cases) {
+                    Start::Later => continue,
+                    Start::Failed(reason) => Slot::Done { job: None, result: Err(reason) },
+                    Start::Now(from) => match submit(&service, store.as_ref(), study, &cases[k], from.as_deref()) {
+                        Ok((record, spec)) => {
+                            let ended_before = record.status.finished();
+                            let how = if ended_before { "ended before" } else { record.status.as_str() };
+                            log(&format!("{}: job {} ({how})", cases[k].name, record.id));
+                            Slot::Submitted { job: record.id, spec: Box::new(spec), ended_before }
+                        }
+                        Err(Refused::Store(e)) => {
+                            log(&format!("{}: cannot submit yet ({e})", cases[k].name));
+                            continue;
+                        }
+                        Err(Refused::Case(message)) => Slot::Done { job: None, result: Err(message) },
+                    },
+                },
+                Slot::Submitted { job, spec, ended_before } => match store.get(job) {
+                    Ok(Some(record)) if record.status.finished() => {
+                        let result = collect(store.as_ref(), &cases[k], &record, spec, runs, *ended_before);
+                        match &result {
+                            Ok(f) => log(&format!("{}: {:?} in {:.0} s (job {job})", f.name, f.status, f.wall_seconds)),
+                            Err(e) => log(&format!("{}: {e}", cases[k].name)),
+                        }
+                        Slot::Done { job: Some(job.clone()), result }
+                    }
+                    Ok(Some(_)) => continue,
+                    Ok(None) => Slot::Done { job: None, result: Err(format!("job {job} was deleted from the store")) },
+                    Err(e) => {
+                        log(&format!("{}: cannot read job {job} ({e})", cases[k].name));
+                        continue;
+                    }
+                },
+                Slot::Done { .. } => continue,
+            };
+            slots[k] = next;
+        }
+        if slots.iter().all(|s| matches!(s, Slot::Done { .. })) {
+            break;
+        }
+        if reported.elapsed() >= REPORT_EVERY {
+            reported = Instant::now();
+            log(&counts(&slots, store.as_ref()));
+        }
+        std::thread::sleep(POLL);
+    }
+    Ok(cases
+        .iter()
+        .zip(slots)
+        .map(|(case, slot)| match slot {
+            Slot::Done { result: Ok(f), .. } => Ok(f),
+            Slot::Done { result: Err(message), .. } => Err(StudyError::Case { case: case.name.clone(), message }),
+            _ => Err(StudyError::Case { case: case.name.clone(), message: "never ran".into() }),
+        })
+        .collect())
+}
+
+/// Whether a case can be submitted: at once, unless it starts from a case of the
+/// study that has not been submitted, or whose final state its spec needs.
+fn start(case: &Case, after: Option<usize>, slots: &[Slot], cases: &[Case]) -> Start {
+    let Some(from) = after else { return Start::Now(None) };
+    match &slots[from] {
+        Slot::Done { job: Some(job), result: Ok(f) } if f.status == Status::Succeeded => Start::Now(Some(job.clone())),
+        Slot::Done { .. } => Start::Failed(format!("its start, case {}, failed", cases[from].name)),
+        // the store holds it waiting for its start
+        Slot::Submitted { job, .. } if case.adapt.is_none() => Start::Now(Some(job.clone())),
+        _ => Start::Later,
+    }
+}
+
+enum Refused {
+    /// the store could not take it now: tried again
+    Store(StoreError),
+    /// the case cannot run (its spec refused, its start's state unreadable)
+    Case(String),
+}
+
+/// Submits a case (restarting from the job `from`), or finds its job submitted
+/// before; its record, and its spec as the local runner writes it.
+fn submit(
+    service: &Service,
+    store: &dyn Store,
+    study: &str,
+    case: &Case,
+    from: Option<&str>,
+) -> Result<(JobRecord, JobSpec), Refused> {
+    let state = match (case.adapt, from) {
+        (Some(_), Some(job)) => Some(final_state(store, job)?),
+        _ => None,
+    };
+    let local = case.spec_from(state.as_ref());
+    let mut spec = local.clone();
+    if let (InitialSpec::Restart { job, path, .. }, Some(from)) = (&mut spec.scene.initial, from) {
+        *job = Some(from.to_string());
+        *path = None;
+    }
+    let body = serde_json::to_string(&spec).map_err(|e| Refused::Case(e.to_string()))?;
+    // a canceled attempt runs again under the next key, as a canceled local run does
+    let mut attempt = 1;
+    loop {
+        let key = studies::case_key(study, &case.name, &body, attempt);
+        match service.submit(&body, Some(&key)) {
+            Ok(record) if record.status == JobStatus::Canceled => attempt += 1,
+            Ok(record) => return Ok((record, local)),
+            Err(ServiceError::Store(e)) => return Err(Refused::Store(e)),
+            Err(ServiceError::Invalid(errors)) => {
+                let fields: Vec<String> =
+                    errors.iter().map(|e| format!("{} = {} (allowed: {})", e.path, e.value, e.allowed)).collect();
+                return Err(Refused::Case(format!("its spec is refused: {}", fields.join("; "))));
+            }
+            Err(e) => return Err(Refused::Case(format!("its spec is refused: {e}"))),
+        }
+    }
+}
+
+/// The final state of a job of the store.
+fn final_state(store: &dyn Store, job: &str) -> Result<crate::scene::Snapshot, Refused> {
+    let bytes = store.result(job, "final_state.xyz").map_err(Refused::Store)?;
+    let bytes = bytes.ok_or_else(|| Refused::Case(format!("its start, job {job}, has no final_state.xyz")))?;
+    results::read_extended_xyz(&String::from_utf8_lossy(&bytes))
+        .map_err(|e| Refused::Case(format!("its start, job {job}: final_state.xyz: {e}")))
+}
+
+/// Copies an ended job's result files into `runs/<case>/` with the case's spec
+/// (the summary last, as a local run writes it), unless that folder already holds
+/// this spec's complete run; how the case ended.
+fn collect(
+    store: &dyn Store,
+    case: &Case,
+    record: &JobRecord,
+    spec: &JobSpec,
+    runs: &Path,
+    ended_before: bool,
+) -> Result<Finished, String> {
+    let id = &record.id;
+    let files = store.result_files(id).map_err(|e| format!("job {id}: {e}"))?;
+    if !files.iter().any(|(name, _)| name == "summary.json") {
+        let why = record.error.as_ref().map_or(String::new(), |e| format!(": {}: {}", e.code, e.message));
+        return Err(format!("job {id} {}{why}", record.status.as_str()));
+    }
+    let dir = runs.join(&case.name);
+    if super::kept(case, spec, &dir).is_none() {
+        super::clear_run(&dir).map_err(|e| e.to_string())?;
+        let names = files.iter().map(|(name, _)| name.as_str());
+        for name in names.filter(|&n| n != "summary.json").chain(["summary.json"]) {
+            let bytes = store.result(id, name).map_err(|e| format!("job {id}: {e}"))?;
+            let bytes = bytes.ok_or_else(|| format!("job {id}: {name} is gone"))?;
+            if name == "summary.json" {
+                super::write_spec(case, spec, &dir).map_err(|e| e.to_string())?;
+            }
+            results::write_atomic(&dir, name, &bytes).map_err(|e| format!("{}: {e}", dir.display()))?;
+        }
+    }
+    super::pack(&dir).map_err(|e| e.to_string())?;
+    let summary = results::read_summary(&dir)?;
+    Ok(Finished {
+        name: case.name.clone(),
+        status: summary.status,
+        error: summary.error.map(|e| e.code),
+        wall_seconds: summary.wall_seconds,
+        kept: ended_before,
+    })
+}
+
+/// The study's cases by status: ended, and in the store as waiting, queued or
+/// running, or not yet submitted.
+fn counts(slots: &[Slot], store: &dyn Store) -> String {
+    let mut by: std::collections::BTreeMap<&str, usize> = Default::default();
+    for slot in slots {
+        let status = match slot {
+            Slot::Unsubmitted => "unsubmitted",
+            Slot::Done { result: Ok(f), .. } if f.status == Status::Succeeded => "succeeded",
+            Slot::Done { .. } => "failed",
+            Slot::Submitted { job, .. } => store.get(job).ok().flatten().map_or("submitted", |r| r.status.as_str()),
+        };
+        *by.entry(status).or_default() += 1;
+    }
+    let parts: Vec<String> = by.iter().map(|(status, n)| format!("{n} {status}")).collect();
+    format!("study: {} of {} cases", parts.join(", "), slots.len())
+}
