@@ -76,6 +76,10 @@ enum Command {
         /// Exit once no job of the store is queued or running (a batch of sweeps).
         #[arg(long)]
         exit_when_empty: bool,
+        /// With --exit-when-empty: exit only once nothing has been queued or running
+        /// for this long (a study submits some cases only when their start ends).
+        #[arg(long, value_name = "SECONDS", default_value_t = 0, requires = "exit_when_empty")]
+        idle_seconds: u64,
         #[command(flatten)]
         limits: Limits,
     },
@@ -208,7 +212,7 @@ fn main() -> ExitCode {
                 Err(code) => code,
             }
         }
-        Command::Worker { store, workers, exit_when_empty, limits } => {
+        Command::Worker { store, workers, exit_when_empty, idle_seconds, limits } => {
             let Some(location) = store.store.clone().or_else(|| std::env::var("GRANFLOW_STORE").ok()) else {
                 eprintln!("a worker needs --store (or GRANFLOW_STORE): a data directory or postgres://…");
                 return ExitCode::from(2);
@@ -220,7 +224,7 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
             match service_config(&store, workers, limits) {
-                Ok(config) => worker(&location, config, exit_when_empty),
+                Ok(config) => worker(&location, config, exit_when_empty.then_some(idle_seconds)),
                 Err(code) => code,
             }
         }
@@ -373,7 +377,8 @@ fn open_store(location: &str) -> Result<Arc<dyn granflow::store::jobs::Store>, E
     })
 }
 
-fn worker(location: &str, config: service::Config, exit_when_empty: bool) -> ExitCode {
+/// `exit_when_idle`: the seconds nothing may be queued or running before it exits.
+fn worker(location: &str, config: service::Config, exit_when_idle: Option<u64>) -> ExitCode {
     init_logs();
     let store = match open_store(location) {
         Ok(s) => s,
@@ -388,9 +393,13 @@ fn worker(location: &str, config: service::Config, exit_when_empty: bool) -> Exi
     let workers = config.workers.max(1);
     let service = service::Service::with_store(store, service::Config { workers, ..config });
     eprintln!("granflow worker: {workers} threads on {}", redacted(location));
+    let mut busy_at = std::time::Instant::now();
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(std::time::Duration::from_millis(200));
-        if exit_when_empty && service.drained().unwrap_or(false) {
+        let Some(idle) = exit_when_idle else { continue };
+        if !service.drained().unwrap_or(false) {
+            busy_at = std::time::Instant::now();
+        } else if busy_at.elapsed().as_secs() >= idle {
             eprintln!("no job queued or running: exiting");
             break;
         }

@@ -152,7 +152,8 @@ async fn a_page_of_another_origin_cannot_submit_or_cancel() {
 /// The job list of a server with many jobs: queued and running jobs come first
 /// (they were never shown once 50 older jobs filled the list), then the newest
 /// finished 50, and "older" pages back to the rest; a page without the token a
-/// server wants is pointed at the token box.
+/// server wants is pointed at the token box. The studies table shows a study's
+/// cases by status, and opens them.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_job_list_shows_the_active_jobs_first_and_pages_back() {
     let e2e = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/e2e");
@@ -165,8 +166,12 @@ async fn the_job_list_shows_the_active_jobs_first_and_pages_back() {
     let service: Arc<Service> = Service::start(&data, Config { workers: 1, ..Config::default() }).unwrap();
     let tiny = r#"{"scene": {"kind": "box", "particles": 100, "solid_fraction": 0.2, "diameter": 1.0},
                    "run": {"until": {"collisions_per_particle": 1}}}"#;
+    // two cases of a study, as `granflow study --store` keys them
+    for case in ["order", "central"] {
+        service.submit(tiny, Some(&granflow::service::studies::case_key("demo", case, tiny, 1))).unwrap();
+    }
     let mut last = String::new();
-    for _ in 0..55 {
+    for _ in 0..53 {
         last = service.submit(tiny, None).unwrap().id;
     }
     while !service.get(&last).unwrap().status.finished() {
@@ -204,4 +209,7 @@ async fn the_job_list_shows_the_active_jobs_first_and_pages_back() {
     assert_eq!(second.len(), 3 + 5, "{second:?}");
     assert_eq!(seen["newer_enabled"], true);
     assert!(seen["token_note"].as_str().unwrap().contains("token box"), "{seen}");
+    assert_eq!(seen["studies"], serde_json::json!([["demo", "2", "2 succeeded", "finished"]]), "{seen}");
+    let cases: Vec<&str> = seen["study_cases"].as_array().unwrap().iter().map(|r| r[0].as_str().unwrap()).collect();
+    assert_eq!(cases, ["order", "central"], "{seen}");
 }

@@ -1,6 +1,7 @@
 // The dashboard's job list on a server with many jobs: the queued and running ones
 // first, then the newest finished, 50 at a time, with "older" to page back; and on a
-// server that wants a token, a page without one is pointed at the token box.
+// server that wants a token, a page without one is pointed at the token box; the
+// studies table lists a study, and a click opens its cases.
 // usage: node job_list.mjs URL [TOKEN_URL]   (prints what it saw as JSON)
 import { chromium } from "playwright-core";
 
@@ -22,6 +23,12 @@ try {
   await page.waitForFunction(() => document.querySelectorAll("#jobs tbody tr").length < 50, null, { timeout: 20000 });
   seen.second_page = await statuses(page);
   seen.newer_enabled = await page.isEnabled("#newer");
+  const cells = (table) => page.$$eval(`${table} tbody tr`, (rows) => rows.map((r) => [...r.children].map((c) => c.textContent)));
+  await page.waitForFunction(() => document.querySelectorAll("#studies tbody tr").length > 0, null, { timeout: 20000 });
+  seen.studies = await cells("#studies");
+  await page.click("#studies tbody tr");
+  await page.waitForFunction(() => !document.getElementById("study-cases").hidden, null, { timeout: 20000 });
+  seen.study_cases = await cells("#study-cases");
   if (tokenUrl) {
     const guarded = await browser.newPage();
     await guarded.goto(tokenUrl);

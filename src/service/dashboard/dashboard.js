@@ -18,6 +18,7 @@ const state = {
   done: false,
   sweep: null,
   sweepTable: null,
+  study: null,
   // the finished jobs' pages back: the `after` of each page shown after the first
   older: [],
 };
@@ -154,13 +155,8 @@ async function refreshJobs() {
   $("older").onclick = () => { state.older.push(finished.body.next); refreshJobs(); };
   $("newer").onclick = () => { state.older.pop(); refreshJobs(); };
   const rows = active.body.results.concat(finished.body.results).map((job) => {
-    const tr = document.createElement("tr");
     const progress = job.progress ? (100 * job.progress.fraction).toFixed(1) + " %" : "";
-    for (const text of [job.id, job.spec.name || "", job.status, progress]) {
-      const td = document.createElement("td");
-      td.textContent = text;
-      tr.append(td);
-    }
+    const tr = tableRow([job.id, job.spec.name || "", job.status, progress]);
     tr.classList.toggle("selected", job.id === state.job);
     tr.addEventListener("click", () => watch(job.id));
     return tr;
@@ -174,17 +170,49 @@ async function refreshSweeps() {
   const r = await api("v1/sweeps?limit=20");
   if (!r.ok) return;
   const rows = r.body.results.map((s) => {
-    const tr = document.createElement("tr");
-    for (const text of [s.id, s.points, s.finished ? "finished" : "running", (100 * s.fraction).toFixed(1) + " %"]) {
-      const td = document.createElement("td");
-      td.textContent = text;
-      tr.append(td);
-    }
+    const tr = tableRow([s.id, s.points, s.finished ? "finished" : "running", (100 * s.fraction).toFixed(1) + " %"]);
     tr.classList.toggle("selected", s.id === state.sweep);
     tr.addEventListener("click", () => watchSweep(s.id));
     return tr;
   });
   $("sweeps").tBodies[0].replaceChildren(...rows);
+  refreshStudies();
+}
+
+// the studies run through a shared store (`granflow study … --store`): each case's
+// latest job by status; a study's row opens its cases, a case's row its job
+async function refreshStudies() {
+  const r = await api("v1/studies");
+  if (!r.ok) return;
+  const rows = r.body.results.map((s) => {
+    const counts = Object.entries(s.status).filter(([, n]) => n > 0).map(([k, n]) => `${n} ${k}`).join(", ");
+    const tr = tableRow([s.name, s.cases, counts, s.finished ? "finished" : "running"]);
+    tr.classList.toggle("selected", s.name === state.study);
+    tr.addEventListener("click", () => { state.study = s.name; refreshStudies(); });
+    return tr;
+  });
+  $("studies").tBodies[0].replaceChildren(...rows);
+  const shown = r.body.results.find((s) => s.name === state.study);
+  $("study-cases").hidden = !shown;
+  if (!shown) return;
+  $("study-cases").tBodies[0].replaceChildren(...shown.jobs.map((c) => {
+    const status = c.error ? `${c.status} (${c.error})` : c.status;
+    const tr = tableRow([c.case, c.job, status, (100 * c.fraction).toFixed(1) + " %"]);
+    tr.classList.toggle("selected", c.job === state.job);
+    tr.addEventListener("click", () => watch(c.job));
+    return tr;
+  }));
+}
+
+// a row of a table, one cell per text
+function tableRow(texts) {
+  const tr = document.createElement("tr");
+  for (const text of texts) {
+    const td = document.createElement("td");
+    td.textContent = text;
+    tr.append(td);
+  }
+  return tr;
 }
 
 async function submit() {
