@@ -404,3 +404,42 @@ async fn the_quick_paper_study_runs_on_three_workers_as_it_runs_here() {
     assert_eq!(std::fs::read(there.join("statements.json")).unwrap(), statements);
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// The quick order/melt map through the store: its start, the paper study's
+/// committed crystal, is a file here that no worker can read, so the submitter
+/// imports it as a job of its own (once: a second run imports nothing), and every
+/// point restarts from that job on two worker processes; each point's files are the
+/// bytes of the same map run locally.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_quick_order_melt_map_starts_from_its_imported_crystal() {
+    let Some(schema) = pg::Schema::fresh("melt") else { return };
+    let store = schema.url();
+    let root = std::env::temp_dir().join(format!("granflow-cluster-melt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let (here, there) = (root.join("here"), root.join("there"));
+    let study = |out: &std::path::Path, store: Option<&str>| {
+        let mut args = vec!["study", "order-melt", "--quick", "--out", out.to_str().unwrap()];
+        args.extend(store.map(|s| ["--store", s]).into_iter().flatten());
+        let mut command = Command::new(env!("CARGO_BIN_EXE_granflow"));
+        // the map's start is a path of the repository
+        command.args(&args).current_dir(env!("CARGO_MANIFEST_DIR")).stdout(Stdio::null()).stderr(Stdio::piped());
+        command.output().expect("granflow runs")
+    };
+    let local = study(&here, None);
+    assert!(local.status.success(), "{}", String::from_utf8_lossy(&local.stderr));
+    let _workers: Vec<Process> = (0..2).map(|_| worker(&store, &[])).collect();
+    let shared = study(&there, Some(&store));
+    let log = String::from_utf8_lossy(&shared.stderr).into_owned();
+    assert!(shared.status.success(), "{log}");
+    assert_eq!(log.matches("(imported)").count(), 1, "{log}");
+    let (ours, theirs) = (case_files(&here.join("order-melt-runs")), case_files(&there.join("order-melt-runs")));
+    assert_eq!(ours.len(), theirs.len());
+    assert!(ours.len() > 4 * 10, "{} files", ours.len());
+    for (file, bytes) in &ours {
+        assert!(&theirs[file] == bytes, "{file:?} differs between the local and the store's run");
+    }
+    let again = study(&there, Some(&store));
+    let log = String::from_utf8_lossy(&again.stderr).into_owned();
+    assert!(again.status.success() && log.contains("(imported before)") && !log.contains("(imported)"), "{log}");
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -191,6 +191,24 @@ fn results_are_kept_and_served(store: &dyn Store) {
     assert!(store.result(&id, "summary.json").unwrap().is_none());
 }
 
+/// An imported job is succeeded with its files at once, never claimed, its log
+/// ended; a job restarting from it is queued at once; the same key gives it back.
+fn an_imported_job_is_a_start_that_succeeded(store: &dyn Store) {
+    let state: &[u8] = b"2\nstate\n";
+    let (job, new) =
+        store.import(&json!({"name": "a start"}), "study/s/start-a/1", &[("final_state.xyz", state)]).unwrap();
+    assert!(new);
+    assert_eq!((job.status, status_of(store, &job.id)), (JobStatus::Succeeded, JobStatus::Succeeded));
+    assert_eq!(store.result(&job.id, "final_state.xyz").unwrap().as_deref(), Some(state));
+    assert_eq!(store.events_after(&job.id, 0, 10).unwrap().last().map(|e| e.kind.as_str()), Some("done"));
+    assert!(store.claim("w", LONG).unwrap().is_none(), "an imported job is never claimed");
+    let (again, new) = store.import(&json!({"name": "other"}), "study/s/start-a/1", &[]).unwrap();
+    assert_eq!((again.id.as_str(), new), (job.id.as_str(), false));
+    let (dependent, _) = store.insert(&restart_of(&job.id), None).unwrap();
+    assert_eq!(dependent.status, JobStatus::Queued);
+    assert_eq!(store.keyed("study/s/").unwrap().len(), 1);
+}
+
 /// A sweep's jobs are made together, listed in the points' order, and deleted with it.
 fn sweeps_are_stored_whole(store: &dyn Store) {
     let points: Vec<_> = (0..5).map(|k| json!({"k": k})).collect();
@@ -406,6 +424,7 @@ on_both! {
     a_crashed_start_keeps_its_dependents_waiting: plain,
     ids_are_never_reused: plain,
     jobs_are_found_by_their_keys_prefix: plain,
+    an_imported_job_is_a_start_that_succeeded: plain,
     one_idempotency_key_makes_one_job: shared,
     counts_and_lists: plain,
     claims_heartbeats_and_cancels: plain,

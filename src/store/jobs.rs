@@ -133,6 +133,16 @@ pub trait Store: Send + Sync {
     /// Removes a job, its log and its result files (the files first: that frees
     /// space even where the database cannot record the delete).
     fn delete(&self, id: &str) -> Result<(), StoreError>;
+    /// Adds a job that ran elsewhere, as succeeded with `files` as its results (the
+    /// state a study starts from, read from a file here): never claimed, it is there
+    /// to be restarted from. A job that already holds `idempotency_key` is returned
+    /// instead, with false.
+    fn import(
+        &self,
+        spec: &serde_json::Value,
+        idempotency_key: &str,
+        files: &[(&str, &[u8])],
+    ) -> Result<(JobRecord, bool), StoreError>;
     /// The jobs whose idempotency key starts with `prefix`, oldest first, each with
     /// its key (how a study finds its cases' jobs).
     fn keyed(&self, prefix: &str) -> Result<Vec<(String, JobRecord)>, StoreError>;

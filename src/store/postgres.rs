@@ -396,6 +396,27 @@ impl Store for PostgresStore {
         Ok(rows.iter().map(record).collect())
     }
 
+    fn import(
+        &self,
+        spec: &serde_json::Value,
+        idempotency_key: &str,
+        files: &[(&str, &[u8])],
+    ) -> Result<(JobRecord, bool), StoreError> {
+        let mut client = self.client()?;
+        let mut tx = client.transaction()?;
+        let Some((id, _)) = insert_job(&mut tx, spec, Some(idempotency_key), None)? else {
+            drop(tx);
+            let row = client.query_one(&format!("{RECORD} WHERE idempotency_key = $1"), &[&idempotency_key])?;
+            return Ok((record(&row), false));
+        };
+        for (name, data) in files {
+            tx.execute("INSERT INTO files (job, name, data) VALUES ($1, $2, $3)", &[&id, name, data])?;
+        }
+        lifecycle::finish(&mut tx, &id, JobStatus::Succeeded, None, &[])?;
+        tx.commit()?;
+        Ok((record(&client.query_one(&format!("{RECORD} WHERE id = $1"), &[&id])?), true))
+    }
+
     fn keyed(&self, prefix: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
         let rows = self.client()?.query(
             "SELECT id, status, spec, progress, error, idempotency_key FROM jobs

@@ -210,6 +210,30 @@ impl Store for SqliteStore {
         Ok(out)
     }
 
+    fn import(
+        &self,
+        spec: &serde_json::Value,
+        idempotency_key: &str,
+        files: &[(&str, &[u8])],
+    ) -> Result<(JobRecord, bool), StoreError> {
+        let conn = self.conn();
+        let sql = format!("{RECORD} WHERE idempotency_key = ?1");
+        if let Some(existing) = conn.query_row(&sql, [idempotency_key], record).optional()? {
+            return Ok((existing, false));
+        }
+        let mut tx = conn.unchecked_transaction()?;
+        let (id, _) = insert_job(&tx, spec, Some(idempotency_key), None)?;
+        let dir = self.scratch(&id);
+        std::fs::create_dir_all(&dir)?;
+        for (name, bytes) in files {
+            crate::results::write_atomic(&dir, name, bytes)?;
+        }
+        lifecycle::finish(&mut tx, &id, JobStatus::Succeeded, None, &[])?;
+        tx.commit()?;
+        let imported = conn.query_row(&format!("{RECORD} WHERE id = ?1"), [&id], record)?;
+        Ok((imported, true))
+    }
+
     fn keyed(&self, prefix: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
         let conn = self.conn();
         let mut stmt = conn.prepare(

@@ -68,15 +68,17 @@ pub fn run(
     log: &(dyn Fn(&str) + Sync),
 ) -> Result<Ended, StudyError> {
     let after = super::dependencies(cases, runs)?;
+    // a start that is a file here, not a case, goes into the store as a job of its own
+    let mut imported: Vec<Option<String>> = Vec::with_capacity(cases.len());
+    let mut jobs_of_files = std::collections::HashMap::new();
     for (case, from) in cases.iter().zip(&after) {
-        if let (None, InitialSpec::Restart { path: Some(path), .. }) = (from, &case.spec.scene.initial) {
-            return Err(StudyError::Case {
-                case: case.name.clone(),
-                message: format!(
-                    "starts from the file {path}, which the workers of a store cannot read: through a store a case starts from a case of its own study"
-                ),
-            });
-        }
+        imported.push(match (from, &case.spec.scene.initial) {
+            (None, InitialSpec::Restart { path: Some(path), .. }) => Some(match jobs_of_files.get(path) {
+                Some(job) => String::clone(job),
+                None => jobs_of_files.entry(path.clone()).or_insert(import(store.as_ref(), study, path, log)?).clone(),
+            }),
+            _ => None,
+        });
     }
     std::fs::create_dir_all(runs).map_err(super::io(runs))?;
     // a door to the store with the service's checks, running nothing itself
@@ -86,7 +88,7 @@ pub fn run(
     loop {
         for k in 0..cases.len() {
             let next = match &slots[k] {
-                Slot::Unsubmitted => match start(&cases[k], after[k], &slots, cases) {
+                Slot::Unsubmitted => match start(&cases[k], after[k], &imported[k], &slots, cases) {
                     Start::Later => continue,
                     Start::Failed(reason) => Slot::Done { job: None, result: Err(reason) },
                     Start::Now(from) => match submit(&service, store.as_ref(), study, &cases[k], from.as_deref()) {
@@ -143,10 +145,11 @@ pub fn run(
         .collect())
 }
 
-/// Whether a case can be submitted: at once, unless it starts from a case of the
-/// study that has not been submitted, or whose final state its spec needs.
-fn start(case: &Case, after: Option<usize>, slots: &[Slot], cases: &[Case]) -> Start {
-    let Some(from) = after else { return Start::Now(None) };
+/// Whether a case can be submitted: at once (from the job of the file it starts
+/// from, if `imported`), unless it starts from a case of the study that has not
+/// been submitted, or whose final state its spec needs.
+fn start(case: &Case, after: Option<usize>, imported: &Option<String>, slots: &[Slot], cases: &[Case]) -> Start {
+    let Some(from) = after else { return Start::Now(imported.clone()) };
     match &slots[from] {
         Slot::Done { job: Some(job), result: Ok(f) } if f.status == Status::Succeeded => Start::Now(Some(job.clone())),
         Slot::Done { .. } => Start::Failed(format!("its start, case {}, failed", cases[from].name)),
@@ -199,6 +202,26 @@ fn submit(
             Err(e) => return Err(Refused::Case(format!("its spec is refused: {e}"))),
         }
     }
+}
+
+/// The job of the state at `path` (a file here, or its gzipped copy), imported into
+/// the store once: its key holds the state's hash, so the same state is the same
+/// job for every case and every run of the study. Its spec is the one beside it
+/// (`spec.json` of the run that made it), where there is one.
+fn import(store: &dyn Store, study: &str, path: &str, log: &(dyn Fn(&str) + Sync)) -> Result<String, StudyError> {
+    let file = Path::new(path);
+    let files = |message: String| StudyError::Files { path: file.to_path_buf(), message };
+    let state = super::read_series(file).map_err(|e| files(e.to_string()))?;
+    results::read_extended_xyz(&state).map_err(|e| files(format!("not a state to start from: {e}")))?;
+    let beside = file.with_file_name("spec.json");
+    let spec = std::fs::read_to_string(beside).ok().and_then(|text| serde_json::from_str(&text).ok());
+    let mut spec: serde_json::Value = spec.unwrap_or_else(|| serde_json::json!({}));
+    spec["name"] = serde_json::json!(format!("a start of study {study}, imported from {path}"));
+    let run = file.parent().and_then(Path::file_name).map_or("file".into(), |n| n.to_string_lossy().into_owned());
+    let key = studies::case_key(study, &format!("start-{run}"), &state, 1);
+    let (record, new) = store.import(&spec, &key, &[("final_state.xyz", state.as_bytes())])?;
+    log(&format!("start {path}: job {} ({})", record.id, if new { "imported" } else { "imported before" }));
+    Ok(record.id)
 }
 
 /// The final state of a job of the store.
