@@ -306,8 +306,9 @@ fn case_files(runs: &std::path::Path) -> std::collections::BTreeMap<(String, Str
 /// one of them is killed (SIGKILL) while it runs a case: the others finish the
 /// study. Every case's files are the bytes of the same study run here on threads
 /// (the summaries but for their timings), and so are the report's statements and
-/// figures; a server on the store shows the study's cases by status; run again,
-/// the submitter submits nothing and writes the same report.
+/// figures; a server on the store shows the study's cases by status; run again
+/// into an empty folder, the submitter submits nothing and regenerates the same
+/// report from the store.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_quick_paper_study_runs_on_three_workers_as_it_runs_here() {
     let Some(schema) = pg::Schema::fresh("study") else { return };
@@ -390,18 +391,19 @@ async fn the_quick_paper_study_runs_on_three_workers_as_it_runs_here() {
     let listed = get(&client, &format!("{base}/v1/studies")).await;
     assert_eq!(listed["results"][0]["name"], "paper-quick", "{listed}");
 
-    // run again: nothing is submitted, and the report is the same
+    // run again into an empty folder: nothing is submitted, and the report
+    // regenerates from the store, the same
     let jobs = get(&client, &format!("{base}/v1/jobs?limit=1000")).await["results"].as_array().unwrap().len();
-    let statements = std::fs::read(there.join("statements.json")).unwrap();
+    let regenerated = root.join("regenerated");
+    let args = ["study", "paper", "--quick", "--out", regenerated.to_str().unwrap(), "--store", &store];
     let mut again = Process::spawn(&args);
     assert_eq!(again.wait_exit(Duration::from_secs(120)).code(), exit.code(), "{:?}", again.lines());
     assert_eq!(get(&client, &format!("{base}/v1/jobs?limit=1000")).await["results"].as_array().unwrap().len(), jobs);
-    assert!(
-        again.lines().iter().filter(|l| l.contains("(ended before)")).count() as u64 == cases,
-        "{:?}",
-        again.lines()
-    );
-    assert_eq!(std::fs::read(there.join("statements.json")).unwrap(), statements);
+    let ended_before = again.lines().iter().filter(|l| l.contains("(ended before)")).count() as u64;
+    assert_eq!(ended_before, cases, "{:?}", again.lines());
+    let statements = |out: &std::path::Path| std::fs::read(out.join("statements.json")).unwrap();
+    assert_eq!(statements(&regenerated), statements(&there));
+    assert!(case_files(&regenerated.join("runs")) == theirs, "the regenerated runs differ");
     let _ = std::fs::remove_dir_all(&root);
 }
 
