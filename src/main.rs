@@ -190,11 +190,11 @@ struct StudyOptions {
     /// from); the report covers every case that has run.
     #[arg(long, value_name = "PREFIX")]
     only: Option<String>,
-    /// Run the cases as jobs of this shared store (postgres://…), for the
-    /// `granflow worker`s on it, each after the case it starts from; their results
-    /// are copied here and reported as a local run's. Run again, it submits nothing
-    /// that is in the store for the same spec: it follows those jobs.
-    #[arg(long, value_name = "DSN")]
+    /// Run the cases as jobs of this shared store (postgres://…) for its workers,
+    /// each after its start, and report their results here; run again, it submits
+    /// nothing already there for the same spec. (Not GRANFLOW_STORE, which servers
+    /// and workers read: a study runs here unless told.)
+    #[arg(long, value_name = "DSN", env = "GRANFLOW_STUDY_STORE")]
     store: Option<String>,
 }
 
@@ -248,29 +248,30 @@ fn main() -> ExitCode {
 }
 
 fn run_study(plan: &study::Plan, out: &Path, options: StudyOptions) -> ExitCode {
-    if let Some(location) = options.store.as_deref().filter(|l| !l.contains("://")) {
-        eprintln!(
-            "--store {location}: a study runs on a shared store's workers (postgres://…); without --store it runs here"
-        );
-        return ExitCode::from(2);
-    }
-    let how = study::Conduct {
-        jobs: options.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
-        quick: options.quick,
-        report_only: options.report_only,
-        only: options.only,
-        store: options.store,
+    let store = match options.store.as_deref() {
+        Some(location) if !location.contains("://") => {
+            eprintln!("--store {location}: a study runs on a shared store's workers (postgres://…); without it, here");
+            return ExitCode::from(2);
+        }
+        Some(location) => match open_store(location) {
+            Ok(store) => Some(store),
+            Err(code) => return code,
+        },
+        None => None,
     };
+    let jobs = options.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let how = study::Conduct { quick: options.quick, report_only: options.report_only, only: options.only };
+    let name = study::shared::study_name(plan.name, options.quick);
     let log = |line: &str| eprintln!("{line}");
-    match study::conduct(plan, out, &how, &log) {
+    let execute = |cases: &[study::Case]| match &store {
+        Some(store) => study::shared::run(cases, &plan.runs, &name, store.clone(), &log),
+        None => study::run(cases, &plan.runs, jobs, &log),
+    };
+    match study::conduct(plan, out, &how, &execute) {
         Ok(ended) => {
             let failed = ended.iter().filter(|e| e.is_err()).count();
             eprintln!("report in {} ({failed} of {} cases could not run)", plan.written.display(), ended.len());
-            if failed == 0 {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(1)
-            }
+            ExitCode::from(u8::from(failed > 0))
         }
         Err(e) => {
             eprintln!("{e}");
@@ -372,7 +373,7 @@ const MAX_WORKERS: usize = 1024;
 /// Opens a store (before any async runtime: PostgreSQL's client blocks).
 fn open_store(location: &str) -> Result<Arc<dyn granflow::store::jobs::Store>, ExitCode> {
     granflow::store::open(location).map_err(|e| {
-        eprintln!("cannot open the store {}: {e}", redacted(location));
+        eprintln!("cannot open the store {}: {e}", granflow::store::redacted(location));
         ExitCode::from(1)
     })
 }
@@ -392,7 +393,7 @@ fn worker(location: &str, config: service::Config, exit_when_idle: Option<u64>) 
     }
     let workers = config.workers.max(1);
     let service = service::Service::with_store(store, service::Config { workers, ..config });
-    eprintln!("granflow worker: {workers} threads on {}", redacted(location));
+    eprintln!("granflow worker: {workers} threads on {}", granflow::store::redacted(location));
     let mut busy_at = std::time::Instant::now();
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(std::time::Duration::from_millis(200));
@@ -406,18 +407,6 @@ fn worker(location: &str, config: service::Config, exit_when_idle: Option<u64>) 
     }
     service.shutdown();
     ExitCode::SUCCESS
-}
-
-/// A DSN without its password, for logs.
-fn redacted(location: &str) -> String {
-    match (location.find("://"), location.rfind('@')) {
-        (Some(scheme), Some(at)) if at > scheme => {
-            let credentials = &location[scheme + 3..at];
-            let user = credentials.split(':').next().unwrap_or("");
-            format!("{}{user}@{}", &location[..scheme + 3], &location[at + 1..])
-        }
-        _ => location.to_string(),
-    }
 }
 
 /// Job transitions and refused requests, on stderr.
@@ -465,7 +454,10 @@ fn serve(addrs: [SocketAddr; 2], location: &str, config: service::Config, token_
         } else {
             "no token: loopback only, every client of this machine may call it"
         };
-        eprintln!("granflow serving HTTP on http://{http}, gRPC on {grpc} (store {}; {auth})", redacted(location));
+        eprintln!(
+            "granflow serving HTTP on http://{http}, gRPC on {grpc} (store {}; {auth})",
+            granflow::store::redacted(location)
+        );
         let listeners =
             service::server::Listeners { http: http_listener, grpc: grpc_listener, limits: Default::default() };
         let on_signal = async {

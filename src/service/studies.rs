@@ -8,20 +8,26 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use super::{Service, ServiceError};
-use crate::store::jobs::JobStatus;
+use crate::store::jobs::{JobRecord, JobStatus};
 
 /// The idempotency key of a case's job: its study, its name, the hash of the spec
-/// it was submitted with, and the attempt (the first has none; a later one follows a
-/// canceled attempt, since a canceled case runs again).
+/// it was submitted with, and the attempt (the first has none; a later one follows
+/// an attempt that ended without results, since such a case runs again).
 pub fn case_key(study: &str, case: &str, spec: &str, attempt: u32) -> String {
     let hash = fnv1a(spec.as_bytes());
     match attempt {
-        0 | 1 => format!("{STUDY_KEYS}{study}/{case}/{hash:016x}"),
+        1 => format!("{STUDY_KEYS}{study}/{case}/{hash:016x}"),
         n => format!("{STUDY_KEYS}{study}/{case}/{hash:016x}/{n}"),
     }
 }
 
-/// The start of every study key.
+/// The idempotency key of a state a study starts from, imported from a file: its
+/// hash; apart from the cases' keys, so that it is not counted as one.
+pub fn start_key(study: &str, state: &str) -> String {
+    format!("study-start/{study}/{:016x}", fnv1a(state.as_bytes()))
+}
+
+/// The start of every case's key.
 const STUDY_KEYS: &str = "study/";
 
 /// The study and case a key names.
@@ -55,7 +61,7 @@ pub struct StudyRecord {
 pub struct StudyCase {
     pub case: String,
     pub job: String,
-    pub status: &'static str,
+    pub status: JobStatus,
     /// 0 to 1
     pub fraction: f64,
     /// the error code of a failed job
@@ -67,42 +73,47 @@ impl Service {
     /// A study's cases and their latest jobs.
     pub fn get_study(&self, name: &str) -> Result<StudyRecord, ServiceError> {
         let keyed = self.store.keyed(&format!("{STUDY_KEYS}{name}/"))?;
-        let mut jobs: Vec<StudyCase> = Vec::new();
-        for (key, record) in keyed {
-            let Some((_, case)) = parse_key(&key) else { continue };
-            let fraction = if record.status.finished() { 1.0 } else { record.progress.map_or(0.0, |p| p.fraction) };
-            let latest = StudyCase {
-                case: case.into(),
-                job: record.id,
-                status: record.status.as_str(),
-                fraction,
-                error: record.error.map(|e| e.code),
-            };
-            // oldest first: a later attempt of a case replaces the one before
-            match jobs.iter_mut().find(|c| c.case == case) {
-                Some(earlier) => *earlier = latest,
-                None => jobs.push(latest),
-            }
-        }
-        if jobs.is_empty() {
-            return Err(ServiceError::NotFound(format!("study {name}")));
-        }
-        let mut status: BTreeMap<&'static str, usize> = JobStatus::ALL.iter().map(|s| (s.as_str(), 0)).collect();
-        for job in &jobs {
-            *status.entry(job.status).or_default() += 1;
-        }
-        let finished = jobs.iter().all(|j| JobStatus::parse(j.status).is_some_and(|s| s.finished()));
-        Ok(StudyRecord { name: name.into(), cases: jobs.len(), status, finished, jobs })
+        let record = studies(keyed).pop();
+        record.ok_or_else(|| ServiceError::NotFound(format!("study {name}")))
     }
 
     /// Every study with a job in the store, by name.
     pub fn list_studies(&self) -> Result<Vec<StudyRecord>, ServiceError> {
-        let keyed = self.store.keyed(STUDY_KEYS)?;
-        let mut names: Vec<&str> = keyed.iter().filter_map(|(key, _)| Some(parse_key(key)?.0)).collect();
-        names.sort_unstable();
-        names.dedup();
-        names.into_iter().map(|name| self.get_study(name)).collect()
+        Ok(studies(self.store.keyed(STUDY_KEYS)?))
     }
+}
+
+/// The studies that jobs with case keys (oldest first) make, by name.
+fn studies(keyed: Vec<(String, JobRecord)>) -> Vec<StudyRecord> {
+    let mut by_name: BTreeMap<String, Vec<StudyCase>> = BTreeMap::new();
+    for (key, record) in keyed {
+        let Some((study, case)) = parse_key(&key) else { continue };
+        let fraction = if record.status.finished() { 1.0 } else { record.progress.map_or(0.0, |p| p.fraction) };
+        let latest = StudyCase {
+            case: case.into(),
+            job: record.id,
+            status: record.status,
+            fraction,
+            error: record.error.map(|e| e.code),
+        };
+        let jobs = by_name.entry(study.to_string()).or_default();
+        // oldest first: a later attempt of a case replaces the one before
+        match jobs.iter_mut().find(|c| c.case == case) {
+            Some(earlier) => *earlier = latest,
+            None => jobs.push(latest),
+        }
+    }
+    by_name
+        .into_iter()
+        .map(|(name, jobs)| {
+            let mut status: BTreeMap<&'static str, usize> = JobStatus::ALL.iter().map(|s| (s.as_str(), 0)).collect();
+            for job in &jobs {
+                *status.entry(job.status.as_str()).or_default() += 1;
+            }
+            let finished = jobs.iter().all(|j| j.status.finished());
+            StudyRecord { name, cases: jobs.len(), status, finished, jobs }
+        })
+        .collect()
 }
 
 #[cfg(test)]

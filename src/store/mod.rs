@@ -24,3 +24,15 @@ pub fn open(location: &str) -> Result<Arc<dyn Store>, StoreError> {
         Ok(Arc::new(sqlite::SqliteStore::open(Path::new(location))?))
     }
 }
+
+/// A DSN without its password, for logs.
+pub fn redacted(location: &str) -> String {
+    match (location.find("://"), location.rfind('@')) {
+        (Some(scheme), Some(at)) if at > scheme => {
+            let credentials = &location[scheme + 3..at];
+            let user = credentials.split(':').next().unwrap_or("");
+            format!("{}{user}@{}", &location[..scheme + 3], &location[at + 1..])
+        }
+        _ => location.to_string(),
+    }
+}

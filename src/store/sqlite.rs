@@ -224,12 +224,19 @@ impl Store for SqliteStore {
         let mut tx = conn.unchecked_transaction()?;
         let (id, _) = insert_job(&tx, spec, Some(idempotency_key), None)?;
         let dir = self.scratch(&id);
-        std::fs::create_dir_all(&dir)?;
-        for (name, bytes) in files {
-            crate::results::write_atomic(&dir, name, bytes)?;
+        let written = (|| {
+            std::fs::create_dir_all(&dir)?;
+            for (name, bytes) in files {
+                crate::results::write_atomic(&dir, name, bytes)?;
+            }
+            lifecycle::finish(&mut tx, &id, JobStatus::Succeeded, None, &[])?;
+            Ok::<_, StoreError>(tx.commit()?)
+        })();
+        // an id not recorded is given again: it must find no files of this one
+        if let Err(e) = written {
+            let _ = std::fs::remove_dir_all(&dir);
+            return Err(e);
         }
-        lifecycle::finish(&mut tx, &id, JobStatus::Succeeded, None, &[])?;
-        tx.commit()?;
         let imported = conn.query_row(&format!("{RECORD} WHERE id = ?1"), [&id], record)?;
         Ok((imported, true))
     }

@@ -358,19 +358,22 @@ pub struct Plan {
 /// How a study is conducted from the command line.
 #[derive(Clone, Debug, Default)]
 pub struct Conduct {
-    pub jobs: usize,
     pub quick: bool,
     /// run nothing: report the runs already made
     pub report_only: bool,
     /// run only the cases whose names start with this, and those they start from
     pub only: Option<String>,
-    /// run the cases as jobs of this store (`postgres://…`) for its workers, not here
-    pub store: Option<String>,
 }
 
-/// Runs a study's cases as `how` says (or none, with `report_only`), then writes its
-/// report into `out`; how each case ended.
-pub fn conduct(plan: &Plan, out: &Path, how: &Conduct, log: &(dyn Fn(&str) + Sync)) -> Result<Ended, StudyError> {
+/// Runs a study's cases with `execute` (on threads here, `run`, or as jobs of a
+/// shared store, `shared::run`) as `how` says, or none with `report_only`, then
+/// writes its report into `out`; how each case ended.
+pub fn conduct(
+    plan: &Plan,
+    out: &Path,
+    how: &Conduct,
+    execute: &dyn Fn(&[Case]) -> Result<Ended, StudyError>,
+) -> Result<Ended, StudyError> {
     let ended = if how.report_only {
         let ended = ended_before(&plan.cases, &plan.runs);
         let lost = without_series(&plan.cases, &plan.runs, &ended);
@@ -378,13 +381,8 @@ pub fn conduct(plan: &Plan, out: &Path, how: &Conduct, log: &(dyn Fn(&str) + Syn
             return Err(StudyError::SeriesMissing { runs: plan.runs.clone(), cases: plan.cases.len(), lost });
         }
         ended
-    } else if let Some(location) = &how.store {
-        let store = crate::store::open(location)?;
-        let study = shared::study_name(plan.name, how.quick);
-        let on_store = |cases: &[Case]| shared::run(cases, &plan.runs, &study, store.clone(), log);
-        run_only(&plan.cases, how.only.as_deref(), &plan.runs, &on_store)?
     } else {
-        run_only(&plan.cases, how.only.as_deref(), &plan.runs, &|cases| run(cases, &plan.runs, how.jobs, log))?
+        run_only(&plan.cases, how.only.as_deref(), &plan.runs, execute)?
     };
     (plan.report)(&plan.runs, out, &ended, how.quick)?;
     Ok(ended)

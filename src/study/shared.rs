@@ -70,15 +70,21 @@ pub fn run(
     let after = super::dependencies(cases, runs)?;
     // a start that is a file here, not a case, goes into the store as a job of its own
     let mut imported: Vec<Option<String>> = Vec::with_capacity(cases.len());
-    let mut jobs_of_files = std::collections::HashMap::new();
+    let mut jobs_of_files: std::collections::HashMap<&str, String> = Default::default();
     for (case, from) in cases.iter().zip(&after) {
-        imported.push(match (from, &case.spec.scene.initial) {
-            (None, InitialSpec::Restart { path: Some(path), .. }) => Some(match jobs_of_files.get(path) {
-                Some(job) => String::clone(job),
-                None => jobs_of_files.entry(path.clone()).or_insert(import(store.as_ref(), study, path, log)?).clone(),
-            }),
-            _ => None,
-        });
+        let InitialSpec::Restart { path: Some(path), .. } = &case.spec.scene.initial else {
+            imported.push(None);
+            continue;
+        };
+        if from.is_some() {
+            imported.push(None);
+        } else if let Some(job) = jobs_of_files.get(path.as_str()) {
+            imported.push(Some(job.clone()));
+        } else {
+            let job = import(store.as_ref(), study, path, log)?;
+            jobs_of_files.insert(path, job.clone());
+            imported.push(Some(job));
+        }
     }
     std::fs::create_dir_all(runs).map_err(super::io(runs))?;
     // a door to the store with the service's checks, running nothing itself
@@ -86,6 +92,7 @@ pub fn run(
     let mut slots: Vec<Slot> = cases.iter().map(|_| Slot::Unsubmitted).collect();
     let mut reported = Instant::now();
     loop {
+        let mut changed = false;
         for k in 0..cases.len() {
             let next = match &slots[k] {
                 Slot::Unsubmitted => match start(&cases[k], after[k], &imported[k], &slots, cases) {
@@ -100,6 +107,7 @@ pub fn run(
                         }
                         Err(Refused::Store(e)) => {
                             log(&format!("{}: cannot submit yet ({e})", cases[k].name));
+                            changed = true; // tried again at the next look
                             continue;
                         }
                         Err(Refused::Case(message)) => Slot::Done { job: None, result: Err(message) },
@@ -124,8 +132,14 @@ pub fn run(
                 Slot::Done { .. } => continue,
             };
             slots[k] = next;
+            changed = true;
         }
         if slots.iter().all(|s| matches!(s, Slot::Done { .. })) {
+            break;
+        }
+        // nothing in the store and nothing to submit: the rest start from cases
+        // that never will (as the local runner, they never run)
+        if !changed && !slots.iter().any(|s| matches!(s, Slot::Submitted { .. })) {
             break;
         }
         if reported.elapsed() >= REPORT_EVERY {
@@ -153,8 +167,9 @@ fn start(case: &Case, after: Option<usize>, imported: &Option<String>, slots: &[
     match &slots[from] {
         Slot::Done { job: Some(job), result: Ok(f) } if f.status == Status::Succeeded => Start::Now(Some(job.clone())),
         Slot::Done { .. } => Start::Failed(format!("its start, case {}, failed", cases[from].name)),
-        // the store holds it waiting for its start
-        Slot::Submitted { job, .. } if case.adapt.is_none() => Start::Now(Some(job.clone())),
+        // the store holds it waiting for its start (one that has ended is read
+        // first: its dependents follow how it ended)
+        Slot::Submitted { job, ended_before: false, .. } if case.adapt.is_none() => Start::Now(Some(job.clone())),
         _ => Start::Later,
     }
 }
@@ -186,22 +201,31 @@ fn submit(
         *path = None;
     }
     let body = serde_json::to_string(&spec).map_err(|e| Refused::Case(e.to_string()))?;
-    // a canceled attempt runs again under the next key, as a canceled local run does
+    // an attempt canceled, or ended without its results (its workers crashed on
+    // it, say), runs again under the next key, as such a local run does
     let mut attempt = 1;
     loop {
         let key = studies::case_key(study, &case.name, &body, attempt);
         match service.submit(&body, Some(&key)) {
-            Ok(record) if record.status == JobStatus::Canceled => attempt += 1,
+            Ok(record) if ended_without_results(store, &record).map_err(Refused::Store)? => attempt += 1,
             Ok(record) => return Ok((record, local)),
             Err(ServiceError::Store(e)) => return Err(Refused::Store(e)),
             Err(ServiceError::Invalid(errors)) => {
-                let fields: Vec<String> =
-                    errors.iter().map(|e| format!("{} = {} (allowed: {})", e.path, e.value, e.allowed)).collect();
+                let fields: Vec<String> = errors.iter().map(ToString::to_string).collect();
                 return Err(Refused::Case(format!("its spec is refused: {}", fields.join("; "))));
             }
             Err(e) => return Err(Refused::Case(format!("its spec is refused: {e}"))),
         }
     }
+}
+
+/// A job that ended canceled, or failed without a summary.
+fn ended_without_results(store: &dyn Store, record: &JobRecord) -> Result<bool, StoreError> {
+    Ok(match record.status {
+        JobStatus::Canceled => true,
+        JobStatus::Failed => store.result(&record.id, "summary.json")?.is_none(),
+        _ => false,
+    })
 }
 
 /// The job of the state at `path` (a file here, or its gzipped copy), imported into
@@ -215,10 +239,9 @@ fn import(store: &dyn Store, study: &str, path: &str, log: &(dyn Fn(&str) + Sync
     results::read_extended_xyz(&state).map_err(|e| files(format!("not a state to start from: {e}")))?;
     let beside = file.with_file_name("spec.json");
     let spec = std::fs::read_to_string(beside).ok().and_then(|text| serde_json::from_str(&text).ok());
-    let mut spec: serde_json::Value = spec.unwrap_or_else(|| serde_json::json!({}));
+    let mut spec = spec.filter(serde_json::Value::is_object).unwrap_or_else(|| serde_json::json!({}));
     spec["name"] = serde_json::json!(format!("a start of study {study}, imported from {path}"));
-    let run = file.parent().and_then(Path::file_name).map_or("file".into(), |n| n.to_string_lossy().into_owned());
-    let key = studies::case_key(study, &format!("start-{run}"), &state, 1);
+    let key = studies::start_key(study, &state);
     let (record, new) = store.import(&spec, &key, &[("final_state.xyz", state.as_bytes())])?;
     log(&format!("start {path}: job {} ({})", record.id, if new { "imported" } else { "imported before" }));
     Ok(record.id)
@@ -250,10 +273,16 @@ fn collect(
         return Err(format!("job {id} {}{why}", record.status.as_str()));
     }
     let dir = runs.join(&case.name);
-    if super::kept(case, spec, &dir).is_none() {
+    let summary = store.result(id, "summary.json").map_err(|e| format!("job {id}: {e}"))?;
+    let same_run = super::kept(case, spec, &dir).is_some() && std::fs::read(dir.join("summary.json")).ok() == summary;
+    if !same_run {
         super::clear_run(&dir).map_err(|e| e.to_string())?;
         let names = files.iter().map(|(name, _)| name.as_str());
         for name in names.filter(|&n| n != "summary.json").chain(["summary.json"]) {
+            // a file's own name, never a path out of the case's folder
+            if Path::new(name).file_name().and_then(|n| n.to_str()) != Some(name) || name.starts_with('.') {
+                return Err(format!("job {id} has a result file named {name:?}, which is no file name"));
+            }
             let bytes = store.result(id, name).map_err(|e| format!("job {id}: {e}"))?;
             let bytes = bytes.ok_or_else(|| format!("job {id}: {name} is gone"))?;
             if name == "summary.json" {

@@ -7,7 +7,9 @@
 # its Job starts it again and it submits nothing already in the store, following
 # those jobs instead. The report regenerates from the store anywhere:
 #   kubectl port-forward svc/granflow-postgres 5432 &
-#   granflow study paper --store postgres://granflow:…@127.0.0.1:5432/granflow --out docs/paper
+#   granflow study paper --store postgres://granflow:…@127.0.0.1:5432/granflow --out out/paper
+# (into a folder of its own: a folder with runs of another machine is kept only
+# where a run's summary is the job's, byte for byte)
 # Apply store.yaml (and postgres-trial.yaml for a trial database) first, then:
 #   kubectl apply -f deploy/k8s/shared/study.yaml
 # and follow it: kubectl logs -f job/granflow-study, or GET /v1/studies/paper on a
@@ -28,10 +30,10 @@ spec:
       containers:
         - name: submitter
           image: granflow:0.1.0
-          # $(GRANFLOW_STORE) is expanded by Kubernetes from the env below
-          args: [study, paper, --store, $(GRANFLOW_STORE), --out, /out]
+          # --store from GRANFLOW_STUDY_STORE: the DSN stays out of the pod's args
+          args: [study, paper, --out, /out]
           env:
-            - name: GRANFLOW_STORE
+            - name: GRANFLOW_STUDY_STORE
               valueFrom:
                 secretKeyRef: {name: granflow-store, key: dsn}
           resources:
@@ -56,10 +58,11 @@ metadata:
   name: granflow-study-workers
 spec:
   completionMode: Indexed
-  # 8 pods of 2 threads: most of the paper study's cases start from its ordering
-  # runs' crystals and run side by side once those have ended
-  completions: 8
-  parallelism: 8
+  # 2 pods of 2 threads: the paper study's longest case (order-lx80.0, 45.5 min)
+  # sets its wall time from two machines on (docs/service.md, "Studies on many
+  # workers"); more pay only for a study of more replicas
+  completions: 2
+  parallelism: 2
   backoffLimit: 16
   template:
     spec:

@@ -163,6 +163,7 @@ async function refreshJobs() {
   });
   $("jobs").tBodies[0].replaceChildren(...rows);
   refreshSweeps();
+  refreshStudies();
 }
 
 // the newest sweeps, each opening its table and heat map
@@ -176,7 +177,6 @@ async function refreshSweeps() {
     return tr;
   });
   $("sweeps").tBodies[0].replaceChildren(...rows);
-  refreshStudies();
 }
 
 // the studies run through a shared store (`granflow study … --store`): each case's
