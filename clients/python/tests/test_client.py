@@ -176,6 +176,19 @@ def test_a_sweeps_table_is_a_frame(client):
     assert denser[0.3] > denser[0.2], "the denser gas presses harder"
 
 
+def test_a_studys_cases_by_status(client):
+    """Two cases keyed as `granflow study --store` keys them; an unknown study is not_found."""
+    for case in ["order", "central"]:
+        client.submit(quick_couette(t_star=1.0, seed=7), idempotency_key=f"study/demo/{case}/0123456789abcdef").wait(60)
+    shown = client.study("demo")
+    assert (shown["cases"], shown["status"]["succeeded"], shown["finished"]) == (2, 2, True)
+    assert [c["case"] for c in shown["jobs"]] == ["order", "central"]
+    assert "demo" in [s["name"] for s in client.studies()]
+    with pytest.raises(GranflowError) as missing:
+        client.study("no-such-study")
+    assert (missing.value.code, missing.value.status) == ("not_found", 404)
+
+
 def test_jobs_page_newest_first(client):
     made = [client.submit(quick_couette(t_star=1.0, seed=10 + k)).id for k in range(3)]
     listed = [j.id for j in client.jobs(page_size=2)]

@@ -151,6 +151,17 @@ class Client:
     def get_sweep(self, sweep_id: str) -> "Sweep":
         return Sweep(self, self._json("GET", f"/v1/sweeps/{sweep_id}"))
 
+    # -- studies (run with `granflow study … --store` on a shared store) --------
+
+    def studies(self) -> List[Dict[str, Any]]:
+        """Every study with a job on this server's store: name, cases, counts by status."""
+        return self._json("GET", "/v1/studies")["results"]
+
+    def study(self, name: str) -> Dict[str, Any]:
+        """A study's cases by status and each case's latest job (``jobs``: case, job,
+        status, fraction, error); ``name`` is the study's, ``-quick`` after it for --quick."""
+        return self._json("GET", f"/v1/studies/{name}")
+
 
 class Job:
     """A job of the service; ``record`` is its last fetched state."""
