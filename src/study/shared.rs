@@ -318,3 +318,30 @@ fn counts(slots: &[Slot], store: &dyn Store) -> String {
     let parts: Vec<String> = by.iter().map(|(status, n)| format!("{n} {status}")).collect();
     format!("study: {} of {} cases", parts.join(", "), slots.len())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Cases that start from each other can never be submitted: they end as "never
+    /// ran" (the local runner's word) instead of the submitter waiting for ever.
+    #[test]
+    fn cases_that_start_from_each_other_never_run_and_the_study_ends() {
+        let dir = std::env::temp_dir().join(format!("granflow-shared-cycle-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store: Arc<dyn Store> = Arc::new(crate::store::sqlite::SqliteStore::open(&dir.join("store")).unwrap());
+        let case = |name: &str, from: &str| {
+            let spec = format!(
+                r#"{{"scene": {{"kind": "couette", "initial": {{"kind": "restart", "path": "out/runs/{from}/final_state.xyz"}}}}}}"#
+            );
+            Case::new(name, JobSpec::from_json(&spec).unwrap())
+        };
+        let cases = [case("a", "b"), case("b", "a")];
+        let ended = run(&cases, &dir.join("runs"), "cycle", store.clone(), &|_| {}).unwrap();
+        for end in &ended {
+            assert!(matches!(end, Err(StudyError::Case { message, .. }) if message == "never ran"), "{end:?}");
+        }
+        assert!(store.keyed("study/").unwrap().is_empty(), "nothing was submitted");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
