@@ -115,7 +115,13 @@ pub fn run(
                 },
                 Slot::Submitted { job, spec, ended_before } => match store.get(job) {
                     Ok(Some(record)) if record.status.finished() => {
-                        let result = collect(store.as_ref(), &cases[k], &record, spec, runs, *ended_before);
+                        let mut result = collect(store.as_ref(), &cases[k], &record, spec, runs, *ended_before);
+                        // the store failed it for its start: say so as the local runner does
+                        if let (Err(message), Some(from)) = (&mut result, after[k]) {
+                            if record.error.as_ref().is_some_and(|e| e.code == "dependency_failed") {
+                                *message = format!("its start, case {}, failed", cases[from].name);
+                            }
+                        }
                         match &result {
                             Ok(f) => log(&format!("{}: {:?} in {:.0} s (job {job})", f.name, f.status, f.wall_seconds)),
                             Err(e) => log(&format!("{}: {e}", cases[k].name)),
@@ -342,6 +348,40 @@ mod tests {
             assert!(matches!(end, Err(StudyError::Case { message, .. }) if message == "never ran"), "{end:?}");
         }
         assert!(store.keyed("study/").unwrap().is_empty(), "nothing was submitted");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A start that fails (here: out of wall time, with its files) fails the case
+    /// that waits for it in the store, in the local runner's words; run again, the
+    /// start's job is the one that ended before, and its dependent fails the same
+    /// way without being submitted again.
+    #[test]
+    fn a_failed_start_fails_its_dependent_now_and_when_run_again() {
+        let dir = std::env::temp_dir().join(format!("granflow-shared-failed-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store: Arc<dyn Store> = Arc::new(crate::store::sqlite::SqliteStore::open(&dir.join("store")).unwrap());
+        let workers = Service::with_store(store.clone(), service::Config { workers: 1, ..Default::default() });
+        let slow = r#"{"scene": {"kind": "box", "particles": 2000, "solid_fraction": 0.3, "diameter": 1.0},
+                       "run": {"until": {"collisions_per_particle": 1000000}, "max_wall_seconds": 0.2}}"#;
+        let after = r#"{"scene": {"kind": "box", "particles": 2000, "solid_fraction": 0.3, "diameter": 1.0,
+                                  "initial": {"kind": "restart", "path": "out/runs/start/final_state.xyz"}}}"#;
+        let cases = [
+            Case::new("start", JobSpec::from_json(slow).unwrap()),
+            Case::new("next", JobSpec::from_json(after).unwrap()),
+        ];
+        for round in 0..2 {
+            let ended = run(&cases, &dir.join("runs"), "failing", store.clone(), &|_| {}).unwrap();
+            let start = ended[0].as_ref().unwrap();
+            assert_eq!((start.status, start.kept), (Status::Failed, round == 1), "{start:?}");
+            let message = match &ended[1] {
+                Err(StudyError::Case { message, .. }) => message.clone(),
+                other => panic!("{other:?}"),
+            };
+            assert_eq!(message, "its start, case start, failed");
+        }
+        // the dependent waited in the store the first time, and was not submitted again
+        assert_eq!(store.keyed("study/failing/").unwrap().len(), 2);
+        workers.shutdown();
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
